@@ -1,0 +1,97 @@
+"""The ``Env`` protocol shared by every task, and the auto-resetting vectorised wrapper.
+
+An env is a set of pure functions over an ``EnvState`` pytree. ``terminated`` (the task ended)
+and ``truncated`` (the time limit) are separate flags; learners bootstrap through truncation.
+"""
+
+from typing import Any, Protocol
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+
+
+@flax.struct.dataclass
+class EnvState:
+    """State of one env (or ``[n]`` of them when batched).
+
+    obs: ``[O]`` observation; reward: oracle reward of the last step; terminated, truncated:
+    float flags of the last step; t: steps taken in this episode; metrics: per-step task flags
+    (e.g. GridWorld's ``arrived``/``out``); internal: the task's own state.
+    """
+
+    obs: jax.Array
+    reward: jax.Array
+    terminated: jax.Array
+    truncated: jax.Array
+    t: jax.Array
+    metrics: dict[str, jax.Array]
+    internal: Any
+
+
+class Env(Protocol):
+    """What the trainer needs of a task."""
+
+    name: str
+    obs_size: int
+    action_size: int
+    episode_length: int
+
+    def reset(self, key: jax.Array) -> EnvState: ...
+
+    def step(self, state: EnvState, action: jax.Array) -> EnvState: ...
+
+    def episode_metrics(
+        self, metrics: dict[str, jax.Array], rewards: jax.Array, mask: jax.Array
+    ) -> dict[str, jax.Array]:
+        """Summaries of ``[E, T]`` per-step metrics over E finished evaluation episodes."""
+        ...
+
+
+@flax.struct.dataclass
+class VecEnvState:
+    env: EnvState  # batched [n]
+    key: jax.Array  # [n] reset keys
+
+
+@flax.struct.dataclass
+class StepOutput:
+    """What one vectorised step returns for the learner, all ``[n, ...]``.
+
+    ``next_obs`` is the true next observation (before any auto-reset), so truncated transitions
+    can bootstrap from it.
+    """
+
+    next_obs: jax.Array
+    reward: jax.Array
+    terminated: jax.Array
+    truncated: jax.Array
+    metrics: dict[str, jax.Array]
+
+
+class VecEnv:
+    """``n`` copies of ``env`` stepped together with vmap; finished episodes reset in place."""
+
+    def __init__(self, env: Env, n: int):
+        if n <= 0:
+            raise ValueError(f"n_envs must be positive, got {n}")
+        self.env, self.n = env, n
+
+    def reset(self, key: jax.Array) -> VecEnvState:
+        k_env, k_next = jax.random.split(key)
+        state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.n))
+        return VecEnvState(state, jax.random.split(k_next, self.n))
+
+    def step(self, state: VecEnvState, action: jax.Array) -> tuple[VecEnvState, StepOutput]:
+        nxt = jax.vmap(self.env.step)(state.env, action)
+        out = StepOutput(nxt.obs, nxt.reward, nxt.terminated, nxt.truncated, nxt.metrics)
+        done = (nxt.terminated + nxt.truncated) > 0
+        keys = jax.vmap(jax.random.split)(state.key)
+        fresh = jax.vmap(self.env.reset)(keys[:, 0])
+
+        def pick(a, b):
+            d = done.reshape(done.shape + (1,) * (a.ndim - 1))
+            return jnp.where(d, a, b)
+
+        env_state = jax.tree_util.tree_map(pick, fresh, nxt)
+        return VecEnvState(env_state, keys[:, 1]), out

@@ -1,0 +1,1 @@
+"""Update rules of PAIL and its baselines (methods are configurations of one train step)."""

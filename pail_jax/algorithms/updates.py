@@ -1,0 +1,219 @@
+"""Pure update rules composed by the train step: SAC, the discriminator, the BT ensemble.
+
+Each takes parameters, optimizer states, a batch and a key, and returns new parameters, new
+optimizer states and a metrics dict. Nothing here touches buffers or envs.
+"""
+
+import math
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from pail_jax import losses
+from pail_jax.buffers.preference import PreferenceState
+from pail_jax.buffers.replay import Transition
+from pail_jax.networks import (
+    EnsembleNetwork,
+    Network,
+    make_actor,
+    make_critic,
+    make_discriminator,
+    make_reward_ensemble,
+    sample_tanh_gaussian,
+)
+
+
+class Networks(NamedTuple):
+    actor: Network
+    critic: Network
+    disc: Network
+    reward: EnsembleNetwork
+
+
+def make_networks(cfg, obs_size: int, action_size: int) -> Networks:
+    """All networks of a run, from the static config."""
+    return Networks(
+        actor=make_actor(obs_size, action_size, cfg.actor_hidden),
+        critic=make_critic(obs_size, action_size, cfg.critic_hidden),
+        disc=make_discriminator(
+            obs_size,
+            action_size,
+            cfg.disc_hidden,
+            state_only=cfg.disc_state_only,
+            reward_bound=cfg.reward_bound,
+        ),
+        reward=make_reward_ensemble(
+            obs_size, action_size, cfg.reward_hidden, n_members=cfg.n_reward_members
+        ),
+    )
+
+
+def adam(learning_rate: jax.Array) -> optax.GradientTransformation:
+    """Adam whose learning rate lives in its state, so it can be a traced, vmapped leaf."""
+    return optax.inject_hyperparams(optax.adam)(learning_rate=learning_rate)
+
+
+def apply_grads(params, opt_state, grads):
+    """One optimizer step; the transformation is rebuilt from the state's own learning rate."""
+    opt = adam(opt_state.hyperparams["learning_rate"])
+    updates, opt_state = opt.update(grads, opt_state, params)
+    return optax.apply_updates(params, updates), opt_state
+
+
+class SACParams(NamedTuple):
+    actor: Any
+    actor_opt: Any
+    critic: Any
+    critic_opt: Any
+    target_critic: Any
+    log_alpha: jax.Array
+    alpha_opt: Any
+
+
+def sac_update(
+    nets: Networks,
+    sac: SACParams,
+    batch: Transition,
+    reward: jax.Array,
+    key: jax.Array,
+    *,
+    discount: jax.Array,
+    tau: jax.Array,
+    target_entropy: float,
+    auto_alpha: bool,
+) -> tuple[SACParams, dict[str, jax.Array]]:
+    """One SAC step on ``batch [B]`` with rewards ``reward [B]`` (discriminator or oracle)."""
+    k_next, k_pi = jax.random.split(key)
+    alpha = jnp.exp(sac.log_alpha)
+
+    next_mean, next_log_std = nets.actor.apply(sac.actor, batch.next_obs)
+    next_a, next_logp = sample_tanh_gaussian(k_next, next_mean, next_log_std)
+    nq1, nq2 = nets.critic.apply(sac.target_critic, batch.next_obs, next_a)
+    target = losses.sac_target(
+        reward, batch.terminated, nq1, nq2, next_logp, alpha=alpha, discount=discount
+    )
+
+    def critic_loss(p):
+        q1, q2 = nets.critic.apply(p, batch.obs, batch.action)
+        return jnp.mean(losses.sac_critic_loss(q1, q2, target)), jnp.mean(q1)
+
+    (c_loss, q_mean), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(sac.critic)
+    critic, critic_opt = apply_grads(sac.critic, sac.critic_opt, c_grads)
+
+    def actor_loss(p):
+        mean, log_std = nets.actor.apply(p, batch.obs)
+        a, logp = sample_tanh_gaussian(k_pi, mean, log_std)
+        q1, q2 = nets.critic.apply(critic, batch.obs, a)
+        return jnp.mean(losses.sac_actor_loss(logp, q1, q2, alpha=alpha)), logp
+
+    (a_loss, logp), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(sac.actor)
+    actor, actor_opt = apply_grads(sac.actor, sac.actor_opt, a_grads)
+
+    log_alpha, alpha_opt = sac.log_alpha, sac.alpha_opt
+    if auto_alpha:
+        al_grad = jax.grad(
+            lambda la: jnp.mean(losses.sac_alpha_loss(la, logp, target_entropy=target_entropy))
+        )(log_alpha)
+        log_alpha, alpha_opt = apply_grads(log_alpha, alpha_opt, al_grad)
+
+    target_critic = optax.incremental_update(critic, sac.target_critic, tau)
+    new = SACParams(actor, actor_opt, critic, critic_opt, target_critic, log_alpha, alpha_opt)
+    metrics = {
+        "train/critic_loss": c_loss,
+        "train/actor_loss": a_loss,
+        "train/q_mean": q_mean,
+        "train/entropy": -jnp.mean(logp),
+        "train/alpha": alpha,
+        "train/reward_mean": jnp.mean(reward),
+    }
+    return new, metrics
+
+
+def disc_update(
+    disc_fn: Callable,
+    params,
+    opt_state,
+    agent_obs: jax.Array,
+    agent_action: jax.Array,
+    demo_obs: jax.Array,
+    demo_action: jax.Array,
+    *,
+    weight_decay: jax.Array,
+):
+    """One step of the discriminator objective of Eq. 7 (``losses.mce_irl_discriminator_loss``)."""
+
+    def loss_fn(p):
+        r_agent = disc_fn(p, agent_obs, agent_action)
+        r_demo = disc_fn(p, demo_obs, demo_action)
+        loss = losses.mce_irl_discriminator_loss(
+            r_agent, r_demo, params=p, weight_decay=weight_decay
+        )
+        return loss, (jnp.mean(r_agent), jnp.mean(r_demo))
+
+    (loss, (ra, rd)), grads = jax.value_and_grad(loss_fn, has_aux=True)(params)
+    params, opt_state = apply_grads(params, opt_state, grads)
+    return params, opt_state, {
+        "train/disc_loss": loss,
+        "train/disc_agent_reward": ra,
+        "train/disc_demo_reward": rd,
+    }
+
+
+def bt_fit(
+    reward_net: EnsembleNetwork,
+    params,
+    opt_state,
+    prefs: PreferenceState,
+    key: jax.Array,
+    *,
+    n_members: int,
+    batch_size: int,
+    capacity: int,
+    max_epochs: int,
+    target_accuracy: float,
+):
+    """Fit the Bradley-Terry ensemble on the preference buffer (Eq. 3-4), B-Pref style.
+
+    An epoch is ``ceil(capacity / batch_size)`` minibatch steps, each member drawing its own
+    minibatch from the answered queries. Training stops after the first epoch whose mean accuracy
+    on hard labels reaches ``target_accuracy``, or after ``max_epochs``.
+    Returns ``(params, opt_state, metrics)``.
+    """
+    steps = math.ceil(capacity / batch_size)
+    apply_each = reward_net.apply_each
+    logits = jnp.where(prefs.valid, 0.0, -jnp.inf)
+
+    def loss_fn(p, pairs):
+        r0 = apply_each(p, pairs.obs0, pairs.action0)
+        r1 = apply_each(p, pairs.obs1, pairs.action1)
+        per = losses.bt_loss(r0, r1, pairs.mask0, pairs.mask1, pairs.label)  # [N, B]
+        logit = losses.segment_return(r1, pairs.mask1) - losses.segment_return(r0, pairs.mask0)
+        hard = pairs.label != 0.5
+        correct = ((logit > 0) == (pairs.label > 0.5)) & hard
+        acc = jnp.sum(correct) / jnp.maximum(jnp.sum(hard), 1)
+        return jnp.sum(jnp.mean(per, axis=-1)), (jnp.mean(per), acc)
+
+    def sgd_step(carry, k):
+        p, o = carry
+        idx = jax.random.categorical(k, logits, shape=(n_members, batch_size))
+        pairs = jax.tree_util.tree_map(lambda buf: buf[idx], prefs.pairs)
+        (_, (loss, acc)), grads = jax.value_and_grad(loss_fn, has_aux=True)(p, pairs)
+        p, o = apply_grads(p, o, grads)
+        return (p, o), (loss, acc)
+
+    def epoch(carry):
+        p, o, k, n, _, _ = carry
+        k, k_epoch = jax.random.split(k)
+        (p, o), (loss, acc) = jax.lax.scan(sgd_step, (p, o), jax.random.split(k_epoch, steps))
+        return p, o, k, n + 1, jnp.mean(loss), jnp.mean(acc)
+
+    def keep_going(carry):
+        *_, n, _, acc = carry
+        return (n < max_epochs) & (acc < target_accuracy)
+
+    init = (params, opt_state, key, jnp.zeros((), jnp.int32), jnp.zeros(()), jnp.zeros(()))
+    params, opt_state, _, n, loss, acc = jax.lax.while_loop(keep_going, epoch, init)
+    return params, opt_state, {"pref/bt_loss": loss, "pref/bt_accuracy": acc, "pref/bt_epochs": n}

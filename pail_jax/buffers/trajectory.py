@@ -1,0 +1,100 @@
+"""Padded trajectory store: the demonstration set D^d (initial + augmented) and the ring of
+recent trajectories that augmentation draws from (Section 4.3).
+
+Trajectories are padded to ``max_len`` and carry their ``length``; ``valid`` marks filled slots.
+Steps at or beyond ``length`` are zeros and always masked.
+"""
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+
+
+@flax.struct.dataclass
+class TrajectoryBatch:
+    """``[N, L, ...]`` padded trajectories with ``length [N]`` (int32)."""
+
+    obs: jax.Array
+    action: jax.Array
+    oracle_reward: jax.Array
+    length: jax.Array
+
+    def step_mask(self) -> jax.Array:
+        """``[N, L]`` float mask of the valid steps."""
+        return (jnp.arange(self.obs.shape[1]) < self.length[:, None]).astype(jnp.float32)
+
+
+@flax.struct.dataclass
+class TrajectoryStoreState:
+    trajs: TrajectoryBatch  # [capacity, L, ...]
+    valid: jax.Array  # [capacity] bool
+    ptr: jax.Array  # int32 scalar, next write slot
+    count: jax.Array  # int32 scalar, total trajectories ever written
+
+
+class TrajectoryStore(NamedTuple):
+    init: Callable[[], TrajectoryStoreState]
+    add: Callable[[TrajectoryStoreState, TrajectoryBatch, jax.Array], TrajectoryStoreState]
+    sample_steps: Callable[..., tuple[jax.Array, jax.Array]]
+    capacity: int
+    max_len: int
+
+
+def make_trajectory_store(
+    capacity: int, max_len: int, obs_size: int, action_size: int
+) -> TrajectoryStore:
+    """A fixed-capacity ring of padded trajectories. Sizes are checked here, once."""
+    if capacity <= 0 or max_len <= 0:
+        raise ValueError(
+            f"trajectory store needs capacity > 0 and max_len > 0, got {capacity}, {max_len}"
+        )
+
+    def init() -> TrajectoryStoreState:
+        trajs = TrajectoryBatch(
+            obs=jnp.zeros((capacity, max_len, obs_size), jnp.float32),
+            action=jnp.zeros((capacity, max_len, action_size), jnp.float32),
+            oracle_reward=jnp.zeros((capacity, max_len), jnp.float32),
+            length=jnp.zeros((capacity,), jnp.int32),
+        )
+        zero = jnp.zeros((), jnp.int32)
+        return TrajectoryStoreState(trajs, jnp.zeros((capacity,), bool), zero, zero)
+
+    def add(
+        state: TrajectoryStoreState, batch: TrajectoryBatch, mask: jax.Array
+    ) -> TrajectoryStoreState:
+        """Write the entries of ``batch [n, L, ...]`` where ``mask [n]`` holds, in order, at the
+        pointer (wrapping). Unmasked entries are dropped; padding is zeroed."""
+        mask = mask.astype(bool)
+        rank = jnp.cumsum(mask) - 1
+        slot = jnp.where(mask, (state.ptr + rank) % capacity, capacity)  # capacity -> dropped
+        step_mask = batch.step_mask()
+        clean = TrajectoryBatch(
+            obs=batch.obs * step_mask[..., None],
+            action=batch.action * step_mask[..., None],
+            oracle_reward=batch.oracle_reward * step_mask,
+            length=batch.length.astype(jnp.int32),
+        )
+        trajs = jax.tree_util.tree_map(
+            lambda buf, x: buf.at[slot].set(x.astype(buf.dtype), mode="drop"), state.trajs, clean
+        )
+        valid = state.valid.at[slot].set(True, mode="drop")
+        n_new = jnp.sum(mask).astype(jnp.int32)
+        return TrajectoryStoreState(trajs, valid, (state.ptr + n_new) % capacity, state.count + n_new)
+
+    def sample_steps(
+        state: TrajectoryStoreState, key: jax.Array, weights: jax.Array, batch_size: int
+    ) -> tuple[jax.Array, jax.Array]:
+        """Draw ``[batch_size]`` (obs, action) steps: trajectory ~ ``weights`` (rho of Eq. 6,
+        zero on invalid slots), then a uniform valid timestep of that trajectory."""
+        k_traj, k_t = jax.random.split(key)
+        logits = jnp.where(state.valid & (weights > 0), jnp.log(weights), -jnp.inf)
+        traj = jax.random.categorical(k_traj, logits, shape=(batch_size,))
+        length = jnp.maximum(state.trajs.length[traj], 1)
+        t = jnp.floor(jax.random.uniform(k_t, (batch_size,)) * length).astype(jnp.int32)
+        t = jnp.minimum(t, length - 1)
+        return state.trajs.obs[traj, t], state.trajs.action[traj, t]
+
+    return TrajectoryStore(init, add, sample_steps, capacity, max_len)

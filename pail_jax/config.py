@@ -1,0 +1,194 @@
+"""Typed, frozen configuration: static sizes and loop counts apart from traced hyperparameters.
+
+``TrainConfig`` fields fix shapes and loop counts (changing one recompiles). ``Hyperparams``
+fields are traced arrays inside ``train``, so ``jax.vmap`` sweeps them like seeds.
+Presets follow the paper's Tables 6-9 where the paper gives a value; GridWorld values are ours
+(the paper gives none) and are documented beside each field.
+"""
+
+import dataclasses
+import math
+
+import flax.struct
+import jax.numpy as jnp
+
+from pail_jax.teacher import TeacherParams
+
+METHODS = ("pail", "mce_irl", "sac")
+QUERY_SAMPLERS = ("uniform", "disagreement", "entropy")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Static configuration of one training run (shapes, loop counts, switches)."""
+
+    task: str = "gridworld"
+    method: str = "pail"
+    # Schedule. One iteration = one vectorised env step of n_envs envs, then the updates.
+    total_env_steps: int = 100_000
+    n_envs: int = 10
+    iterations_per_chunk: int = 500  # host loop boundary: eval, logging, checkpoints
+    warmup_env_steps: int = 2_000  # uniform random actions, no updates, before this
+    n_disc_updates: int = 1  # n^disr of Algorithm 1
+    n_policy_updates: int = 1  # n^policy of Algorithm 1
+    # SAC (Table 9).
+    actor_hidden: tuple[int, ...] = (128, 128)
+    critic_hidden: tuple[int, ...] = (128, 128)
+    sac_batch: int = 256
+    auto_alpha: bool = False
+    discount: float = 0.99
+    replay_capacity: int = 100_000
+    # Discriminator reward (Table 8).
+    disc_hidden: tuple[int, ...] = (128, 128)
+    disc_batch: int = 512
+    disc_state_only: bool = False  # AIRL-style r(s): used for GridWorld's heat maps (Sec. 5.2)
+    reward_bound: float = 1.0  # |r_d| < reward_bound: the bounded part of psi
+    # Preference reward (Table 7).
+    reward_hidden: tuple[int, ...] = (256, 256, 256)
+    n_reward_members: int = 3
+    bt_batch: int = 128
+    bt_max_epochs: int = 100
+    bt_target_accuracy: float = 0.97  # early stop, as in B-Pref
+    segment_length: int = 100
+    queries_initial: int = 10  # uniform from D^d before training
+    queries_per_round: int = 5  # by query_sampler after each augmentation
+    query_sampler: str = "disagreement"
+    query_candidates: int = 10  # candidates per query for disagreement / entropy
+    # Demonstration augmentation (Section 4.3, Appendix D.5).
+    aug_every_env_steps: int = 100_000
+    aug_m: int = 3
+    aug_recent: int = 50  # M: the latest M finished trajectories
+    n_demos: int = 10
+    # Evaluation.
+    n_eval_envs: int = 100
+
+    @property
+    def n_iterations(self) -> int:
+        return self.total_env_steps // self.n_envs
+
+    @property
+    def n_chunks(self) -> int:
+        return self.n_iterations // self.iterations_per_chunk
+
+    @property
+    def aug_every_iterations(self) -> int:
+        return self.aug_every_env_steps // self.n_envs
+
+    @property
+    def n_aug_rounds(self) -> int:
+        """Augmentation rounds strictly inside training (none after the last iteration)."""
+        if self.method != "pail":
+            return 0
+        return (self.n_iterations - 1) // self.aug_every_iterations
+
+    @property
+    def total_queries(self) -> int:
+        if self.method != "pail":
+            return 0
+        return self.queries_initial + self.n_aug_rounds * self.queries_per_round
+
+    @property
+    def demo_capacity(self) -> int:
+        return self.n_demos + self.n_aug_rounds * self.aug_m
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the field and the expected value; called before compiling."""
+        if self.method not in METHODS:
+            raise ValueError(f"unknown method {self.method!r}; valid methods: {', '.join(METHODS)}")
+        if self.query_sampler not in QUERY_SAMPLERS:
+            raise ValueError(
+                f"unknown query_sampler {self.query_sampler!r}; "
+                f"valid samplers: {', '.join(QUERY_SAMPLERS)}"
+            )
+        if self.n_envs <= 0 or self.total_env_steps % self.n_envs:
+            raise ValueError(
+                f"n_envs={self.n_envs} must be positive and divide "
+                f"total_env_steps={self.total_env_steps}"
+            )
+        if self.n_iterations % self.iterations_per_chunk:
+            raise ValueError(
+                f"iterations_per_chunk={self.iterations_per_chunk} must divide the "
+                f"{self.n_iterations} iterations (total_env_steps / n_envs)"
+            )
+        if self.aug_every_env_steps % self.n_envs:
+            raise ValueError(
+                f"n_envs={self.n_envs} must divide aug_every_env_steps={self.aug_every_env_steps}"
+            )
+        if self.replay_capacity < self.n_envs:
+            raise ValueError(f"replay_capacity={self.replay_capacity} must be >= n_envs")
+        if self.warmup_env_steps < max(self.sac_batch, self.disc_batch):
+            raise ValueError(
+                f"warmup_env_steps={self.warmup_env_steps} must be >= the SAC and discriminator "
+                f"batch sizes ({self.sac_batch}, {self.disc_batch})"
+            )
+        if self.method == "pail" and self.aug_recent < self.aug_m:
+            raise ValueError(f"aug_recent={self.aug_recent} must be >= aug_m={self.aug_m}")
+
+
+@flax.struct.dataclass
+class Hyperparams:
+    """Traced hyperparameters (vmappable). ``beta = inf`` means uniform weights (MCE-IRL)."""
+
+    beta: jnp.ndarray | float = 50.0  # Eq. 6 entropy coefficient (Table 6)
+    beta_aug: jnp.ndarray | float = 0.0  # Eq. 10; 0 = top-m (Appendix D.5)
+    pref_discount: jnp.ndarray | float = 0.99  # gamma of the preference return r^p(tau)
+    alpha: jnp.ndarray | float = 0.2  # SAC temperature (initial value if auto_alpha)
+    lr_actor: jnp.ndarray | float = 1e-3  # Table 9
+    lr_critic: jnp.ndarray | float = 1e-3  # Table 9
+    lr_alpha: jnp.ndarray | float = 3e-4
+    lr_disc: jnp.ndarray | float = 1e-4  # Table 8
+    lr_reward: jnp.ndarray | float = 3e-4  # Table 7
+    disc_weight_decay: jnp.ndarray | float = 1e-3  # Table 8
+    tau: jnp.ndarray | float = 0.005  # target-critic Polyak rate
+    teacher: TeacherParams = dataclasses.field(default_factory=TeacherParams)
+
+    def as_arrays(self) -> "Hyperparams":
+        """Every leaf as a float32 array (so traced sweeps and defaults compile alike)."""
+        import jax
+
+        return jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float32), self)
+
+
+def method_hyperparams(method: str, hparams: Hyperparams) -> Hyperparams:
+    """MCE-IRL is PAIL with ``beta = inf`` (uniform rho), no queries and no augmentation."""
+    if method == "mce_irl":
+        return hparams.replace(beta=math.inf)
+    return hparams
+
+
+def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
+    """GridWorld (Appendix D.1): 1e5 env steps, 500 queries, state-only discriminator.
+
+    Our choices, where the paper is silent: 10 envs per seed, 1 discriminator and 1 SAC update
+    per iteration (1e4 of each), augmentation every 1e4 env steps (9 rounds inside training),
+    100 initial queries + 9 x 40 + ... so that 500 queries are asked in all, smaller networks than
+    the MuJoCo tables (4-d observations), beta = 10 on GridWorld returns.
+    """
+    cfg = TrainConfig(
+        task="gridworld",
+        method=method,
+        total_env_steps=100_000,
+        n_envs=10,
+        iterations_per_chunk=500,
+        warmup_env_steps=2_000,
+        actor_hidden=(64, 64),
+        critic_hidden=(64, 64),
+        sac_batch=256,
+        disc_hidden=(64, 64),
+        disc_batch=256,
+        disc_state_only=True,
+        reward_bound=1.0,
+        reward_hidden=(64, 64),
+        bt_batch=64,
+        bt_max_epochs=50,
+        segment_length=100,
+        queries_initial=140,
+        queries_per_round=40,
+        aug_every_env_steps=10_000,
+        aug_m=3,
+        aug_recent=50,
+        n_demos=600,
+        n_eval_envs=200,
+    )
+    hp = method_hyperparams(method, Hyperparams(beta=10.0, alpha=0.05, lr_disc=3e-4))
+    return cfg, hp

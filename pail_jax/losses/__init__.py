@@ -1,0 +1,37 @@
+"""Pure, jittable loss functions used by PAIL and its baselines.
+
+Each loss takes arrays (not modules), keeps options keyword-only, and documents shapes and the
+paper equation it implements. Callers reduce per-element values where a loss returns them.
+"""
+
+from pail_jax.losses.adversarial import (
+    gail_discriminator_loss,
+    gradient_penalty,
+    l2_penalty,
+    mce_irl_discriminator_loss,
+)
+from pail_jax.losses.bc import bc_loss, tanh_gaussian_log_prob
+from pail_jax.losses.preference import (
+    bt_loss,
+    bt_probability,
+    ensemble_disagreement,
+    segment_return,
+)
+from pail_jax.losses.sac import sac_actor_loss, sac_alpha_loss, sac_critic_loss, sac_target
+
+__all__ = [
+    "bc_loss",
+    "bt_loss",
+    "bt_probability",
+    "ensemble_disagreement",
+    "gail_discriminator_loss",
+    "gradient_penalty",
+    "l2_penalty",
+    "mce_irl_discriminator_loss",
+    "sac_actor_loss",
+    "sac_alpha_loss",
+    "sac_critic_loss",
+    "sac_target",
+    "segment_return",
+    "tanh_gaussian_log_prob",
+]

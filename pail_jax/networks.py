@@ -1,0 +1,155 @@
+"""Network factories: each ``make_*`` returns an ``(init, apply)`` pair of pure functions.
+
+Shapes: ``obs [..., O]``, ``action [..., A]``. The reward ensemble stacks its members on a
+leading axis and vmaps ``apply`` over it, so one call scores a batch under every member.
+"""
+
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+Params = Any
+
+LOG_STD_MIN = -5.0
+LOG_STD_MAX = 2.0
+
+
+class Network(NamedTuple):
+    """A pure network: ``init(key) -> params`` and ``apply(params, *inputs) -> outputs``."""
+
+    init: Callable[..., Params]
+    apply: Callable[..., Any]
+
+
+class EnsembleNetwork(NamedTuple):
+    """A stacked ensemble: ``apply`` scores one input under every member; ``apply_each`` scores
+    member ``i``'s own input ``[N, ...]`` under member ``i``."""
+
+    init: Callable[..., Params]
+    apply: Callable[..., Any]
+    apply_each: Callable[..., Any]
+
+
+class MLP(nn.Module):
+    """Dense layers with an activation between them; no activation on the output."""
+
+    hidden: Sequence[int]
+    out: int
+    activation: Callable[[jax.Array], jax.Array] = nn.relu
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        for h in self.hidden:
+            x = self.activation(nn.Dense(h)(x))
+        return nn.Dense(self.out)(x)
+
+
+def make_actor(obs_size: int, action_size: int, hidden: Sequence[int]) -> Network:
+    """Tanh-Gaussian policy head: ``apply(params, obs [..., O]) -> (mean, log_std)`` each ``[..., A]``.
+
+    ``log_std`` is squashed into ``[LOG_STD_MIN, LOG_STD_MAX]`` with a tanh, as in SAC codebases.
+    """
+    mlp = MLP(tuple(hidden), 2 * action_size)
+
+    def init(key: jax.Array) -> Params:
+        return mlp.init(key, jnp.zeros((1, obs_size)))
+
+    def apply(params: Params, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        mean, raw = jnp.split(mlp.apply(params, obs), 2, axis=-1)
+        log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (jnp.tanh(raw) + 1.0)
+        return mean, log_std
+
+    return Network(init, apply)
+
+
+def sample_tanh_gaussian(
+    key: jax.Array, mean: jax.Array, log_std: jax.Array
+) -> tuple[jax.Array, jax.Array]:
+    """Reparameterised ``a = tanh(mean + std * eps)`` and its log-probability ``[...]``."""
+    u = mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape)
+    log_prob = jnp.sum(
+        -0.5 * jnp.square((u - mean) * jnp.exp(-log_std)) - log_std - 0.5 * jnp.log(2 * jnp.pi),
+        axis=-1,
+    )
+    # log(1 - tanh(u)^2) written stably: 2 (log 2 - u - softplus(-2u)).
+    log_prob -= jnp.sum(2.0 * (jnp.log(2.0) - u - jax.nn.softplus(-2.0 * u)), axis=-1)
+    return jnp.tanh(u), log_prob
+
+
+def make_critic(obs_size: int, action_size: int, hidden: Sequence[int]) -> Network:
+    """Twin Q-network: ``apply(params, obs [B, O], action [B, A]) -> (q1, q2)`` each ``[B]``."""
+
+    class Twin(nn.Module):
+        @nn.compact
+        def __call__(self, obs, action):
+            x = jnp.concatenate([obs, action], axis=-1)
+            q1 = MLP(tuple(hidden), 1)(x)[..., 0]
+            q2 = MLP(tuple(hidden), 1)(x)[..., 0]
+            return q1, q2
+
+    twin = Twin()
+
+    def init(key: jax.Array) -> Params:
+        return twin.init(key, jnp.zeros((1, obs_size)), jnp.zeros((1, action_size)))
+
+    return Network(init, twin.apply)
+
+
+def make_discriminator(
+    obs_size: int,
+    action_size: int,
+    hidden: Sequence[int],
+    *,
+    state_only: bool = False,
+    reward_bound: float = 1.0,
+) -> Network:
+    """Discriminator reward ``r_xi(s, a)`` (or ``r_xi(s)`` when ``state_only``), Eq. 7.
+
+    ``apply(params, obs [..., O], action [..., A]) -> [...]``. The output is
+    ``reward_bound * tanh(f(x))``: the bounded part of the regulariser psi, which keeps the linear
+    maximum-causal-entropy objective from diverging.
+    """
+    mlp = MLP(tuple(hidden), 1)
+    in_size = obs_size if state_only else obs_size + action_size
+
+    def init(key: jax.Array) -> Params:
+        return mlp.init(key, jnp.zeros((1, in_size)))
+
+    def apply(params: Params, obs: jax.Array, action: jax.Array) -> jax.Array:
+        x = obs if state_only else jnp.concatenate([obs, action], axis=-1)
+        return reward_bound * jnp.tanh(mlp.apply(params, x)[..., 0])
+
+    return Network(init, apply)
+
+
+def make_reward_ensemble(
+    obs_size: int, action_size: int, hidden: Sequence[int], *, n_members: int
+) -> EnsembleNetwork:
+    """Bradley-Terry preference reward ensemble ``{r^p_phi_i}`` (Table 7: tanh, 3 members).
+
+    ``init(key)`` returns params stacked on a leading ``[N]`` axis.
+    ``apply(params, obs [..., O], action [..., A]) -> [N, ...]``: every member's reward.
+    ``apply_each(params, obs [N, ..., O], action [N, ..., A]) -> [N, ...]``.
+    The preference reward of the paper is the mean over members.
+    """
+    mlp = MLP(tuple(hidden), 1, activation=nn.tanh)
+
+    def init_one(key: jax.Array) -> Params:
+        return mlp.init(key, jnp.zeros((1, obs_size + action_size)))
+
+    def init(key: jax.Array) -> Params:
+        return jax.vmap(init_one)(jax.random.split(key, n_members))
+
+    def apply_one(params: Params, obs: jax.Array, action: jax.Array) -> jax.Array:
+        return mlp.apply(params, jnp.concatenate([obs, action], axis=-1))[..., 0]
+
+    def apply(params: Params, obs: jax.Array, action: jax.Array) -> jax.Array:
+        return jax.vmap(apply_one, in_axes=(0, None, None))(params, obs, action)
+
+    def apply_each(params: Params, obs: jax.Array, action: jax.Array) -> jax.Array:
+        return jax.vmap(apply_one)(params, obs, action)
+
+    return EnsembleNetwork(init, apply, apply_each)

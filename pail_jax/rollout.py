@@ -1,0 +1,48 @@
+"""Whole-episode rollouts of a policy on ``n`` envs (evaluation and demonstration making)."""
+
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+
+from envs.base import Env, VecEnv
+from pail_jax.buffers.trajectory import TrajectoryBatch
+
+
+def rollout(
+    env: Env,
+    action_fn: Callable[[jax.Array, jax.Array], jax.Array],
+    key: jax.Array,
+    n: int,
+) -> tuple[TrajectoryBatch, dict[str, jax.Array]]:
+    """Run ``n`` episodes to termination or the time limit, without auto-reset.
+
+    ``action_fn(obs [n, O], key) -> action [n, A]``. Returns padded trajectories
+    ``[n, L, ...]`` (steps after the episode ended are zeros, ``length`` says where) and the
+    per-step task metrics ``[n, L]`` (masked the same way).
+    """
+    k_reset, k_act = jax.random.split(key)
+    env0 = VecEnv(env, n).reset(k_reset).env
+
+    def step(carry, k):
+        s, alive = carry
+        action = action_fn(s.obs, k)
+        nxt = jax.vmap(env.step)(s, action)
+        done = (nxt.terminated + nxt.truncated) > 0
+        mask = alive.astype(jnp.float32)
+        return (nxt, alive & ~done), (s.obs, action, nxt.reward * mask, nxt.metrics, mask)
+
+    keys = jax.random.split(k_act, env.episode_length)
+    _, (obs, action, reward, metrics, mask) = jax.lax.scan(
+        step, (env0, jnp.ones((n,), bool)), keys
+    )
+    swap = lambda x: jnp.swapaxes(x, 0, 1)
+    mask = swap(mask)
+    trajs = TrajectoryBatch(
+        obs=swap(obs) * mask[..., None],
+        action=swap(action) * mask[..., None],
+        oracle_reward=swap(reward),
+        length=jnp.sum(mask, axis=1).astype(jnp.int32),
+    )
+    metrics = jax.tree_util.tree_map(lambda x: swap(x) * mask, metrics)
+    return trajs, metrics
