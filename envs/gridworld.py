@@ -35,7 +35,7 @@ class GridWorldConfig:
     max_step: float = 0.05  # Delta_max, per axis
     episode_length: int = 100  # every episode is exactly this long (segments of 100 fit)
     start_radius: float = 0.2  # the agent starts uniformly in this disc around the origin
-    arrive_radius: float = 0.1
+    arrive_radius: float = 0.15
 
     @property
     def d_max(self) -> float:

@@ -290,7 +290,7 @@ def make_train(
         hp = state.hparams
         disc_params, disc_opt = state.disc_params, state.disc_opt
         for _ in range(cfg.n_disc_updates if use_disc else 0):
-            key, k_agent, k_demo = jax.random.split(key, 3)
+            key, k_agent, k_demo, k_gp = jax.random.split(key, 4)
             agent = replay_buf.sample(state.replay, k_agent, cfg.disc_batch)
             d_obs, d_act = demo_store.sample_steps(
                 state.demos, k_demo, state.demo_weights, cfg.disc_batch
@@ -303,7 +303,9 @@ def make_train(
                 agent.action,
                 d_obs,
                 d_act,
+                k_gp,
                 weight_decay=hp.disc_weight_decay,
+                grad_penalty=hp.disc_grad_penalty,
             )
             metrics.update(m)
         sac = state.sac

@@ -140,10 +140,14 @@ def disc_update(
     agent_action: jax.Array,
     demo_obs: jax.Array,
     demo_action: jax.Array,
+    key: jax.Array,
     *,
     weight_decay: jax.Array,
+    grad_penalty: jax.Array,
 ):
-    """One step of the discriminator objective of Eq. 7 (``losses.mce_irl_discriminator_loss``)."""
+    """One step of the discriminator objective of Eq. 7 (``losses.mce_irl_discriminator_loss``),
+    plus ``grad_penalty`` times the gradient penalty on agent/demo interpolates (DAC)."""
+    obs_size = agent_obs.shape[-1]
 
     def loss_fn(p):
         r_agent = disc_fn(p, agent_obs, agent_action)
@@ -151,12 +155,20 @@ def disc_update(
         loss = losses.mce_irl_discriminator_loss(
             r_agent, r_demo, params=p, weight_decay=weight_decay
         )
-        return loss, (jnp.mean(r_agent), jnp.mean(r_demo))
+        point = lambda x: disc_fn(p, x[None, :obs_size], x[None, obs_size:])[0]
+        gp = losses.gradient_penalty(
+            point,
+            jnp.concatenate([agent_obs, agent_action], -1),
+            jnp.concatenate([demo_obs, demo_action], -1),
+            key,
+        )
+        return loss + grad_penalty * gp, (loss, gp, jnp.mean(r_agent), jnp.mean(r_demo))
 
-    (loss, (ra, rd)), grads = jax.value_and_grad(loss_fn, has_aux=True)(params)
+    (_, (loss, gp, ra, rd)), grads = jax.value_and_grad(loss_fn, has_aux=True)(params)
     params, opt_state = apply_grads(params, opt_state, grads)
     return params, opt_state, {
         "train/disc_loss": loss,
+        "train/disc_grad_penalty": gp,
         "train/disc_agent_reward": ra,
         "train/disc_demo_reward": rd,
     }

@@ -29,15 +29,15 @@ def mce_irl_discriminator_loss(
     Args:
       agent_reward: ``[B]`` rewards of replay-buffer samples.
       demo_reward: ``[B_e]`` rewards of demonstration samples drawn by rho (Eq. 6).
-      params: reward-network parameters, needed when ``weight_decay > 0``.
+      params: reward-network parameters, needed for a (possibly traced) ``weight_decay``.
     Returns: scalar loss.
     """
     loss = jnp.mean(agent_reward) - jnp.mean(demo_reward)
-    if weight_decay:
-        if params is None:
-            raise ValueError("weight_decay > 0 needs the reward network's params")
-        loss = loss + weight_decay * l2_penalty(params)
-    return loss
+    if params is None:
+        if not isinstance(weight_decay, int | float) or weight_decay != 0:
+            raise ValueError("a weight_decay needs the reward network's params")
+        return loss
+    return loss + weight_decay * l2_penalty(params)
 
 
 def gail_discriminator_loss(agent_logits: jax.Array, demo_logits: jax.Array) -> jax.Array:

@@ -1,0 +1,44 @@
+# pail-jax: every target creates .venv and installs the project (pip install -e .[dev]) if needed.
+PY      ?= python3
+VENV    := .venv
+PYTHON  := $(VENV)/bin/python
+STAMP   := $(VENV)/.installed
+TASK    ?= gridworld
+DATASET ?= M
+SEEDS   ?= 5
+METHOD  ?= pail,mce_irl
+STEPS   ?=
+
+.PHONY: setup experiment demos test lint format bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(PYTHON) || $(PY) -m venv $(VENV)
+	$(PYTHON) -m pip install -q --upgrade pip
+	$(PYTHON) -m pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+experiment: $(STAMP)
+	$(PYTHON) -m experiments.run --task $(TASK) --dataset $(DATASET) --seeds $(SEEDS) \
+		--methods $(METHOD) $(if $(STEPS),--steps $(STEPS))
+
+demos: $(STAMP)
+	$(PYTHON) -m experiments.make_demos --task $(TASK)
+
+test: $(STAMP)
+	$(PYTHON) -m pytest tests
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: $(STAMP)
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
+
+bench: $(STAMP)
+	$(PYTHON) -m experiments.bench --task $(TASK)
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -1,0 +1,74 @@
+"""Loading and checking shipped demonstration datasets (``experiments/data/<task>_<L|M|H>.npz``)."""
+
+import pathlib
+
+import numpy as np
+
+from pail_jax.buffers.trajectory import TrajectoryBatch
+
+DATA_DIR = pathlib.Path(__file__).parent / "data"
+FIELDS = {"obs": 3, "action": 3, "oracle_reward": 2, "length": 1}
+
+
+class DemoFileError(ValueError):
+    """A demonstration file that cannot be used as it is."""
+
+
+def dataset_path(task: str, dataset: str) -> pathlib.Path:
+    return DATA_DIR / f"{task}_{dataset}.npz"
+
+
+def load_demos(
+    path: str | pathlib.Path,
+    *,
+    obs_size: int,
+    action_size: int,
+    max_len: int,
+    n: int | None = None,
+) -> TrajectoryBatch:
+    """Read a ``.npz`` dataset and check it against the env before anything compiles.
+
+    Expected arrays: ``obs [N, max_len, obs_size]`` and ``action [N, max_len, action_size]``
+    (float), ``oracle_reward [N, max_len]`` (float), ``length [N]`` (int, 1..max_len), all
+    finite. ``n`` takes the first ``n`` trajectories. Any mismatch raises ``DemoFileError`` with
+    one sentence naming the file and what was expected.
+    """
+    path = pathlib.Path(path)
+    if not path.exists():
+        raise DemoFileError(f"demonstration file {path} does not exist")
+    with np.load(path) as f:
+        missing = [k for k in FIELDS if k not in f]
+        if missing:
+            raise DemoFileError(f"{path} lacks the field(s) {', '.join(missing)}")
+        data = {k: f[k] for k in FIELDS}
+    for k, ndim in FIELDS.items():
+        if data[k].ndim != ndim:
+            raise DemoFileError(f"{path}: {k} must have {ndim} dimensions, got {data[k].shape}")
+    for k in ("obs", "action", "oracle_reward"):
+        if not np.issubdtype(data[k].dtype, np.floating):
+            raise DemoFileError(f"{path}: {k} must be floating point, got {data[k].dtype}")
+        if not np.all(np.isfinite(data[k])):
+            raise DemoFileError(f"{path}: {k} holds NaN or inf values")
+    if not np.issubdtype(data["length"].dtype, np.integer):
+        raise DemoFileError(f"{path}: length must be integer, got {data['length'].dtype}")
+    N = data["length"].shape[0]
+    expect = {
+        "obs": (N, max_len, obs_size),
+        "action": (N, max_len, action_size),
+        "oracle_reward": (N, max_len),
+    }
+    for k, shape in expect.items():
+        if data[k].shape != shape:
+            raise DemoFileError(f"{path}: {k} must have shape {shape} for this env, got {data[k].shape}")
+    if np.any(data["length"] < 1) or np.any(data["length"] > max_len):
+        raise DemoFileError(f"{path}: every length must be in [1, {max_len}]")
+    if n is not None:
+        if n > N:
+            raise DemoFileError(f"{path} holds {N} trajectories, fewer than the {n} asked for")
+        data = {k: v[:n] for k, v in data.items()}
+    return TrajectoryBatch(
+        obs=data["obs"].astype(np.float32),
+        action=data["action"].astype(np.float32),
+        oracle_reward=data["oracle_reward"].astype(np.float32),
+        length=data["length"].astype(np.int32),
+    )

@@ -1,0 +1,32 @@
+"""Host-side metric writers: JSONL (one line per chunk and seed) and CSV summaries."""
+
+import json
+import pathlib
+from typing import Any
+
+import numpy as np
+
+
+class JsonlWriter:
+    """Appends ``{"chunk": c, "seed": s, "method": m, name: value, ...}`` lines to a file."""
+
+    def __init__(self, path: str | pathlib.Path, *, append: bool = False):
+        self.path = pathlib.Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if not append:
+            self.path.write_text("")
+
+    def write_chunk(
+        self, chunk: int, metrics: dict[str, np.ndarray], seeds: list[int], **extra: Any
+    ) -> None:
+        with self.path.open("a") as f:
+            for i, seed in enumerate(seeds):
+                row = {"chunk": chunk, "seed": seed, **extra}
+                row.update({k: np.asarray(v)[i].item() for k, v in metrics.items()})
+                f.write(json.dumps(row) + "\n")
+
+
+def mean_std(values: np.ndarray) -> tuple[float, float]:
+    """Mean and population std over seeds (as the paper's ``mean +/- std``)."""
+    v = np.asarray(values, dtype=np.float64)
+    return float(v.mean()), float(v.std())

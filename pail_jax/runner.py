@@ -1,0 +1,93 @@
+"""The thin host loop: seeds vmapped in one compiled program, one call per chunk.
+
+``run_seeds`` compiles ``vmap(init)`` and ``vmap(chunk)`` once (the state is donated), then
+calls the chunk function ``n_chunks`` times. Between chunks it fetches the chunk's metrics to
+the host, updates a progress bar (env steps/s and ETA) and hands them to ``on_chunk``.
+"""
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from tqdm import tqdm
+
+from pail_jax.config import Hyperparams
+from pail_jax.train import Trainer, TrainState
+
+
+def seed_keys(seeds: list[int]) -> jax.Array:
+    """One independent PRNG key per seed, ``[S, 2]``."""
+    return jnp.stack([jax.random.PRNGKey(s) for s in seeds])
+
+
+def compile_fns(trainer: Trainer):
+    """``(init, chunk)`` jitted over a leading seed axis; ``chunk`` donates the state."""
+    init = jax.jit(jax.vmap(trainer.init, in_axes=(0, None)))
+    chunk = jax.jit(jax.vmap(trainer.chunk, in_axes=(0, None)), donate_argnums=0)
+    return init, chunk
+
+
+def run_seeds(
+    trainer: Trainer,
+    seeds: list[int],
+    hparams: Hyperparams | None = None,
+    *,
+    on_chunk: Callable[[int, TrainState, dict[str, np.ndarray]], None] | None = None,
+    progress: bool = True,
+    desc: str = "",
+    state: TrainState | None = None,
+    start_chunk: int = 0,
+) -> tuple[TrainState, list[dict[str, np.ndarray]], dict[str, float]]:
+    """Train ``len(seeds)`` seeds together; returns ``(state, metrics per chunk, timing)``.
+
+    Each metrics entry maps a name to a ``[S]`` array. ``timing`` holds ``compile_s`` (first
+    init + chunk, compile included) and ``steady_env_steps_per_s`` (total over seeds, chunks
+    after the first).
+    """
+    cfg = trainer.config
+    hp = trainer.default_hparams if hparams is None else hparams.as_arrays()
+    init, chunk = compile_fns(trainer)
+    t0 = time.perf_counter()
+    if state is None:
+        state = init(seed_keys(seeds), hp)
+    history: list[dict[str, np.ndarray]] = []
+    steps_per_chunk = cfg.iterations_per_chunk * cfg.n_envs * len(seeds)
+    bar = tqdm(
+        total=cfg.n_chunks * steps_per_chunk,
+        initial=start_chunk * steps_per_chunk,
+        unit="step",
+        unit_scale=True,
+        desc=desc or f"{cfg.task}/{cfg.method}",
+        disable=not progress,
+    )
+    compile_s, steady_t0 = 0.0, None
+    for c in range(start_chunk, cfg.n_chunks):
+        state, metrics = chunk(state, jnp.int32(c))
+        host = {k: np.asarray(v) for k, v in jax.device_get(metrics).items()}
+        now = time.perf_counter()
+        if steady_t0 is None:
+            compile_s, steady_t0 = now - t0, now
+        history.append(host)
+        bar.update(steps_per_chunk)
+        bar.set_postfix(
+            {k.split("/")[-1]: f"{np.mean(host[k]):.3f}" for k in host if k.startswith("eval/")}
+        )
+        if on_chunk is not None:
+            on_chunk(c, state, host)
+    bar.close()
+    n_steady = cfg.n_chunks - start_chunk - 1
+    steady = (time.perf_counter() - steady_t0) if steady_t0 is not None else 0.0
+    timing = {
+        "compile_s": compile_s,
+        "steady_env_steps_per_s": (n_steady * steps_per_chunk / steady) if n_steady > 0 else 0.0,
+        "wall_s": time.perf_counter() - t0,
+    }
+    return state, history, timing
+
+
+def take_seed(tree: Any, i: int) -> Any:
+    """Seed ``i`` of a vmapped pytree."""
+    return jax.tree_util.tree_map(lambda x: x[i], tree)

@@ -1,0 +1,93 @@
+"""Shared fixtures: one tiny GridWorld run configuration whose compiled functions every
+train-step test reuses (CPU compiles are slow on the 2-core CI machine)."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import pytest
+
+from envs.gridworld import GridWorld, GridWorldConfig
+from pail_jax.config import Hyperparams, TrainConfig
+from pail_jax.rollout import rollout
+
+TINY_ENV = GridWorldConfig(episode_length=20)
+
+
+def tiny_config(**overrides) -> TrainConfig:
+    """60 iterations of 4 envs, 3 chunks, 2 augmentation rounds inside training."""
+    cfg = TrainConfig(
+        task="gridworld",
+        method="pail",
+        total_env_steps=240,
+        n_envs=4,
+        iterations_per_chunk=20,
+        warmup_env_steps=40,
+        n_policy_updates=2,
+        actor_hidden=(16, 16),
+        critic_hidden=(16, 16),
+        sac_batch=32,
+        disc_hidden=(16, 16),
+        disc_batch=32,
+        replay_capacity=200,
+        reward_hidden=(16, 16),
+        bt_batch=8,
+        bt_max_epochs=3,
+        segment_length=10,
+        queries_initial=6,
+        queries_per_round=4,
+        query_candidates=3,
+        aug_every_env_steps=80,
+        aug_m=2,
+        aug_recent=6,
+        n_demos=8,
+        n_eval_envs=8,
+    )
+    return dataclasses.replace(cfg, **overrides)
+
+
+@pytest.fixture(scope="session")
+def tiny_env() -> GridWorld:
+    return GridWorld(TINY_ENV)
+
+
+@pytest.fixture(scope="session")
+def tiny_demos(tiny_env):
+    """8 random-policy episodes of the tiny GridWorld as a padded demonstration batch."""
+    act = lambda obs, k: jax.random.uniform(k, (obs.shape[0], 2), minval=-1, maxval=1)
+    trajs, _ = rollout(tiny_env, act, jax.random.PRNGKey(123), 8)
+    return trajs
+
+
+@pytest.fixture(scope="session")
+def tiny_hparams() -> Hyperparams:
+    return Hyperparams(beta=1.0, alpha=0.05, lr_reward=1e-3)
+
+
+@pytest.fixture(scope="session")
+def tiny_trainer(tiny_env, tiny_demos, tiny_hparams):
+    from pail_jax.train import make_train
+
+    return make_train(tiny_config(), tiny_env, tiny_demos, tiny_hparams)
+
+
+@pytest.fixture(scope="session")
+def tiny_vmapped(tiny_trainer):
+    """Compiled ``(init, chunk)`` over a seed axis, shared by every test that needs them."""
+    from pail_jax.runner import compile_fns
+
+    return compile_fns(tiny_trainer)
+
+
+@pytest.fixture(scope="session")
+def tiny_two_seed_run(tiny_trainer, tiny_vmapped):
+    """Host-loop run of seeds [0, 1]: ``(final state, stacked metrics [n_chunks, 2])``."""
+    init, chunk = tiny_vmapped
+    state = init(jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)]),
+                 tiny_trainer.default_hparams)
+    history = []
+    for c in range(tiny_trainer.config.n_chunks):
+        state, m = chunk(state, jnp.int32(c))
+        history.append(m)
+    stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *history)
+    return state, stacked

@@ -1,0 +1,72 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from pail_jax.buffers import TrajectoryBatch, make_trajectory_store
+from pail_jax.losses.preference import ensemble_disagreement, segment_return
+from pail_jax.queries import disagreement_scores, sample_segments, select_queries
+
+
+def _store(lengths, L=12, O=2, A=1):
+    n = len(lengths)
+    store = make_trajectory_store(n, L, O, A)
+    rng = np.random.default_rng(0)
+    batch = TrajectoryBatch(
+        obs=jnp.asarray(rng.normal(size=(n, L, O)), jnp.float32),
+        action=jnp.asarray(rng.normal(size=(n, L, A)), jnp.float32),
+        oracle_reward=jnp.ones((n, L)),
+        length=jnp.asarray(lengths, jnp.int32),
+    )
+    return store.add(store.init(), batch, jnp.ones(n, bool))
+
+
+def ensemble_fn(params, obs, action):
+    """Three linear 'members' with different weights: rewards [3, ...]."""
+    return jnp.einsum("m,...->m...", params, obs[..., 0] + action[..., 0])
+
+
+def test_short_trajectories_are_masked_not_padded():
+    state = _store([4, 4, 4])
+    obs, act, oracle, mask = sample_segments(state, jax.random.PRNGKey(0), 16, 6)
+    assert obs.shape == (16, 6, 2) and mask.shape == (16, 6)
+    np.testing.assert_array_equal(mask.sum(1), 4.0)
+    np.testing.assert_array_equal(oracle * (1 - mask), 0.0)  # no invented reward
+
+
+def test_segments_stay_inside_long_trajectories():
+    state = _store([12, 9])
+    _, _, _, mask = sample_segments(state, jax.random.PRNGKey(1), 64, 5)
+    np.testing.assert_array_equal(mask, 1.0)
+
+
+def test_disagreement_picks_highest_std():
+    state = _store([12] * 5)
+    params = jnp.array([1.0, -1.0, 0.5])
+    key = jax.random.PRNGKey(3)
+    pairs, r0, r1 = select_queries(
+        state, key, n=4, segment_length=5, sampler="disagreement",
+        ensemble_fn=ensemble_fn, params=params, n_candidates=20,
+    )
+    # Recompute the candidates the sampler drew and their scores by hand.
+    cand, _, _ = select_queries(state, key, n=20, segment_length=5, sampler="uniform")
+    ret0 = segment_return(ensemble_fn(params, cand.obs0, cand.action0), cand.mask0)
+    ret1 = segment_return(ensemble_fn(params, cand.obs1, cand.action1), cand.mask1)
+    std = np.asarray(ensemble_disagreement(ret0, ret1))
+    picked = np.asarray(disagreement_scores(ensemble_fn, params, pairs))
+    np.testing.assert_allclose(np.sort(picked), np.sort(std)[-4:], rtol=1e-6)
+    assert r0.shape == (4, 5) and r1.shape == (4, 5)
+
+
+def test_entropy_sampler_runs_and_unknown_sampler_raises():
+    state = _store([12] * 3)
+    pairs, _, _ = select_queries(
+        state, jax.random.PRNGKey(0), n=2, segment_length=5, sampler="entropy",
+        ensemble_fn=ensemble_fn, params=jnp.ones(3), n_candidates=6,
+    )
+    assert pairs.obs0.shape == (2, 5, 2)
+    try:
+        select_queries(state, jax.random.PRNGKey(0), n=2, segment_length=5, sampler="bogus")
+    except ValueError as e:
+        assert "uniform" in str(e)
+    else:
+        raise AssertionError("unknown sampler accepted")

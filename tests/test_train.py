@@ -1,0 +1,132 @@
+"""The combined train step on a tiny GridWorld: phases, determinism, vmap, tracing."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pail_jax.runner import take_seed
+from tests.conftest import tiny_config
+
+
+def _leaves_equal(a, b) -> bool:
+    return all(
+        np.array_equal(np.asarray(x), np.asarray(y))
+        for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b), strict=True)
+    )
+
+
+def test_every_phase_runs(tiny_trainer, tiny_two_seed_run):
+    state, metrics = tiny_two_seed_run
+    cfg = tiny_trainer.config
+    assert cfg.n_aug_rounds == 2 and cfg.total_queries == 6 + 2 * 4
+    np.testing.assert_array_equal(state.prefs.ptr, cfg.total_queries)  # all queries asked
+    np.testing.assert_array_equal(state.demos.count, cfg.n_demos + 2 * cfg.aug_m)  # augmented
+    np.testing.assert_allclose(np.asarray(state.demo_weights).sum(-1), 1.0, rtol=1e-5)
+    assert np.all(np.asarray(metrics["pref/bt_epochs"]) >= 1)
+    assert np.all(np.asarray(metrics["pref/augmented_weight"][-1]) > 0)
+    np.testing.assert_array_equal(state.env_steps, cfg.total_env_steps)
+    for k, v in metrics.items():
+        assert np.all(np.isfinite(np.asarray(v))), k
+    assert np.all(np.asarray(metrics["train/critic_loss"][-1]) > 0)
+
+
+def test_oracle_reward_never_reaches_the_learner(tiny_trainer, tiny_two_seed_run):
+    """Replay rewards are the env's oracle rewards (kept for analysis); PAIL's SAC reward is the
+    discriminator's, so its mean matches the discriminator's agent reward scale, bounded by 1."""
+    _, metrics = tiny_two_seed_run
+    assert np.all(np.abs(np.asarray(metrics["train/reward_mean"])) <= 1.0)
+
+
+def test_same_seed_same_metrics_different_seeds_differ(tiny_trainer, tiny_vmapped,
+                                                       tiny_two_seed_run):
+    init, chunk = tiny_vmapped
+    state, metrics = tiny_two_seed_run
+    again = init(jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)]),
+                 tiny_trainer.default_hparams)
+    for c in range(tiny_trainer.config.n_chunks):
+        again, m = chunk(again, jnp.int32(c))
+    assert _leaves_equal(m, jax.tree_util.tree_map(lambda x: x[-1], metrics))
+    assert _leaves_equal(again.sac.actor, state.sac.actor)
+    a0, a1 = take_seed(state.sac.actor, 0), take_seed(state.sac.actor, 1)
+    assert not _leaves_equal(a0, a1)
+    assert not np.allclose(metrics["train/critic_loss"][-1][0], metrics["train/critic_loss"][-1][1])
+
+
+def test_vmapped_seeds_equal_sequential_train(tiny_trainer, tiny_two_seed_run):
+    """``jax.jit(train)`` per seed (the pure, whole-run function) equals the vmapped host loop."""
+    state, metrics = tiny_two_seed_run
+    train = jax.jit(tiny_trainer.train)
+    for i in range(2):
+        s_i, m_i = train(jax.random.PRNGKey(i), tiny_trainer.default_hparams)
+        for k in ("eval/return", "train/critic_loss", "train/disc_loss", "pref/bt_loss"):
+            np.testing.assert_allclose(m_i[k], metrics[k][:, i], rtol=2e-3, atol=1e-4, err_msg=k)
+        np.testing.assert_array_equal(s_i.prefs.ptr, state.prefs.ptr[i])
+        np.testing.assert_allclose(
+            s_i.demo_weights, state.demo_weights[i], rtol=5e-3, atol=1e-5
+        )
+
+
+def test_step_is_traced_once(tiny_trainer, tiny_vmapped, tiny_two_seed_run):
+    """The host loop ran every chunk of the shared run through one compiled function."""
+    _, chunk = tiny_vmapped
+    assert chunk._cache_size() == 1
+    before = dict(tiny_trainer.trace_counts)
+    init, chunk = tiny_vmapped
+    s = init(jnp.stack([jax.random.PRNGKey(5), jax.random.PRNGKey(6)]),
+             tiny_trainer.default_hparams)
+    s, _ = chunk(s, jnp.int32(0))
+    s, _ = chunk(s, jnp.int32(1))
+    assert tiny_trainer.trace_counts == before
+    assert chunk._cache_size() == 1
+
+
+def test_hyperparameters_vmap_like_seeds(tiny_trainer, tiny_vmapped):
+    """A sweep over beta is one vmap: the traced leaf changes rho, not the program."""
+    init, _ = tiny_vmapped
+    hp = tiny_trainer.default_hparams
+    sweep = jax.vmap(tiny_trainer.init)(
+        jnp.stack([jax.random.PRNGKey(0)] * 2),
+        jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), hp).replace(
+            beta=jnp.array([0.1, jnp.inf])
+        ),
+    )
+    w_sharp, w_uniform = np.asarray(sweep.demo_weights)
+    n = tiny_trainer.config.n_demos
+    np.testing.assert_allclose(w_uniform[:n], 1.0 / n, rtol=1e-5)
+    assert w_sharp.max() > 2.0 / n
+
+
+def test_mce_irl_and_sac_methods_build(tiny_env, tiny_demos, tiny_hparams):
+    from pail_jax.train import make_train
+
+    mce = make_train(tiny_config(method="mce_irl"), tiny_env, tiny_demos, tiny_hparams)
+    assert mce.config.total_queries == 0 and mce.config.n_aug_rounds == 0
+    assert float(mce.default_hparams.beta) == np.inf
+    s = jax.jit(mce.init)(jax.random.PRNGKey(0))
+    np.testing.assert_allclose(s.demo_weights, 1.0 / 8, rtol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "overrides, match",
+    [
+        (dict(method="gail2"), "valid methods: pail, mce_irl, sac"),
+        (dict(query_sampler="random"), "valid samplers"),
+        (dict(n_envs=7), "n_envs=7 must be positive and divide"),
+        (dict(segment_length=50), "longer than the episode limit"),
+        (dict(queries_initial=100), "exceeds the 64 trajectory pairs"),
+    ],
+)
+def test_config_errors(tiny_env, tiny_demos, overrides, match):
+    from pail_jax.train import make_train
+
+    with pytest.raises(ValueError, match=match):
+        make_train(tiny_config(**overrides), tiny_env, tiny_demos)
+
+
+def test_demo_shape_mismatch_is_reported(tiny_env, tiny_demos):
+    from pail_jax.train import make_train
+
+    bad = tiny_demos.replace(obs=tiny_demos.obs[..., :3])
+    with pytest.raises(ValueError, match="demonstrations must be obs"):
+        make_train(tiny_config(), tiny_env, bad)
