@@ -1,8 +1,9 @@
 """GridWorld of PAIL Appendix D.1, in pure JAX.
 
 The agent moves in the square ``[-W/2, W/2] x [-H/2, H/2]`` towards a target drawn uniformly
-from the whole square each episode, so about half of the targets lie outside the circular
-boundary of radius ``r``. Leaving the circle costs ``-P * D_max`` per step; inside, the reward is
+(by area) from the disc of radius ``target_radius`` each episode, so a share
+``1 - (r / target_radius)^2`` (36 % here) of the targets lie outside the circular boundary of
+radius ``r``, at most ``target_radius - r`` beyond it. Leaving the circle costs ``-P * D_max`` per step; inside, the reward is
 ``D_max * B - ||p' - target||``. The best behaviour for an outside target is to wait on the
 boundary's nearest point.
 
@@ -35,12 +36,21 @@ class GridWorldConfig:
     max_step: float = 0.05  # Delta_max, per axis
     episode_length: int = 100  # every episode is exactly this long (segments of 100 fit)
     start_radius: float = 0.2  # the agent starts uniformly in this disc around the origin
+    target_radius: float = 1.0  # targets are uniform in this disc (inside the square)
     arrive_radius: float = 0.15
 
     @property
     def d_max(self) -> float:
         """Largest distance inside the rectangle (its diagonal)."""
         return math.hypot(self.width, self.height)
+
+
+def _uniform_disc(key: jax.Array, radius: float) -> jax.Array:
+    """A point uniform (by area) in the disc of ``radius`` around the origin, ``[2]``."""
+    k_r, k_a = jax.random.split(key)
+    rad = radius * jnp.sqrt(jax.random.uniform(k_r))
+    ang = 2 * jnp.pi * jax.random.uniform(k_a)
+    return rad * jnp.array([jnp.cos(ang), jnp.sin(ang)])
 
 
 @flax.struct.dataclass
@@ -77,12 +87,10 @@ class GridWorld:
 
     def reset(self, key: jax.Array) -> EnvState:
         c = self.config
-        k_r, k_a, k_t = jax.random.split(key, 3)
-        rad = c.start_radius * jnp.sqrt(jax.random.uniform(k_r))
-        ang = 2 * jnp.pi * jax.random.uniform(k_a)
-        pos = rad * jnp.array([jnp.cos(ang), jnp.sin(ang)])
+        k_pos, k_target = jax.random.split(key)
+        pos = _uniform_disc(k_pos, c.start_radius)
         half = jnp.array([c.width / 2, c.height / 2])
-        target = jax.random.uniform(k_t, (2,), minval=-half, maxval=half)
+        target = jnp.clip(_uniform_disc(k_target, c.target_radius), -half, half)
         metrics = self._metrics(pos, target)
         return self._state(pos, target, jnp.zeros(()), jnp.zeros((), jnp.int32), metrics)
 
@@ -110,9 +118,7 @@ class GridWorld:
         half = jnp.array([c.width / 2, c.height / 2])
         new_pos = jnp.clip(pos + delta, -half, half)
         reward = self.reward(new_pos, target)
-        return self._state(
-            new_pos, target, reward, state.t + 1, self._metrics(new_pos, target)
-        )
+        return self._state(new_pos, target, reward, state.t + 1, self._metrics(new_pos, target))
 
     def episode_metrics(
         self, metrics: dict[str, jax.Array], rewards: jax.Array, mask: jax.Array

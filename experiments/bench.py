@@ -53,13 +53,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", default="1,5")
     args = p.parse_args(argv)
     if args.task not in PRESETS:
-        print(f"error: no benchmark for task {args.task!r}; valid: {', '.join(PRESETS)}",
-              file=sys.stderr)
+        print(
+            f"error: no benchmark for task {args.task!r}; valid: {', '.join(PRESETS)}",
+            file=sys.stderr,
+        )
         return 2
     env = envs.make(args.task)
     cfg, hp = PRESETS[args.task](args.method)
-    demos = load_demos(dataset_path(args.task, "M"), obs_size=env.obs_size,
-                       action_size=env.action_size, max_len=env.episode_length, n=cfg.n_demos)
+    demos = load_demos(
+        dataset_path(args.task, "M"),
+        obs_size=env.obs_size,
+        action_size=env.action_size,
+        max_len=env.episode_length,
+        n=cfg.n_demos,
+    )
     trainer = make_train(cfg, env, demos, hp)
     rows = [bench_one(trainer, int(s), args.chunks) for s in args.seeds.split(",")]
     meta = {
@@ -81,8 +88,10 @@ def main(argv: list[str] | None = None) -> int:
     print("| seeds | compile + first chunk (s) | env steps/s per seed | env steps/s total |")
     print("| --- | --- | --- | --- |")
     for r in rows:
-        print(f"| {r['seeds']} | {r['compile_plus_first_chunk_s']} | "
-              f"{r['env_steps_per_s_per_seed']} | {r['env_steps_per_s_total']} |")
+        print(
+            f"| {r['seeds']} | {r['compile_plus_first_chunk_s']} | "
+            f"{r['env_steps_per_s_per_seed']} | {r['env_steps_per_s_total']} |"
+        )
     return 0
 
 

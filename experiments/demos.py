@@ -59,7 +59,9 @@ def load_demos(
     }
     for k, shape in expect.items():
         if data[k].shape != shape:
-            raise DemoFileError(f"{path}: {k} must have shape {shape} for this env, got {data[k].shape}")
+            raise DemoFileError(
+                f"{path}: {k} must have shape {shape} for this env, got {data[k].shape}"
+            )
     if np.any(data["length"] < 1) or np.any(data["length"] > max_len):
         raise DemoFileError(f"{path}: every length must be in [1, {max_len}]")
     if n is not None:

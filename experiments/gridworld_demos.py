@@ -2,8 +2,8 @@
 
 1. Train SAC on the oracle reward (our trainer, method ``sac``) and keep the actor after every
    chunk: ``n_chunks`` snapshots from random to good.
-2. Roll out every snapshot (deterministic policy, tanh of the mean) and keep only trajectories that never leave the
-   boundary.
+2. Roll out every snapshot (deterministic policy, tanh of the mean) and keep only trajectories
+   that never leave the boundary.
 3. Roll out the hand-designed optimal policy: head for the target, or for the point just inside
    the boundary nearest an outside target.
 4. Mix: snapshot trajectories from the earliest training stages whose pooled arrival rate is at
@@ -27,7 +27,7 @@ TARGET_ARRIVAL = 0.584  # the paper's dataset 'M' (Appendix D.2)
 N_TRAJ = 600
 
 
-def optimal_action(env: GridWorld, obs: jax.Array, margin: float = 0.05) -> jax.Array:
+def optimal_action(env: GridWorld, obs: jax.Array, margin: float = 0.1) -> jax.Array:
     """The hand-designed policy: straight to the target, or to the boundary point nearest it."""
     c = env.config
     pos, target = obs[..., :2], obs[..., 2:]

@@ -7,11 +7,11 @@ import jax.numpy as jnp
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from envs.gridworld import GridWorld  # noqa: E402
-from pail_jax.metrics import mean_std  # noqa: E402
+from envs.gridworld import GridWorld
+from pail_jax.metrics import mean_std
 
 # Targets of the figure: near the boundary, mid-way, and outside the boundary.
 FIGURE_TARGETS = ((0.0, 0.72), (-0.45, -0.3), (0.85, -0.75))
@@ -19,11 +19,13 @@ FIGURE_TARGETS = ((0.0, 0.72), (-0.45, -0.3), (0.85, -0.75))
 
 def table_rows(dataset_card: dict, finals: dict[str, dict[str, np.ndarray]]) -> list[dict]:
     """Rows ``{name, arrival, out}`` in percent; methods carry (mean, std) over seeds."""
-    rows = [{
-        "name": "Demo (imp)",
-        "arrival": (100 * dataset_card["arrival_rate"], None),
-        "out": (100 * dataset_card["out_rate"], None),
-    }]
+    rows = [
+        {
+            "name": "Demo (imp)",
+            "arrival": (100 * dataset_card["arrival_rate"], None),
+            "out": (100 * dataset_card["out_rate"], None),
+        }
+    ]
     for method, m in finals.items():
         a, a_sd = mean_std(100 * m["eval/arrival_rate"])
         o, o_sd = mean_std(100 * m["eval/out_rate"])
@@ -56,8 +58,9 @@ def plot_reward_maps(
     c = env.config
     xs = np.linspace(-c.width / 2, c.width / 2, resolution)
     gx, gy = np.meshgrid(xs, xs)
-    fig, axes = plt.subplots(len(policies), len(FIGURE_TARGETS), figsize=(12, 4 * len(policies)),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        len(policies), len(FIGURE_TARGETS), figsize=(12, 4 * len(policies)), squeeze=False
+    )
     for row, (name, (actor_apply, actor, disc_apply, disc)) in enumerate(policies.items()):
         for col, target in enumerate(FIGURE_TARGETS):
             tgt = jnp.asarray(target, jnp.float32)
@@ -67,12 +70,17 @@ def plot_reward_maps(
             r = np.asarray(disc_apply(disc, obs, jnp.zeros((gx.size, env.action_size))))
             path_xy = _policy_path(env, actor_apply, actor, tgt)
             ax = axes[row, col]
-            im = ax.imshow(r.reshape(gx.shape), origin="lower", cmap="viridis",
-                           extent=(xs[0], xs[-1], xs[0], xs[-1]))
+            im = ax.imshow(
+                r.reshape(gx.shape),
+                origin="lower",
+                cmap="viridis",
+                extent=(xs[0], xs[-1], xs[0], xs[-1]),
+            )
             ax.add_patch(plt.Circle((0, 0), c.radius, fill=False, color="white", ls="--"))
             ax.plot(path_xy[:, 0], path_xy[:, 1], color="red", lw=2)
-            ax.scatter([target[0]], [target[1]], marker="*", s=200, color="orange",
-                       edgecolor="k", zorder=3)
+            ax.scatter(
+                [target[0]], [target[1]], marker="*", s=200, color="orange", edgecolor="k", zorder=3
+            )
             ax.set_title(f"{name}: target {col + 1}")
             fig.colorbar(im, ax=ax, fraction=0.046)
     fig.tight_layout()

@@ -20,8 +20,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     if args.task not in BUILDERS:
-        print(f"error: no dataset builder for task {args.task!r}; valid: {', '.join(BUILDERS)}",
-              file=sys.stderr)
+        print(
+            f"error: no dataset builder for task {args.task!r}; valid: {', '.join(BUILDERS)}",
+            file=sys.stderr,
+        )
         return 2
     from experiments.gridworld_demos import make_gridworld_demos
 

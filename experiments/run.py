@@ -11,7 +11,6 @@ import datetime
 import json
 import os
 import pathlib
-import platform
 import sys
 import time
 
@@ -61,7 +60,9 @@ def main(argv: list[str] | None = None) -> int:
         methods = [m for m in args.methods.split(",") if m]
         bad = [m for m in methods if m not in METHODS]
         if bad:
-            raise ValueError(f"unknown method(s) {', '.join(bad)}; valid methods: {', '.join(METHODS)}")
+            raise ValueError(
+                f"unknown method(s) {', '.join(bad)}; valid methods: {', '.join(METHODS)}"
+            )
         if args.seeds < 1:
             raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
         env = envs.make(args.task)
@@ -107,7 +108,8 @@ def main(argv: list[str] | None = None) -> int:
         "dataset": args.dataset,
         "seeds": seeds,
         "env_steps_per_seed": next(iter(trainers.values())).config.total_env_steps,
-        "command": "python -m experiments.run " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "command": "python -m experiments.run "
+        + " ".join(argv if argv is not None else sys.argv[1:]),
         "hardware": hardware(),
         "date": datetime.date.today().isoformat(),
         "wall_s": wall,

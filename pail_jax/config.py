@@ -185,7 +185,7 @@ def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
         reward_bound=1.0,
         reward_hidden=(64, 64),
         bt_batch=64,
-        bt_max_epochs=50,
+        bt_max_epochs=25,
         segment_length=100,
         queries_initial=140,
         queries_per_round=40,
@@ -195,7 +195,5 @@ def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
         n_demos=600,
         n_eval_envs=200,
     )
-    hp = method_hyperparams(
-        method, Hyperparams(beta=1.0, alpha=0.01, lr_disc=3e-4, lr_reward=1e-3)
-    )
+    hp = method_hyperparams(method, Hyperparams(beta=1.0, alpha=0.01, lr_disc=3e-4, lr_reward=1e-3))
     return cfg, hp

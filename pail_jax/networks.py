@@ -48,7 +48,7 @@ class MLP(nn.Module):
 
 
 def make_actor(obs_size: int, action_size: int, hidden: Sequence[int]) -> Network:
-    """Tanh-Gaussian policy head: ``apply(params, obs [..., O]) -> (mean, log_std)`` each ``[..., A]``.
+    """Tanh-Gaussian policy: ``apply(params, obs [..., O]) -> (mean, log_std)``, each ``[..., A]``.
 
     ``log_std`` is squashed into ``[LOG_STD_MIN, LOG_STD_MAX]`` with a tanh, as in SAC codebases.
     """

@@ -54,9 +54,7 @@ def sample_pairs(
     return pairs, r0, r1
 
 
-def pair_member_probabilities(
-    ensemble_fn: EnsembleFn, params, pairs: SegmentPair
-) -> jax.Array:
+def pair_member_probabilities(ensemble_fn: EnsembleFn, params, pairs: SegmentPair) -> jax.Array:
     """``[N_members, n]`` Bradley-Terry ``P[sigma^0 < sigma^1]`` under each member (Eq. 3)."""
     ret0 = segment_return(ensemble_fn(params, pairs.obs0, pairs.action0), pairs.mask0)
     ret1 = segment_return(ensemble_fn(params, pairs.obs1, pairs.action1), pairs.mask1)

@@ -33,9 +33,7 @@ def rollout(
         return (nxt, alive & ~done), (s.obs, action, nxt.reward * mask, nxt.metrics, mask)
 
     keys = jax.random.split(k_act, env.episode_length)
-    _, (obs, action, reward, metrics, mask) = jax.lax.scan(
-        step, (env0, jnp.ones((n,), bool)), keys
-    )
+    _, (obs, action, reward, metrics, mask) = jax.lax.scan(step, (env0, jnp.ones((n,), bool)), keys)
     swap = lambda x: jnp.swapaxes(x, 0, 1)
     mask = swap(mask)
     trajs = TrajectoryBatch(

@@ -211,9 +211,7 @@ def make_train(
         reward = nets.reward.init(ks[3])
         demos_state = demo_store.init()
         if use_disc:
-            demos_state = demo_store.add(
-                demos_state, demo_batch, jnp.ones((cfg.n_demos,), bool)
-            )
+            demos_state = demo_store.add(demos_state, demo_batch, jnp.ones((cfg.n_demos,), bool))
         zeros = lambda *s: jnp.zeros((n, L, *s), jnp.float32)
         state = TrainState(
             sac=sac,
@@ -340,7 +338,10 @@ def make_train(
             state = jax.lax.cond(is_aug, augment, lambda s, _: s, state, k_aug)
         learning = i * n >= cfg.warmup_env_steps
         _, shapes = jax.eval_shape(learn, state, k_learn)
-        skip = lambda s, _: (s, jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), shapes))
+        skip = lambda s, _: (
+            s,
+            jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), shapes),
+        )
         state, metrics = jax.lax.cond(learning, learn, skip, state, k_learn)
         return state, (metrics, learning)
 
@@ -390,4 +391,3 @@ def make_train(
         networks=nets,
         trace_counts=traces,
     )
-

@@ -83,8 +83,9 @@ def tiny_vmapped(tiny_trainer):
 def tiny_two_seed_run(tiny_trainer, tiny_vmapped):
     """Host-loop run of seeds [0, 1]: ``(final state, stacked metrics [n_chunks, 2])``."""
     init, chunk = tiny_vmapped
-    state = init(jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)]),
-                 tiny_trainer.default_hparams)
+    state = init(
+        jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)]), tiny_trainer.default_hparams
+    )
     history = []
     for c in range(tiny_trainer.config.n_chunks):
         state, m = chunk(state, jnp.int32(c))

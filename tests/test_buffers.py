@@ -110,8 +110,12 @@ def test_preference_buffer_add_skip_and_sample():
     buf = make_preference_buffer(4, 3, 2, 1)
     s = buf.init()
     pairs = SegmentPair(
-        obs0=jnp.zeros((3, 3, 2)), action0=jnp.zeros((3, 3, 1)), mask0=jnp.ones((3, 3)),
-        obs1=jnp.ones((3, 3, 2)), action1=jnp.ones((3, 3, 1)), mask1=jnp.ones((3, 3)),
+        obs0=jnp.zeros((3, 3, 2)),
+        action0=jnp.zeros((3, 3, 1)),
+        mask0=jnp.ones((3, 3)),
+        obs1=jnp.ones((3, 3, 2)),
+        action1=jnp.ones((3, 3, 1)),
+        mask1=jnp.ones((3, 3)),
         label=jnp.array([1.0, 0.0, 0.5]),
     )
     s = buf.add(s, pairs, jnp.array([True, False, True]))

@@ -10,7 +10,7 @@ from envs.gridworld import GridWorld, GridWorldConfig
 
 def test_registry():
     assert "gridworld" in envs.names()
-    with pytest.raises(ValueError, match="valid tasks: .*gridworld"):
+    with pytest.raises(ValueError, match=r"valid tasks: .*gridworld"):
         envs.make("nope")
 
 
@@ -29,8 +29,9 @@ def test_reward_inside_and_outside():
     c = env.config
     target = jnp.array([0.5, 0.0])
     np.testing.assert_allclose(env.reward(jnp.array([0.2, 0.0]), target), c.d_max - 0.3, rtol=1e-6)
-    np.testing.assert_allclose(env.reward(jnp.array([0.9, 0.0]), jnp.array([0.9, 0.0])),
-                               -c.penalty * c.d_max, rtol=1e-6)
+    np.testing.assert_allclose(
+        env.reward(jnp.array([0.9, 0.0]), jnp.array([0.9, 0.0])), -c.penalty * c.d_max, rtol=1e-6
+    )
 
 
 def test_truncation_and_auto_reset():
@@ -38,7 +39,7 @@ def test_truncation_and_auto_reset():
     vec = VecEnv(env, 2)
     s = vec.reset(jax.random.PRNGKey(0))
     step = jax.jit(vec.step)
-    for t in range(3):
+    for _ in range(3):
         s, out = step(s, jnp.zeros((2, 2)))
     np.testing.assert_array_equal(out.truncated, 1.0)
     np.testing.assert_array_equal(out.terminated, 0.0)
@@ -48,8 +49,9 @@ def test_truncation_and_auto_reset():
 def test_metrics_definitions():
     env = GridWorld()
     s = env.reset(jax.random.PRNGKey(0))
-    s = s.replace(internal=s.internal.replace(pos=jnp.array([0.75, 0.0]),
-                                              target=jnp.array([0.85, 0.0])))
+    s = s.replace(
+        internal=s.internal.replace(pos=jnp.array([0.75, 0.0]), target=jnp.array([0.85, 0.0]))
+    )
     s = env.step(s, jnp.array([1.0, 0.0]))  # to 0.8: on the boundary, inside, 0.05 away
     assert float(s.metrics["arrived"]) == 1.0 and float(s.metrics["out"]) == 0.0
     s = env.step(s, jnp.array([1.0, 0.0]))  # 0.85: outside
@@ -61,4 +63,6 @@ def test_random_targets_sometimes_outside():
     env = GridWorld()
     states = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), 2000))
     frac = float(states.metrics["target_inside"].mean())
-    assert frac == pytest.approx(np.pi * 0.8**2 / 4, abs=0.04)
+    assert frac == pytest.approx(0.8**2 / 1.0**2, abs=0.04)
+    radius = jnp.linalg.norm(states.obs[:, 2:], axis=-1)
+    assert float(radius.max()) <= 1.0 + 1e-6

@@ -50,6 +50,7 @@ def test_adversarial_jit_equals_no_jit():
         jax.jit(losses.mce_irl_discriminator_loss)(a, d), losses.mce_irl_discriminator_loss(a, d)
     )
     np.testing.assert_allclose(
-        jax.jit(losses.gail_discriminator_loss)(a, d), losses.gail_discriminator_loss(a, d),
+        jax.jit(losses.gail_discriminator_loss)(a, d),
+        losses.gail_discriminator_loss(a, d),
         rtol=1e-6,
     )

@@ -12,8 +12,7 @@ def test_tanh_gaussian_log_prob_hand_value():
     a = jnp.array([0.2])
     u = np.arctanh(0.2)
     expected = stats.norm(0.3, 0.5).logpdf(u) - np.log(1 - 0.2**2)
-    np.testing.assert_allclose(losses.tanh_gaussian_log_prob(mean, log_std, a), expected,
-                               rtol=1e-4)
+    np.testing.assert_allclose(losses.tanh_gaussian_log_prob(mean, log_std, a), expected, rtol=1e-4)
 
 
 def test_log_prob_matches_sampler():
@@ -29,8 +28,11 @@ def test_bc_loss_mask_and_jit():
     mask = jnp.array([1.0, 1.0, 0.0])
     full = -losses.tanh_gaussian_log_prob(mean, log_std, a)
     np.testing.assert_allclose(losses.bc_loss(mean, log_std, a, mask), full[:2].mean(), rtol=1e-6)
-    np.testing.assert_allclose(jax.jit(losses.bc_loss)(mean, log_std, a, mask),
-                               losses.bc_loss(mean, log_std, a, mask), rtol=1e-6)
+    np.testing.assert_allclose(
+        jax.jit(losses.bc_loss)(mean, log_std, a, mask),
+        losses.bc_loss(mean, log_std, a, mask),
+        rtol=1e-6,
+    )
     # Maximising the likelihood moves the mean towards the demonstrated action.
     g = jax.grad(lambda m: losses.bc_loss(m, log_std[:1], a[1:2]))(mean[:1])
     assert g[0, 0] < 0 and g[0, 1] > 0

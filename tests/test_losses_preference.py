@@ -32,10 +32,12 @@ def test_bt_loss_hard_and_soft_labels():
 
 def test_bt_loss_ignores_masked_steps():
     mask = jnp.array([[1.0, 0.0]])
-    a = losses.bt_loss(jnp.array([[1.0, 50.0]]), jnp.array([[2.0, -50.0]]), mask, mask,
-                       jnp.array([1.0]))
-    b = losses.bt_loss(jnp.array([[1.0, 0.0]]), jnp.array([[2.0, 0.0]]), mask, mask,
-                       jnp.array([1.0]))
+    a = losses.bt_loss(
+        jnp.array([[1.0, 50.0]]), jnp.array([[2.0, -50.0]]), mask, mask, jnp.array([1.0])
+    )
+    b = losses.bt_loss(
+        jnp.array([[1.0, 0.0]]), jnp.array([[2.0, 0.0]]), mask, mask, jnp.array([1.0])
+    )
     np.testing.assert_allclose(a, b)
 
 

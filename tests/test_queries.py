@@ -27,7 +27,7 @@ def ensemble_fn(params, obs, action):
 
 def test_short_trajectories_are_masked_not_padded():
     state = _store([4, 4, 4])
-    obs, act, oracle, mask = sample_segments(state, jax.random.PRNGKey(0), 16, 6)
+    obs, _, oracle, mask = sample_segments(state, jax.random.PRNGKey(0), 16, 6)
     assert obs.shape == (16, 6, 2) and mask.shape == (16, 6)
     np.testing.assert_array_equal(mask.sum(1), 4.0)
     np.testing.assert_array_equal(oracle * (1 - mask), 0.0)  # no invented reward
@@ -44,8 +44,14 @@ def test_disagreement_picks_highest_std():
     params = jnp.array([1.0, -1.0, 0.5])
     key = jax.random.PRNGKey(3)
     pairs, r0, r1 = select_queries(
-        state, key, n=4, segment_length=5, sampler="disagreement",
-        ensemble_fn=ensemble_fn, params=params, n_candidates=20,
+        state,
+        key,
+        n=4,
+        segment_length=5,
+        sampler="disagreement",
+        ensemble_fn=ensemble_fn,
+        params=params,
+        n_candidates=20,
     )
     # Recompute the candidates the sampler drew and their scores by hand.
     cand, _, _ = select_queries(state, key, n=20, segment_length=5, sampler="uniform")
@@ -60,8 +66,14 @@ def test_disagreement_picks_highest_std():
 def test_entropy_sampler_runs_and_unknown_sampler_raises():
     state = _store([12] * 3)
     pairs, _, _ = select_queries(
-        state, jax.random.PRNGKey(0), n=2, segment_length=5, sampler="entropy",
-        ensemble_fn=ensemble_fn, params=jnp.ones(3), n_candidates=6,
+        state,
+        jax.random.PRNGKey(0),
+        n=2,
+        segment_length=5,
+        sampler="entropy",
+        ensemble_fn=ensemble_fn,
+        params=jnp.ones(3),
+        n_candidates=6,
     )
     assert pairs.obs0.shape == (2, 5, 2)
     try:

@@ -9,7 +9,8 @@ KEY = jax.random.PRNGKey(0)
 ONES = jnp.ones((3, 4))
 
 
-def _label(r0, r1, params=TeacherParams(), mask0=None, mask1=None, key=KEY):
+def _label(r0, r1, params=None, mask0=None, mask1=None, key=KEY):
+    params = TeacherParams() if params is None else params
     mask0 = jnp.ones_like(r0) if mask0 is None else mask0
     mask1 = jnp.ones_like(r1) if mask1 is None else mask1
     return teacher_labels(key, r0, r1, mask0, mask1, params)

@@ -38,12 +38,14 @@ def test_oracle_reward_never_reaches_the_learner(tiny_trainer, tiny_two_seed_run
     assert np.all(np.abs(np.asarray(metrics["train/reward_mean"])) <= 1.0)
 
 
-def test_same_seed_same_metrics_different_seeds_differ(tiny_trainer, tiny_vmapped,
-                                                       tiny_two_seed_run):
+def test_same_seed_same_metrics_different_seeds_differ(
+    tiny_trainer, tiny_vmapped, tiny_two_seed_run
+):
     init, chunk = tiny_vmapped
     state, metrics = tiny_two_seed_run
-    again = init(jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)]),
-                 tiny_trainer.default_hparams)
+    again = init(
+        jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)]), tiny_trainer.default_hparams
+    )
     for c in range(tiny_trainer.config.n_chunks):
         again, m = chunk(again, jnp.int32(c))
     assert _leaves_equal(m, jax.tree_util.tree_map(lambda x: x[-1], metrics))
@@ -62,9 +64,7 @@ def test_vmapped_seeds_equal_sequential_train(tiny_trainer, tiny_two_seed_run):
         for k in ("eval/return", "train/critic_loss", "train/disc_loss", "pref/bt_loss"):
             np.testing.assert_allclose(m_i[k], metrics[k][:, i], rtol=2e-3, atol=1e-4, err_msg=k)
         np.testing.assert_array_equal(s_i.prefs.ptr, state.prefs.ptr[i])
-        np.testing.assert_allclose(
-            s_i.demo_weights, state.demo_weights[i], rtol=5e-3, atol=1e-5
-        )
+        np.testing.assert_allclose(s_i.demo_weights, state.demo_weights[i], rtol=5e-3, atol=1e-5)
 
 
 def test_step_is_traced_once(tiny_trainer, tiny_vmapped, tiny_two_seed_run):
@@ -73,17 +73,17 @@ def test_step_is_traced_once(tiny_trainer, tiny_vmapped, tiny_two_seed_run):
     assert chunk._cache_size() == 1
     before = dict(tiny_trainer.trace_counts)
     init, chunk = tiny_vmapped
-    s = init(jnp.stack([jax.random.PRNGKey(5), jax.random.PRNGKey(6)]),
-             tiny_trainer.default_hparams)
+    s = init(
+        jnp.stack([jax.random.PRNGKey(5), jax.random.PRNGKey(6)]), tiny_trainer.default_hparams
+    )
     s, _ = chunk(s, jnp.int32(0))
     s, _ = chunk(s, jnp.int32(1))
     assert tiny_trainer.trace_counts == before
     assert chunk._cache_size() == 1
 
 
-def test_hyperparameters_vmap_like_seeds(tiny_trainer, tiny_vmapped):
+def test_hyperparameters_vmap_like_seeds(tiny_trainer):
     """A sweep over beta is one vmap: the traced leaf changes rho, not the program."""
-    init, _ = tiny_vmapped
     hp = tiny_trainer.default_hparams
     sweep = jax.vmap(tiny_trainer.init)(
         jnp.stack([jax.random.PRNGKey(0)] * 2),

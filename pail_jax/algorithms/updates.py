@@ -166,12 +166,16 @@ def disc_update(
 
     (_, (loss, gp, ra, rd)), grads = jax.value_and_grad(loss_fn, has_aux=True)(params)
     params, opt_state = apply_grads(params, opt_state, grads)
-    return params, opt_state, {
-        "train/disc_loss": loss,
-        "train/disc_grad_penalty": gp,
-        "train/disc_agent_reward": ra,
-        "train/disc_demo_reward": rd,
-    }
+    return (
+        params,
+        opt_state,
+        {
+            "train/disc_loss": loss,
+            "train/disc_grad_penalty": gp,
+            "train/disc_agent_reward": ra,
+            "train/disc_demo_reward": rd,
+        },
+    )
 
 
 def bt_fit(

@@ -64,9 +64,7 @@ def make_replay_buffer(capacity: int, obs_size: int, action_size: int) -> Replay
         data = jax.tree_util.tree_map(
             lambda buf, x: buf.at[idx].set(x.astype(buf.dtype)), state.data, batch
         )
-        return ReplayState(
-            data, (state.ptr + n) % capacity, jnp.minimum(state.size + n, capacity)
-        )
+        return ReplayState(data, (state.ptr + n) % capacity, jnp.minimum(state.size + n, capacity))
 
     def sample(state: ReplayState, key: jax.Array, batch_size: int) -> Transition:
         """Uniform ``[batch_size]`` sample over filled slots (with replacement)."""

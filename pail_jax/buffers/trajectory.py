@@ -82,7 +82,9 @@ def make_trajectory_store(
         )
         valid = state.valid.at[slot].set(True, mode="drop")
         n_new = jnp.sum(mask).astype(jnp.int32)
-        return TrajectoryStoreState(trajs, valid, (state.ptr + n_new) % capacity, state.count + n_new)
+        return TrajectoryStoreState(
+            trajs, valid, (state.ptr + n_new) % capacity, state.count + n_new
+        )
 
     def sample_steps(
         state: TrajectoryStoreState, key: jax.Array, weights: jax.Array, batch_size: int

@@ -9,7 +9,7 @@ _LOG_SQRT_2PI = 0.5 * jnp.log(2.0 * jnp.pi)
 def tanh_gaussian_log_prob(
     mean: jax.Array, log_std: jax.Array, action: jax.Array, *, eps: float = 1e-6
 ) -> jax.Array:
-    """``log pi(a|s)`` for ``a = tanh(u)``, ``u ~ N(mean, exp(log_std)^2)``, summed over action dims.
+    """``log pi(a|s)`` of ``a = tanh(u)``, ``u ~ N(mean, exp(log_std)^2)``, summed over actions.
 
     ``log N(u) - sum log(1 - tanh(u)^2)`` with ``u = atanh(a)``; ``a`` is clipped to
     ``(-1 + eps, 1 - eps)`` so demonstrations on the action bound stay finite.

@@ -19,7 +19,7 @@ def sac_target(
     alpha: jax.Array | float,
     discount: jax.Array | float,
 ) -> jax.Array:
-    """Soft Bellman target ``y = r + gamma (1 - terminated) (min Q'(s', a') - alpha log pi(a'|s'))``.
+    """Soft Bellman target ``y = r + gamma (1 - term) (min Q'(s', a') - alpha log pi(a'|s'))``.
 
     Eq. 3 of arXiv:1812.05905 with clipped double-Q. All inputs are ``[B]``; ``next_q*`` come from
     the target critic at ``a' ~ pi(.|s')``. The result is wrapped in ``stop_gradient``.
@@ -40,7 +40,7 @@ def sac_critic_loss(q1: jax.Array, q2: jax.Array, target: jax.Array) -> jax.Arra
 def sac_actor_loss(
     log_prob: jax.Array, q1: jax.Array, q2: jax.Array, *, alpha: jax.Array | float
 ) -> jax.Array:
-    """Policy loss ``alpha log pi(a|s) - min(Q1, Q2)(s, a)`` per element, ``a ~ pi`` reparameterised.
+    """Policy loss ``alpha log pi(a|s) - min(Q1, Q2)(s, a)`` per element, ``a ~ pi`` reparam.
 
     Eq. 7 of arXiv:1812.05905. Inputs ``[B]``; returns ``[B]``.
     """
