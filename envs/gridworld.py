@@ -36,7 +36,7 @@ class GridWorldConfig:
     max_step: float = 0.05  # Delta_max, per axis
     episode_length: int = 100  # every episode is exactly this long (segments of 100 fit)
     start_radius: float = 0.2  # the agent starts uniformly in this disc around the origin
-    target_radius: float = 1.0  # targets are uniform in this disc (inside the square)
+    target_radius: float = 0.9  # targets are uniform in this disc (inside the square)
     arrive_radius: float = 0.15
 
     @property

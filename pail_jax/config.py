@@ -164,7 +164,9 @@ def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
     discriminator and 5 SAC updates per iteration (1e4 and 5e4 in all), discount 0.95 (100-step
     episodes, targets at most ~25 steps away), augmentation every 1e4 env steps (9 rounds inside
     training), 140 initial + 9 x 40 = 500 queries, 64-unit networks (4-d observations),
-    fixed alpha 0.05 and beta = 10 on GridWorld's preference returns.
+    fixed alpha 0.01, discriminator lr 3e-4, reward-model lr 1e-3, and beta = 5 on GridWorld's
+    preference returns (a one-seed sweep of beta in {3, 10, 30, 100}: lower beta arrives more
+    often and leaves the boundary more often; README).
     """
     cfg = TrainConfig(
         task="gridworld",
@@ -195,5 +197,5 @@ def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
         n_demos=600,
         n_eval_envs=200,
     )
-    hp = method_hyperparams(method, Hyperparams(beta=1.0, alpha=0.01, lr_disc=3e-4, lr_reward=1e-3))
+    hp = method_hyperparams(method, Hyperparams(beta=5.0, alpha=0.01, lr_disc=3e-4, lr_reward=1e-3))
     return cfg, hp

@@ -1,0 +1,35 @@
+"""A short PAIL run on GridWorld learns: 2e4 env steps of the preset, one seed."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import envs
+from experiments.demos import dataset_path, load_demos
+from pail_jax.config import gridworld_preset
+from pail_jax.rollout import rollout
+from pail_jax.runner import run_seeds
+from pail_jax.train import make_train
+
+
+def test_short_pail_run_beats_random_policy():
+    env = envs.make("gridworld")
+    cfg, hp = gridworld_preset("pail")
+    cfg = dataclasses.replace(cfg, total_env_steps=20_000)
+    demos = load_demos(dataset_path("gridworld", "M"), obs_size=4, action_size=2, max_len=100)
+    trainer = make_train(cfg, env, demos, hp)
+    _, history, _ = run_seeds(trainer, [0], progress=False)
+    final = history[-1]
+
+    random_policy = lambda obs, k: jax.random.uniform(k, (obs.shape[0], 2), minval=-1, maxval=1)
+    trajs, metrics = rollout(env, random_policy, jax.random.PRNGKey(0), 200)
+    rnd = env.episode_metrics(metrics, trajs.oracle_reward, trajs.step_mask())
+
+    assert float(rnd["arrival_rate"]) < 0.1
+    assert final["eval/arrival_rate"][0] >= 0.2
+    assert final["eval/return"][0] > float(rnd["return"]) + 5.0
+    assert final["pref/queries"][0] == cfg.queries_initial + cfg.queries_per_round
+    assert np.isfinite(final["train/critic_loss"][0])
+    assert float(jnp.asarray(final["pref/bt_accuracy"][0])) > 0.6
