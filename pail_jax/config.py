@@ -43,6 +43,7 @@ class TrainConfig:
     disc_batch: int = 512
     disc_state_only: bool = False  # AIRL-style r(s): used for GridWorld's heat maps (Sec. 5.2)
     reward_bound: float = 1.0  # |r_d| < reward_bound: the bounded part of psi
+    disc_grad_penalty: float = 0.0  # DAC's gradient-penalty weight; 0 skips computing it
     # Preference reward (Table 7).
     reward_hidden: tuple[int, ...] = (256, 256, 256)
     n_reward_members: int = 3
@@ -110,9 +111,10 @@ class TrainConfig:
                 f"iterations_per_chunk={self.iterations_per_chunk} must divide the "
                 f"{self.n_iterations} iterations (total_env_steps / n_envs)"
             )
-        if self.aug_every_env_steps % self.n_envs:
+        if self.aug_every_env_steps % (self.n_envs * self.iterations_per_chunk):
             raise ValueError(
-                f"n_envs={self.n_envs} must divide aug_every_env_steps={self.aug_every_env_steps}"
+                f"aug_every_env_steps={self.aug_every_env_steps} must be a multiple of one chunk, "
+                f"n_envs * iterations_per_chunk = {self.n_envs * self.iterations_per_chunk}"
             )
         if self.replay_capacity < self.n_envs:
             raise ValueError(f"replay_capacity={self.replay_capacity} must be >= n_envs")
@@ -139,7 +141,6 @@ class Hyperparams:
     lr_disc: jnp.ndarray | float = 1e-4  # Table 8
     lr_reward: jnp.ndarray | float = 3e-4  # Table 7
     disc_weight_decay: jnp.ndarray | float = 1e-3  # Table 8
-    disc_grad_penalty: jnp.ndarray | float = 0.0  # DAC's gradient penalty weight (0: off)
     tau: jnp.ndarray | float = 0.005  # target-critic Polyak rate
     teacher: TeacherParams = dataclasses.field(default_factory=TeacherParams)
 

@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 
 from pail_jax.buffers.preference import SegmentPair
-from pail_jax.buffers.trajectory import TrajectoryStoreState
+from pail_jax.buffers.trajectory import TrajectoryStoreState, sample_index
 from pail_jax.losses.preference import bt_probability, ensemble_disagreement, segment_return
 
 # (params, obs [..., O], action [..., A]) -> per-member rewards [N, ...]
@@ -25,8 +25,7 @@ def sample_segments(
     Returns ``(obs [n, H, O], action [n, H, A], oracle_reward [n, H], mask [n, H])``.
     """
     k_traj, k_start = jax.random.split(key)
-    logits = jnp.where(store.valid, 0.0, -jnp.inf)
-    traj = jax.random.categorical(k_traj, logits, shape=(n,))
+    traj = sample_index(k_traj, store.valid.astype(jnp.float32), (n,))
     length = store.trajs.length[traj]
     max_start = jnp.maximum(length - segment_length, 0)
     start = jnp.floor(jax.random.uniform(k_start, (n,)) * (max_start + 1)).astype(jnp.int32)

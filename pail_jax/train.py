@@ -2,11 +2,12 @@
 
 Per iteration (Algorithm 1, DESIGN.md "The train step"):
   1. act with the policy on ``n_envs`` envs; store transitions; finished episodes -> recent ring;
-  2. every ``aug_every_iterations`` (``lax.cond`` on the unbatched iteration index): augment the
-     demonstrations from the ring (Eq. 10), query K segment pairs by disagreement, label them
-     with the scripted teacher, refit the Bradley-Terry ensemble (Eq. 3-4), recompute rho (Eq. 6);
-  3. ``n_disc_updates`` discriminator steps (Eq. 7): agent batch from replay, demo batch by rho;
-  4. ``n_policy_updates`` SAC steps on the discriminator reward, relabelled at sample time.
+  2. ``n_disc_updates`` discriminator steps (Eq. 7): agent batch from replay, demo batch by rho;
+  3. ``n_policy_updates`` SAC steps on the discriminator reward, relabelled at sample time;
+  4. every ``aug_every_iterations`` iterations (a multiple of the chunk, so at a chunk's end, under
+     ``lax.cond`` on the unbatched chunk index): augment the demonstrations from the ring
+     (Eq. 10), query K segment pairs by disagreement, label them with the scripted teacher, refit
+     the Bradley-Terry ensemble (Eq. 3-4), recompute rho (Eq. 6).
 The oracle reward reaches only the teacher, evaluation, and the ``sac`` method (expert training).
 
 ``Trainer.train(key, hparams)`` is pure end to end, so ``jax.jit(jax.vmap(train))(keys)`` trains
@@ -283,7 +284,9 @@ def make_train(
         state = state.replace(demos=demos_state, ring=ring)
         return refresh_preferences(state, k_pref, cfg.queries_per_round, cfg.query_sampler)
 
-    def learn(state: TrainState, key) -> tuple[TrainState, Metrics]:
+    def learn(state: TrainState, key) -> tuple[tuple[SACParams, Any, Any], Metrics]:
+        """Discriminator then SAC updates. Returns only what they change: inside ``lax.cond``
+        an output that carried the replay buffer would be copied on every iteration."""
         metrics: Metrics = {}
         hp = state.hparams
         disc_params, disc_opt = state.disc_params, state.disc_opt
@@ -303,7 +306,7 @@ def make_train(
                 d_act,
                 k_gp,
                 weight_decay=hp.disc_weight_decay,
-                grad_penalty=hp.disc_grad_penalty,
+                grad_penalty=cfg.disc_grad_penalty,
             )
             metrics.update(m)
         sac = state.sac
@@ -326,23 +329,21 @@ def make_train(
                 auto_alpha=cfg.auto_alpha,
             )
             metrics.update(m)
-        return state.replace(sac=sac, disc_params=disc_params, disc_opt=disc_opt), metrics
+        return (sac, disc_params, disc_opt), metrics
 
     def iteration(state: TrainState, i: jax.Array) -> tuple[TrainState, tuple[Metrics, Any]]:
         """One iteration; ``i`` is the global iteration index, never batched over seeds."""
         traces["iteration"] += 1
-        key, k_act, k_aug, k_learn = jax.random.split(state.key, 4)
+        key, k_act, k_learn = jax.random.split(state.key, 3)
         state = act(state.replace(key=key), k_act, i * n < cfg.warmup_env_steps)
-        if use_prefs:
-            is_aug = ((i + 1) % cfg.aug_every_iterations == 0) & (i + 1 < cfg.n_iterations)
-            state = jax.lax.cond(is_aug, augment, lambda s, _: s, state, k_aug)
         learning = i * n >= cfg.warmup_env_steps
-        _, shapes = jax.eval_shape(learn, state, k_learn)
+        shapes = jax.eval_shape(learn, state, k_learn)
         skip = lambda s, _: (
-            s,
-            jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), shapes),
+            (s.sac, s.disc_params, s.disc_opt),
+            jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), shapes[1]),
         )
-        state, metrics = jax.lax.cond(learning, learn, skip, state, k_learn)
+        (sac, disc, disc_opt), metrics = jax.lax.cond(learning, learn, skip, state, k_learn)
+        state = state.replace(sac=sac, disc_params=disc, disc_opt=disc_opt)
         return state, (metrics, learning)
 
     def evaluate(actor_params, key: jax.Array) -> Metrics:
@@ -358,6 +359,13 @@ def make_train(
         ipc = cfg.iterations_per_chunk
         idx = chunk_idx * ipc + jnp.arange(ipc)
         state, (metrics, learning) = jax.lax.scan(iteration, state, idx)
+        if use_prefs:
+            # Every aug_every_iterations iterations (a multiple of the chunk, checked by the
+            # config); the predicate depends on the unbatched chunk index only.
+            done = (chunk_idx + 1) * ipc
+            is_aug = (done % cfg.aug_every_iterations == 0) & (done < cfg.n_iterations)
+            key, k_aug = jax.random.split(state.key)
+            state = jax.lax.cond(is_aug, augment, lambda s, _: s, state.replace(key=key), k_aug)
         w = learning.astype(jnp.float32)
         agg = {k: jnp.sum(v * w) / jnp.maximum(jnp.sum(w), 1.0) for k, v in metrics.items()}
         weights = state.demo_weights

@@ -63,6 +63,6 @@ def test_random_targets_sometimes_outside():
     env = GridWorld()
     states = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), 2000))
     frac = float(states.metrics["target_inside"].mean())
-    assert frac == pytest.approx(0.8**2 / 1.0**2, abs=0.04)
+    assert frac == pytest.approx(0.8**2 / 0.9**2, abs=0.04)
     radius = jnp.linalg.norm(states.obs[:, 2:], axis=-1)
-    assert float(radius.max()) <= 1.0 + 1e-6
+    assert float(radius.max()) <= 0.9 + 1e-6

@@ -15,6 +15,7 @@ import optax
 from pail_jax import losses
 from pail_jax.buffers.preference import PreferenceState
 from pail_jax.buffers.replay import Transition
+from pail_jax.buffers.trajectory import sample_index
 from pail_jax.networks import (
     EnsembleNetwork,
     Network,
@@ -143,7 +144,7 @@ def disc_update(
     key: jax.Array,
     *,
     weight_decay: jax.Array,
-    grad_penalty: jax.Array,
+    grad_penalty: float,
 ):
     """One step of the discriminator objective of Eq. 7 (``losses.mce_irl_discriminator_loss``),
     plus ``grad_penalty`` times the gradient penalty on agent/demo interpolates (DAC)."""
@@ -155,13 +156,15 @@ def disc_update(
         loss = losses.mce_irl_discriminator_loss(
             r_agent, r_demo, params=p, weight_decay=weight_decay
         )
-        point = lambda x: disc_fn(p, x[None, :obs_size], x[None, obs_size:])[0]
-        gp = losses.gradient_penalty(
-            point,
-            jnp.concatenate([agent_obs, agent_action], -1),
-            jnp.concatenate([demo_obs, demo_action], -1),
-            key,
-        )
+        gp = jnp.zeros(())
+        if grad_penalty:  # static: the penalty's vmapped gradients cost as much as the step
+            point = lambda x: disc_fn(p, x[None, :obs_size], x[None, obs_size:])[0]
+            gp = losses.gradient_penalty(
+                point,
+                jnp.concatenate([agent_obs, agent_action], -1),
+                jnp.concatenate([demo_obs, demo_action], -1),
+                key,
+            )
         return loss + grad_penalty * gp, (loss, gp, jnp.mean(r_agent), jnp.mean(r_demo))
 
     (_, (loss, gp, ra, rd)), grads = jax.value_and_grad(loss_fn, has_aux=True)(params)
@@ -200,7 +203,7 @@ def bt_fit(
     """
     steps = math.ceil(capacity / batch_size)
     apply_each = reward_net.apply_each
-    logits = jnp.where(prefs.valid, 0.0, -jnp.inf)
+    answered = prefs.valid.astype(jnp.float32)
 
     def loss_fn(p, pairs):
         r0 = apply_each(p, pairs.obs0, pairs.action0)
@@ -214,7 +217,7 @@ def bt_fit(
 
     def sgd_step(carry, k):
         p, o = carry
-        idx = jax.random.categorical(k, logits, shape=(n_members, batch_size))
+        idx = sample_index(k, answered, (n_members, batch_size))
         pairs = jax.tree_util.tree_map(lambda buf: buf[idx], prefs.pairs)
         (_, (loss, acc)), grads = jax.value_and_grad(loss_fn, has_aux=True)(p, pairs)
         p, o = apply_grads(p, o, grads)

@@ -7,6 +7,8 @@ import flax.struct
 import jax
 import jax.numpy as jnp
 
+from pail_jax.buffers.trajectory import sample_index
+
 
 @flax.struct.dataclass
 class SegmentPair:
@@ -75,8 +77,7 @@ def make_preference_buffer(
 
     def sample(state: PreferenceState, key: jax.Array, batch_size: int) -> SegmentPair:
         """Uniform ``[batch_size]`` draw (with replacement) over answered queries."""
-        logits = jnp.where(state.valid, 0.0, -jnp.inf)
-        idx = jax.random.categorical(key, logits, shape=(batch_size,))
+        idx = sample_index(key, state.valid.astype(jnp.float32), (batch_size,))
         return jax.tree_util.tree_map(lambda buf: buf[idx], state.pairs)
 
     return PreferenceBuffer(init, add, sample, capacity)

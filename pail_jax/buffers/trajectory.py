@@ -35,6 +35,18 @@ class TrajectoryStoreState:
     count: jax.Array  # int32 scalar, total trajectories ever written
 
 
+def sample_index(key: jax.Array, weights: jax.Array, shape: tuple[int, ...]) -> jax.Array:
+    """Draw indices ``i`` with probability ``weights[i] / sum(weights)`` (``weights >= 0``).
+
+    Inverse-CDF sampling, ``O(n log N)``: ``jax.random.categorical`` draws a Gumbel variate per
+    category and sample (``n x N``), which dominated the train step on CPU.
+    """
+    cdf = jnp.cumsum(weights)
+    u = jax.random.uniform(key, shape) * cdf[-1]
+    idx = jnp.searchsorted(cdf, u, side="right")
+    return jnp.minimum(idx, weights.shape[0] - 1).astype(jnp.int32)
+
+
 class TrajectoryStore(NamedTuple):
     init: Callable[[], TrajectoryStoreState]
     add: Callable[[TrajectoryStoreState, TrajectoryBatch, jax.Array], TrajectoryStoreState]
@@ -92,8 +104,7 @@ def make_trajectory_store(
         """Draw ``[batch_size]`` (obs, action) steps: trajectory ~ ``weights`` (rho of Eq. 6,
         zero on invalid slots), then a uniform valid timestep of that trajectory."""
         k_traj, k_t = jax.random.split(key)
-        logits = jnp.where(state.valid & (weights > 0), jnp.log(weights), -jnp.inf)
-        traj = jax.random.categorical(k_traj, logits, shape=(batch_size,))
+        traj = sample_index(k_traj, jnp.where(state.valid, weights, 0.0), (batch_size,))
         length = jnp.maximum(state.trajs.length[traj], 1)
         t = jnp.floor(jax.random.uniform(k_t, (batch_size,)) * length).astype(jnp.int32)
         t = jnp.minimum(t, length - 1)
