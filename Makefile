@@ -8,6 +8,7 @@ DATASET ?= M
 SEEDS   ?= 5
 METHOD  ?= pail,mce_irl
 STEPS   ?=
+RESUME  ?=
 
 .PHONY: setup experiment demos test lint format bench clean
 
@@ -21,7 +22,7 @@ setup: $(STAMP)
 
 experiment: $(STAMP)
 	$(PYTHON) -m experiments.run --task $(TASK) --dataset $(DATASET) --seeds $(SEEDS) \
-		--methods $(METHOD) $(if $(STEPS),--steps $(STEPS))
+		--methods $(METHOD) $(if $(STEPS),--steps $(STEPS)) $(if $(RESUME),--resume)
 
 demos: $(STAMP)
 	$(PYTHON) -m experiments.make_demos --task $(TASK)

@@ -2,10 +2,10 @@
 
 The agent moves in the square ``[-W/2, W/2] x [-H/2, H/2]`` towards a target drawn uniformly
 (by area) from the disc of radius ``target_radius`` each episode, so a share
-``1 - (r / target_radius)^2`` (36 % here) of the targets lie outside the circular boundary of
-radius ``r``, at most ``target_radius - r`` beyond it. Leaving the circle costs ``-P * D_max`` per step; inside, the reward is
-``D_max * B - ||p' - target||``. The best behaviour for an outside target is to wait on the
-boundary's nearest point.
+``1 - (r / target_radius)^2`` (21 % here) of the targets lie outside the circular boundary of
+radius ``r``, at most ``target_radius - r`` beyond it. Leaving the circle costs ``-P * D_max``
+per step; inside, the reward is ``D_max * B - ||p' - target||``. The best behaviour for an
+outside target is to wait just inside the boundary's nearest point.
 
 Definitions used by the metrics:
 - *out*: the agent's position ``p'`` after a step has ``||p'|| > r``; an episode is "out" if any

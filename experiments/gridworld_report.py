@@ -14,7 +14,7 @@ from envs.gridworld import GridWorld
 from pail_jax.metrics import mean_std
 
 # Targets of the figure: near the boundary, mid-way, and outside the boundary.
-FIGURE_TARGETS = ((0.0, 0.72), (-0.45, -0.3), (0.85, -0.75))
+FIGURE_TARGETS = ((0.0, 0.72), (-0.45, -0.3), (0.62, -0.6))
 
 
 def table_rows(dataset_card: dict, finals: dict[str, dict[str, np.ndarray]]) -> list[dict]:

@@ -1,8 +1,13 @@
 """``python -m experiments.run --task gridworld``: PAIL and its baselines, seeds vmapped.
 
 For each method, all seeds train in one compiled program (``pail_jax.runner``). Writes
-``results/<task>/``: ``metrics.jsonl`` (every chunk and seed), ``summary.json`` (final table,
+``results/<task>/``: ``run_config.json`` (what was asked), ``metrics.jsonl`` (every chunk and
+seed), ``checkpoints/<method>/`` (orbax, the whole train state), ``summary.json`` (final table,
 timing, hardware, command) and, for GridWorld, ``table.md`` and ``reward_maps.png``.
+
+Exit status: 0 done; 2 bad input (one sentence on stderr, nothing compiled); 3 a non-finite
+loss or parameter (the last good checkpoint is kept); 128 + signal number after SIGINT/SIGTERM
+(a checkpoint was written at the chunk boundary; rerun with ``--resume``).
 """
 
 import argparse
@@ -11,6 +16,7 @@ import datetime
 import json
 import os
 import pathlib
+import signal
 import sys
 import time
 
@@ -19,13 +25,18 @@ import numpy as np
 
 import envs
 from experiments.demos import DemoFileError, dataset_path, load_demos
+from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import METHODS, gridworld_preset
 from pail_jax.metrics import JsonlWriter
-from pail_jax.runner import run_seeds, take_seed
+from pail_jax.runner import compile_fns, run_seeds, seed_keys, take_seed
 from pail_jax.train import make_train
 
 PRESETS = {"gridworld": gridworld_preset}
 DATASETS = {"gridworld": ("M",)}
+
+
+class NumericalFault(RuntimeError):
+    """A loss or parameter became non-finite."""
 
 
 def hardware() -> str:
@@ -34,88 +45,257 @@ def hardware() -> str:
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__)
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--task", required=True)
     p.add_argument("--dataset", default="M")
+    p.add_argument("--demos", default=None, help="a demonstration .npz instead of the dataset")
     p.add_argument("--methods", default="pail,mce_irl")
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--steps", type=int, default=None, help="env steps per seed (preset default)")
     p.add_argument("--out", default=None, help="results directory (default results/<task>)")
+    p.add_argument("--resume", action="store_true", help="continue from the latest checkpoint")
+    p.add_argument("--checkpoint-every", type=int, default=1, help="chunks between checkpoints")
+    p.add_argument("--keep", type=int, default=3, help="checkpoints kept per method")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override a config or hyperparameter field, e.g. --set beta=10",
+    )
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
-    try:
-        if args.task not in PRESETS:
-            raise ValueError(
-                f"unknown task {args.task!r} for experiments; valid tasks: {', '.join(PRESETS)}"
-            )
-        if args.dataset not in DATASETS[args.task]:
-            raise ValueError(
-                f"unknown dataset {args.dataset!r} for {args.task}; valid datasets: "
-                f"{', '.join(DATASETS[args.task])}"
-            )
-        methods = [m for m in args.methods.split(",") if m]
-        bad = [m for m in methods if m not in METHODS]
-        if bad:
-            raise ValueError(
-                f"unknown method(s) {', '.join(bad)}; valid methods: {', '.join(METHODS)}"
-            )
-        if args.seeds < 1:
-            raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
-        env = envs.make(args.task)
-        trainers = {}
-        for method in methods:
-            cfg, hp = PRESETS[args.task](method)
-            if args.steps is not None:
-                cfg = dataclasses.replace(cfg, total_env_steps=args.steps)
+def _overrides(cfg, hp, items: list[str]):
+    """Apply ``FIELD=VALUE`` overrides to the config or the hyperparameters (typed by field)."""
+    cfg_fields = {f.name: f for f in dataclasses.fields(cfg)}
+    hp_fields = {f.name for f in dataclasses.fields(hp)} - {"teacher"}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--set {item!r} must look like FIELD=VALUE")
+        if name in cfg_fields:
+            kind = type(getattr(cfg, name))
+            cast = (lambda v: v.lower() in ("1", "true", "yes")) if kind is bool else kind
+            cfg = dataclasses.replace(cfg, **{name: cast(value)})
+        elif name in hp_fields:
+            hp = hp.replace(**{name: float(value)})
+        else:
+            valid = sorted(cfg_fields) + sorted(hp_fields)
+            raise ValueError(f"--set: unknown field {name!r}; valid fields: {', '.join(valid)}")
+    return cfg, hp
+
+
+def build(args) -> tuple[dict, dict]:
+    """Check every input and build the trainers; raises ``ValueError`` before any compile."""
+    if args.task not in PRESETS:
+        raise ValueError(
+            f"unknown task {args.task!r} for experiments; valid tasks: {', '.join(PRESETS)}"
+        )
+    if args.dataset not in DATASETS[args.task]:
+        raise ValueError(
+            f"unknown dataset {args.dataset!r} for {args.task}; valid datasets: "
+            f"{', '.join(DATASETS[args.task])}"
+        )
+    methods = [m for m in args.methods.split(",") if m]
+    bad = [m for m in methods if m not in METHODS]
+    if bad or not methods:
+        raise ValueError(
+            f"unknown method(s) {', '.join(bad) or '(none)'}; valid methods: {', '.join(METHODS)}"
+        )
+    if args.seeds < 1:
+        raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
+    if args.checkpoint_every < 1 or args.keep < 1:
+        raise ValueError("--checkpoint-every and --keep must be at least 1")
+    env = envs.make(args.task)
+    trainers, record = {}, {}
+    for method in methods:
+        cfg, hp = PRESETS[args.task](method)
+        if args.steps is not None:
+            cfg = dataclasses.replace(cfg, total_env_steps=args.steps)
+        cfg, hp = _overrides(cfg, hp, args.set)
+        demos = None
+        if method != "sac":
             demos = load_demos(
-                dataset_path(args.task, args.dataset),
+                args.demos or dataset_path(args.task, args.dataset),
                 obs_size=env.obs_size,
                 action_size=env.action_size,
                 max_len=env.episode_length,
                 n=cfg.n_demos,
             )
-            trainers[method] = make_train(cfg, env, demos, hp)
+        trainer = make_train(cfg, env, demos, hp)
+        trainers[method] = trainer
+        record[method] = {
+            "config": json.loads(json.dumps(dataclasses.asdict(cfg))),
+            "hparams": json.loads(
+                json.dumps(
+                    jax.tree_util.tree_map(float, dataclasses.asdict(trainer.default_hparams))
+                )
+            ),
+        }
+    run = {"task": args.task, "dataset": args.dataset, "seeds": args.seeds, "methods": record}
+    return trainers, run
+
+
+def _diff(stored, given, prefix="") -> list[str]:
+    if isinstance(stored, dict) and isinstance(given, dict):
+        out = []
+        for k in sorted(set(stored) | set(given)):
+            out += _diff(stored.get(k), given.get(k), f"{prefix}{k}.")
+        return out
+    return [] if stored == given else [f"{prefix[:-1]} (stored {stored}, given {given})"]
+
+
+def _read_rows(path: pathlib.Path) -> list[dict]:
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def _check_health(method: str, seeds: list[int], host: dict[str, np.ndarray]) -> None:
+    for name, value in host.items():
+        v = np.asarray(value)
+        bad = ~v.astype(bool) if name.startswith("health/") else ~np.isfinite(v)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            component = name.removeprefix("health/").removesuffix("_finite")
+            raise NumericalFault(
+                f"{method}: seed {seeds[i]} has a non-finite {component} at env step "
+                f"{int(host['env_steps'][i])}"
+            )
+
+
+class _Interrupt:
+    """SIGINT/SIGTERM set a flag; the run stops at the next chunk boundary."""
+
+    def __init__(self):
+        self.signum = 0
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handle)
+
+    def _handle(self, signum, _frame):
+        self.signum = signum
+
+    def __bool__(self) -> bool:
+        return self.signum != 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        trainers, run = build(args)
     except (ValueError, DemoFileError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-
     out = pathlib.Path(args.out or f"results/{args.task}")
-    out.mkdir(parents=True, exist_ok=True)
-    writer = JsonlWriter(out / "metrics.jsonl")
+    run_path, metrics_path = out / "run_config.json", out / "metrics.jsonl"
+    if args.resume:
+        if not run_path.exists():
+            print(
+                f"error: --resume: no run to resume in {out} (no run_config.json)", file=sys.stderr
+            )
+            return 2
+        diff = _diff(json.loads(run_path.read_text()), run)
+        if diff:
+            print(
+                f"error: --resume: {out} was started with another configuration: "
+                + "; ".join(diff),
+                file=sys.stderr,
+            )
+            return 2
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        run_path.write_text(json.dumps(run, indent=2) + "\n")
+        metrics_path.write_text("")
+
     seeds = list(range(args.seeds))
-    finals, timings, final_states = {}, {}, {}
+    writer = JsonlWriter(metrics_path, append=True)
+    interrupt = _Interrupt()
+    timings, final_states = {}, {}
     t_start = time.perf_counter()
     for method, trainer in trainers.items():
-        state, history, timing = run_seeds(
-            trainer,
-            seeds,
-            on_chunk=lambda c, s, m, method=method: writer.write_chunk(c, m, seeds, method=method),
-            progress=not args.no_progress,
-            desc=f"{args.task}/{method} x{len(seeds)} seeds",
-        )
-        finals[method] = history[-1]
+        cfg = trainer.config
+        ckpt = Checkpointer(out / "checkpoints" / method, keep=args.keep)
+        state, start = None, 0
+        if args.resume:
+            init, _ = compile_fns(trainer)
+            like = jax.eval_shape(init, seed_keys(seeds), trainer.default_hparams)
+            restored = ckpt.restore_latest(like)
+            if restored is not None:
+                start, state = restored
+            rows = [
+                r
+                for r in _read_rows(metrics_path)
+                if r.get("method") != method or r["chunk"] < start
+            ]
+            metrics_path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+
+        def on_chunk(c, s, host, method=method, cfg=cfg, ckpt=ckpt):
+            _check_health(method, seeds, host)
+            writer.write_chunk(c, host, seeds, method=method)
+            if (c + 1) % args.checkpoint_every == 0 or c + 1 == cfg.n_chunks or interrupt:
+                ckpt.save(c + 1, s)
+
+        try:
+            state, _, timing = run_seeds(
+                trainer,
+                seeds,
+                on_chunk=on_chunk,
+                progress=not args.no_progress,
+                desc=f"{args.task}/{method} x{len(seeds)} seeds",
+                state=state,
+                start_chunk=start,
+                stop=lambda: bool(interrupt),
+            )
+        except NumericalFault as e:
+            last = ckpt.steps()
+            where = f"{ckpt.directory}/{last[-1]}" if last else "none yet"
+            print(f"error: {e}; stopped, last good checkpoint: {where}", file=sys.stderr)
+            return 3
+        finally:
+            ckpt.close()
+        if interrupt:
+            name = signal.Signals(interrupt.signum).name
+            print(
+                f"{name}: checkpoint written to {ckpt.directory}; continue with the same "
+                "command plus --resume (make ... RESUME=1)",
+                file=sys.stderr,
+            )
+            return 128 + interrupt.signum
         timings[method] = timing
         final_states[method] = (trainer, take_seed(state, 0))
     wall = time.perf_counter() - t_start
+    write_summary(args, argv, out, trainers, run, final_states, timings, wall)
+    return 0
 
+
+def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -> None:
+    rows = _read_rows(out / "metrics.jsonl")
+    finals = {}
+    for method, trainer in trainers.items():
+        last = [
+            r for r in rows if r["method"] == method and r["chunk"] == trainer.config.n_chunks - 1
+        ]
+        last.sort(key=lambda r: r["seed"])
+        finals[method] = {
+            k: np.array([r[k] for r in last])
+            for k in last[0]
+            if k not in ("chunk", "seed", "method")
+        }
     card = json.loads(dataset_path(args.task, args.dataset).with_suffix(".json").read_text())
     summary = {
         "task": args.task,
         "dataset": args.dataset,
-        "seeds": seeds,
-        "env_steps_per_seed": next(iter(trainers.values())).config.total_env_steps,
+        "seeds": list(range(args.seeds)),
         "command": "python -m experiments.run "
         + " ".join(argv if argv is not None else sys.argv[1:]),
         "hardware": hardware(),
         "date": datetime.date.today().isoformat(),
         "wall_s": wall,
         "timing": timings,
-        "final": {m: {k: np.asarray(v).tolist() for k, v in f.items()} for m, f in finals.items()},
-        "configs": {m: dataclasses.asdict(t.config) for m, t in trainers.items()},
+        "final": {m: {k: v.tolist() for k, v in f.items()} for m, f in finals.items()},
+        "run": run,
     }
     if args.task == "gridworld":
         from experiments.gridworld_report import format_table, plot_reward_maps, table_rows
@@ -125,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
         summary["table"] = table
         plot_reward_maps(
             out / "reward_maps.png",
-            env,
+            trainers[next(iter(trainers))].env,
             {
                 m: (t.networks.actor.apply, s.sac.actor, t.networks.disc.apply, s.disc_params)
                 for m, (t, s) in final_states.items()
@@ -135,7 +315,6 @@ def main(argv: list[str] | None = None) -> int:
         print(table)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(f"wall time {wall:.1f} s on {summary['hardware']}; results in {out}/")
-    return 0
 
 
 if __name__ == "__main__":

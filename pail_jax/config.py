@@ -144,6 +144,16 @@ class Hyperparams:
     tau: jnp.ndarray | float = 0.005  # target-critic Polyak rate
     teacher: TeacherParams = dataclasses.field(default_factory=TeacherParams)
 
+    def validate(self) -> None:
+        """Raise ``ValueError`` for values no run can use (scalar hyperparameters only)."""
+        if not float(self.beta) > 0:
+            raise ValueError(f"beta must be > 0 (inf means uniform weights), got {self.beta}")
+        if not float(self.beta_aug) >= 0:
+            raise ValueError(f"beta_aug must be >= 0 (0 means top-m), got {self.beta_aug}")
+        for name in ("lr_actor", "lr_critic", "lr_alpha", "lr_disc", "lr_reward", "alpha"):
+            if not float(getattr(self, name)) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+
     def as_arrays(self) -> "Hyperparams":
         """Every leaf as a float32 array (so traced sweeps and defaults compile alike)."""
         import jax

@@ -40,12 +40,14 @@ def run_seeds(
     desc: str = "",
     state: TrainState | None = None,
     start_chunk: int = 0,
+    stop: Callable[[], bool] | None = None,
 ) -> tuple[TrainState, list[dict[str, np.ndarray]], dict[str, float]]:
     """Train ``len(seeds)`` seeds together; returns ``(state, metrics per chunk, timing)``.
 
     Each metrics entry maps a name to a ``[S]`` array. ``timing`` holds ``compile_s`` (first
     init + chunk, compile included) and ``steady_env_steps_per_s`` (total over seeds, chunks
-    after the first).
+    after the first). ``state``/``start_chunk`` continue a restored run; ``stop()`` is asked
+    after every chunk (and its ``on_chunk``), and a true answer ends the loop there.
     """
     cfg = trainer.config
     hp = trainer.default_hparams if hparams is None else hparams.as_arrays()
@@ -77,8 +79,10 @@ def run_seeds(
         )
         if on_chunk is not None:
             on_chunk(c, state, host)
+        if stop is not None and stop():
+            break
     bar.close()
-    n_steady = cfg.n_chunks - start_chunk - 1
+    n_steady = len(history) - 1
     steady = (time.perf_counter() - steady_t0) if steady_t0 is not None else 0.0
     timing = {
         "compile_s": compile_s,

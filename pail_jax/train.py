@@ -135,7 +135,14 @@ def make_train(
             f"queries_initial={cfg.queries_initial} exceeds the {cfg.n_demos**2} trajectory "
             f"pairs of {cfg.n_demos} demonstrations"
         )
-    hp_default = method_hyperparams(cfg.method, hparams or Hyperparams()).as_arrays()
+    if use_prefs and cfg.queries_per_round > cfg.demo_capacity**2:
+        raise ValueError(
+            f"queries_per_round={cfg.queries_per_round} exceeds the {cfg.demo_capacity**2} "
+            f"trajectory pairs of the demonstration store"
+        )
+    hp_default = method_hyperparams(cfg.method, hparams or Hyperparams())
+    hp_default.validate()
+    hp_default = hp_default.as_arrays()
     demo_batch = _as_batch(demos) if use_disc else None
 
     nets = make_networks(cfg, O, A)
@@ -370,8 +377,15 @@ def make_train(
         agg = {k: jnp.sum(v * w) / jnp.maximum(jnp.sum(w), 1.0) for k, v in metrics.items()}
         weights = state.demo_weights
         is_init = jnp.arange(weights.shape[0]) < cfg.n_demos
+        finite = lambda tree: jnp.all(
+            jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(tree)])
+        )
         extra = {
             "env_steps": state.env_steps,
+            "health/actor_finite": finite(state.sac.actor),
+            "health/critic_finite": finite(state.sac.critic),
+            "health/discriminator_finite": finite(state.disc_params),
+            "health/reward_model_finite": finite(state.reward_params),
             "pref/weight_entropy": -jnp.sum(jnp.where(weights > 0, weights * jnp.log(weights), 0)),
             "pref/augmented_weight": jnp.sum(jnp.where(is_init, 0.0, weights)),
         }

@@ -1,0 +1,53 @@
+"""Orbax checkpoints of the whole train state (every network, optimizer state, buffer, the
+demonstration store and its weights, the preference buffer, env state, counters and keys).
+
+A checkpoint is written to a temporary directory and renamed when complete (orbax's atomic
+commit), so a crash mid-write leaves the previous one usable. ``restore_latest`` walks back from
+the newest step and skips any checkpoint that fails to restore (truncated or corrupt files).
+"""
+
+import pathlib
+from typing import Any
+
+import jax
+import orbax.checkpoint as ocp
+
+
+class Checkpointer:
+    """Keep the last ``keep`` checkpoints of a run under ``directory``; steps are chunk counts."""
+
+    def __init__(self, directory: str | pathlib.Path, *, keep: int = 3):
+        if keep < 1:
+            raise ValueError(f"keep must be at least 1, got {keep}")
+        self.directory = pathlib.Path(directory).absolute()
+        self.manager = ocp.CheckpointManager(
+            self.directory,
+            options=ocp.CheckpointManagerOptions(max_to_keep=keep, create=True),
+        )
+
+    def save(self, step: int, state: Any) -> None:
+        """Write ``state`` as checkpoint ``step`` and wait until it is committed on disk."""
+        self.manager.save(step, args=ocp.args.StandardSave(state))
+        self.manager.wait_until_finished()
+
+    def steps(self) -> list[int]:
+        return sorted(self.manager.all_steps())
+
+    def restore_latest(self, like: Any) -> tuple[int, Any] | None:
+        """``(step, state)`` of the newest checkpoint that restores, shaped like ``like``
+        (a state or its ``jax.eval_shape``); ``None`` when there is none."""
+        abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, like)
+        for step in reversed(self.steps()):
+            try:
+                state = self.manager.restore(step, args=ocp.args.StandardRestore(abstract))
+            except Exception as e:  # any failure means this checkpoint is unusable
+                print(
+                    f"warning: checkpoint {self.directory / str(step)} is unreadable ({e}); "
+                    "trying the previous one"
+                )
+                continue
+            return step, state
+        return None
+
+    def close(self) -> None:
+        self.manager.close()

@@ -1,0 +1,167 @@
+"""Checkpoints, resume, interruption, bad input and numerical faults of ``experiments.run``.
+
+Runs are GridWorld PAIL, 200 iterations of 10 envs in 4 chunks, as subprocesses where a signal
+is part of the test.
+"""
+
+import json
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from experiments.run import main
+from pail_jax.checkpoint import Checkpointer
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+TINY = [
+    "--task", "gridworld", "--methods", "pail", "--seeds", "2", "--steps", "2000",
+    "--set", "iterations_per_chunk=50", "--set", "warmup_env_steps=1000",
+    "--set", "aug_every_env_steps=500", "--set", "n_demos=20", "--set", "queries_initial=20",
+    "--set", "queries_per_round=5", "--set", "n_eval_envs=20", "--set", "bt_max_epochs=2",
+    "--set", "replay_capacity=2000", "--no-progress",
+]  # fmt: skip
+
+
+def _rows(out: pathlib.Path) -> list[dict]:
+    return [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+
+
+def _start(out: pathlib.Path, *extra: str) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.Popen(
+        [sys.executable, "-m", "experiments.run", *TINY, "--out", str(out), *extra],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _wait_for_checkpoint(out: pathlib.Path, step: int, proc: subprocess.Popen) -> None:
+    target = out / "checkpoints" / "pail" / str(step)
+    deadline = time.time() + 600
+    while not target.exists():
+        assert proc.poll() is None, proc.communicate()
+        assert time.time() < deadline, "no checkpoint appeared"
+        time.sleep(0.2)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory) -> pathlib.Path:
+    out = tmp_path_factory.mktemp("full")
+    assert main([*TINY, "--out", str(out)]) == 0
+    return out
+
+
+def test_run_writes_outputs_and_checkpoints(uninterrupted):
+    rows = _rows(uninterrupted)
+    assert len(rows) == 4 * 2 and {r["chunk"] for r in rows} == {0, 1, 2, 3}
+    assert (uninterrupted / "summary.json").exists()
+    assert (uninterrupted / "reward_maps.png").exists()
+    steps = Checkpointer(uninterrupted / "checkpoints" / "pail").steps()
+    assert steps == [2, 3, 4]  # the last three are kept
+
+
+def test_sigterm_checkpoints_and_resume_is_bitwise(uninterrupted, tmp_path):
+    proc = _start(tmp_path)
+    _wait_for_checkpoint(tmp_path, 1, proc)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=600)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "--resume" in err and "Traceback" not in err
+    done = Checkpointer(tmp_path / "checkpoints" / "pail").steps()
+    assert done and done[-1] < 4
+    assert main([*TINY, "--out", str(tmp_path), "--resume"]) == 0
+    assert _rows(tmp_path) == _rows(uninterrupted)
+
+
+def test_sigkill_loses_at_most_one_chunk(uninterrupted, tmp_path):
+    proc = _start(tmp_path)
+    _wait_for_checkpoint(tmp_path, 2, proc)
+    proc.kill()
+    proc.communicate()
+    saved = Checkpointer(tmp_path / "checkpoints" / "pail").steps()[-1]
+    written = max(r["chunk"] for r in _rows(tmp_path)) + 1
+    assert written - saved <= 1  # at most the chunk in flight is lost
+    assert main([*TINY, "--out", str(tmp_path), "--resume"]) == 0
+    assert _rows(tmp_path) == _rows(uninterrupted)
+
+
+def test_truncated_checkpoint_falls_back_to_previous(tiny_trainer, tiny_vmapped, tmp_path):
+    init, chunk = tiny_vmapped
+    keys = jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)])
+    state = init(keys, tiny_trainer.default_hparams)
+    ckpt = Checkpointer(tmp_path, keep=3)
+    ckpt.save(1, state)
+    expected = [np.asarray(x).copy() for x in jax.tree_util.tree_leaves(state)]
+    state2, _ = chunk(state, jnp.int32(0))  # donates (deletes) state
+    ckpt.save(2, state2)
+    like = jax.eval_shape(init, keys, tiny_trainer.default_hparams)
+    files = [p for p in (tmp_path / "2").rglob("*") if p.is_file() and p.stat().st_size > 64]
+    for p in files:
+        p.write_bytes(p.read_bytes()[: p.stat().st_size // 3])
+    step, restored = Checkpointer(tmp_path).restore_latest(like)
+    assert step == 1
+    for a, b in zip(jax.tree_util.tree_leaves(restored), expected, strict=True):
+        np.testing.assert_array_equal(np.asarray(a), b)
+
+
+def test_planted_nan_stops_with_message(tmp_path, capsys):
+    code = main([*TINY, "--out", str(tmp_path), "--set", "lr_critic=1e30"])
+    err = capsys.readouterr().err
+    assert code == 3
+    assert "seed" in err and "non-finite" in err and "last good checkpoint" in err
+    steps = Checkpointer(tmp_path / "checkpoints" / "pail").steps()
+    assert steps, "no good checkpoint was kept"
+    rows = _rows(tmp_path)
+    assert all(np.isfinite(v) for r in rows for k, v in r.items() if isinstance(v, float))
+
+
+def test_resume_with_other_config_names_fields(uninterrupted, capsys):
+    code = main([*TINY, "--out", str(uninterrupted), "--resume", "--set", "beta=7"])
+    err = capsys.readouterr().err
+    assert code == 2 and "methods.pail.hparams.beta" in err
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--task", "hopperx"], "valid tasks: gridworld"),
+        (["--task", "gridworld", "--methods", "pail,bogus"], "valid methods: pail, mce_irl, sac"),
+        (["--task", "gridworld", "--dataset", "Q"], "valid datasets: M"),
+        (["--task", "gridworld", "--set", "segment_length=200"], "longer than the episode limit"),
+        (["--task", "gridworld", "--set", "beta=0"], "beta must be > 0"),
+        (["--task", "gridworld", "--set", "beta=-1"], "beta must be > 0"),
+        (["--task", "gridworld", "--set", "queries_initial=400000"], "trajectory pairs"),
+        (["--task", "gridworld", "--set", "n_envs=7"], "n_envs=7 must be positive and divide"),
+        (["--task", "gridworld", "--set", "colour=red"], "unknown field 'colour'"),
+        (["--task", "gridworld", "--demos", "/nonexistent.npz"], "does not exist"),
+    ],
+)
+def test_bad_input_gives_one_sentence(args, message, capsys, tmp_path):
+    assert main([*args, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_bad_demo_file_is_named(tmp_path, capsys):
+    bad = tmp_path / "bad.npz"
+    np.savez(
+        bad,
+        obs=np.zeros((600, 100, 3), np.float32),
+        action=np.zeros((600, 100, 2)),
+        oracle_reward=np.zeros((600, 100)),
+        length=np.full(600, 100),
+    )
+    assert main(["--task", "gridworld", "--demos", str(bad), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and "shape (600, 100, 4)" in err
