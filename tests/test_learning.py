@@ -27,9 +27,9 @@ def test_short_pail_run_beats_random_policy():
     trajs, metrics = rollout(env, random_policy, jax.random.PRNGKey(0), 200)
     rnd = env.episode_metrics(metrics, trajs.oracle_reward, trajs.step_mask())
 
-    assert float(rnd["arrival_rate"]) < 0.1
-    assert final["eval/arrival_rate"][0] >= 0.2
-    assert final["eval/return"][0] > float(rnd["return"]) + 5.0
+    # Seen on the 2-core CPU (2026-12-13): random 20.5 % / return 219.5; PAIL 48.5 % / 263.2.
+    assert final["eval/arrival_rate"][0] >= float(rnd["arrival_rate"]) + 0.15
+    assert final["eval/return"][0] > float(rnd["return"]) + 20.0
     assert final["pref/queries"][0] == cfg.queries_initial + cfg.queries_per_round
     assert np.isfinite(final["train/critic_loss"][0])
     assert float(jnp.asarray(final["pref/bt_accuracy"][0])) > 0.6
