@@ -171,8 +171,16 @@ class _Interrupt:
 
     def __init__(self):
         self.signum = 0
+        self._previous = {}
+
+    def __enter__(self) -> "_Interrupt":
         for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, self._handle)
+            self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *_) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
 
     def _handle(self, signum, _frame):
         self.signum = signum
@@ -209,9 +217,15 @@ def main(argv: list[str] | None = None) -> int:
         run_path.write_text(json.dumps(run, indent=2) + "\n")
         metrics_path.write_text("")
 
+    with _Interrupt() as interrupt:
+        return _train_all(args, argv, out, trainers, run, interrupt)
+
+
+def _train_all(args, argv, out, trainers, run, interrupt: _Interrupt) -> int:
+    """Train every method (resuming where asked), then write the summary; returns the status."""
+    metrics_path = out / "metrics.jsonl"
     seeds = list(range(args.seeds))
     writer = JsonlWriter(metrics_path, append=True)
-    interrupt = _Interrupt()
     timings, final_states = {}, {}
     t_start = time.perf_counter()
     for method, trainer in trainers.items():
