@@ -176,8 +176,8 @@ def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
     episodes, targets at most ~25 steps away), augmentation every 1e4 env steps (9 rounds inside
     training), 140 initial + 9 x 40 = 500 queries, 64-unit networks (4-d observations),
     fixed alpha 0.01, discriminator lr 3e-4, reward-model lr 1e-3, and beta = 5 on GridWorld's
-    preference returns (a one-seed sweep of beta in {3, 10, 30, 100}: lower beta arrives more
-    often and leaves the boundary more often; README).
+    preference returns (``experiments.sweep`` over beta: lower beta arrives more often and
+    leaves the boundary more often; README).
     """
     cfg = TrainConfig(
         task="gridworld",

@@ -1,0 +1,89 @@
+"""``python -m experiments.sweep --task gridworld --field beta --values 3,10,30,100``.
+
+Trains one run per value of a traced hyperparameter, all vmapped in one compiled program (the
+same seed for every value unless ``--seeds`` gives one per value), and appends the evaluation
+after every chunk to ``results/sweeps/<task>-<method>-<field>.jsonl``.
+"""
+
+import argparse
+import dataclasses
+import datetime
+import json
+import pathlib
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import envs
+from experiments.demos import dataset_path, load_demos
+from experiments.run import PRESETS, _overrides, hardware
+from pail_jax.runner import seed_keys
+from pail_jax.train import make_train
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--task", default="gridworld")
+    p.add_argument("--method", default="pail")
+    p.add_argument("--field", required=True, help="a traced Hyperparams field, e.g. beta")
+    p.add_argument("--values", required=True, help="comma-separated values")
+    p.add_argument("--seeds", default=None, help="comma-separated seeds, one per value")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE")
+    args = p.parse_args(argv)
+    try:
+        if args.task not in PRESETS:
+            raise ValueError(f"unknown task {args.task!r}; valid tasks: {', '.join(PRESETS)}")
+        values = [float(v) for v in args.values.split(",")]
+        seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else [0] * len(values)
+        if len(seeds) != len(values):
+            raise ValueError(f"--seeds needs one seed per value ({len(values)})")
+        env = envs.make(args.task)
+        cfg, hp = _overrides(*PRESETS[args.task](args.method), args.set)
+        if args.field not in {f.name for f in dataclasses.fields(hp)} - {"teacher"}:
+            raise ValueError(f"--field {args.field!r} is not a traced hyperparameter")
+        demos = load_demos(
+            dataset_path(args.task, "M"),
+            obs_size=env.obs_size,
+            action_size=env.action_size,
+            max_len=env.episode_length,
+            n=cfg.n_demos,
+        )
+        trainer = make_train(cfg, env, demos, hp)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    base = trainer.default_hparams
+    stacked = jax.tree_util.tree_map(lambda x: jnp.stack([x] * len(values)), base)
+    stacked = stacked.replace(**{args.field: jnp.asarray(values, jnp.float32)})
+    init = jax.jit(jax.vmap(trainer.init))
+    chunk = jax.jit(jax.vmap(trainer.chunk, in_axes=(0, None)), donate_argnums=0)
+    state = init(seed_keys(seeds), stacked)
+    out = pathlib.Path("results/sweeps") / f"{args.task}-{args.method}-{args.field}.jsonl"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    meta = {
+        "command": "python -m experiments.sweep " + " ".join(argv or sys.argv[1:]),
+        "hardware": hardware(),
+        "date": datetime.date.today().isoformat(),
+    }
+    with out.open("a") as f:
+        for c in range(cfg.n_chunks):
+            state, m = chunk(state, jnp.int32(c))
+            m = {k: np.asarray(v) for k, v in jax.device_get(m).items()}
+            for i, (v, s) in enumerate(zip(values, seeds, strict=True)):
+                row = {**meta, "chunk": c, args.field: v, "seed": s}
+                row.update({k: m[k][i].item() for k in m if k.startswith("eval/")})
+                f.write(json.dumps(row) + "\n")
+            evals = ", ".join(
+                f"{v:g}: {100 * m['eval/arrival_rate'][i]:.1f}/{100 * m['eval/out_rate'][i]:.1f}"
+                for i, v in enumerate(values)
+            )
+            print(
+                f"chunk {c + 1}/{cfg.n_chunks} {args.field} -> arrival/out %: {evals}", flush=True
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
