@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 
 import envs
-from experiments.demos import dataset_path, load_demos
+from experiments.demos import dataset_path, load_env_demos
 from experiments.run import PRESETS, hardware
 from pail_jax.runner import compile_fns, seed_keys
 from pail_jax.train import make_train
@@ -60,13 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     env = envs.make(args.task)
     cfg, hp = PRESETS[args.task](args.method)
-    demos = load_demos(
-        dataset_path(args.task, "M"),
-        obs_size=env.obs_size,
-        action_size=env.action_size,
-        max_len=env.episode_length,
-        n=cfg.n_demos,
-    )
+    demos = load_env_demos(env, dataset_path(args.task, "M"), cfg.n_demos)
     trainer = make_train(cfg, env, demos, hp)
     rows = [bench_one(trainer, int(s), args.chunks) for s in args.seeds.split(",")]
     meta = {

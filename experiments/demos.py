@@ -18,6 +18,17 @@ def dataset_path(task: str, dataset: str) -> pathlib.Path:
     return DATA_DIR / f"{task}_{dataset}.npz"
 
 
+def load_env_demos(env, path: str | pathlib.Path, n: int | None = None) -> TrajectoryBatch:
+    """``load_demos`` with the sizes taken from ``env`` (an ``envs.base.Env``)."""
+    return load_demos(
+        path,
+        obs_size=env.obs_size,
+        action_size=env.action_size,
+        max_len=env.episode_length,
+        n=n,
+    )
+
+
 def load_demos(
     path: str | pathlib.Path,
     *,

@@ -24,7 +24,7 @@ import jax
 import numpy as np
 
 import envs
-from experiments.demos import DemoFileError, dataset_path, load_demos
+from experiments.demos import DemoFileError, dataset_path, load_env_demos
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import METHODS, gridworld_preset
 from pail_jax.metrics import JsonlWriter
@@ -117,12 +117,8 @@ def build(args) -> tuple[dict, dict]:
         cfg, hp = _overrides(cfg, hp, args.set)
         demos = None
         if method != "sac":
-            demos = load_demos(
-                args.demos or dataset_path(args.task, args.dataset),
-                obs_size=env.obs_size,
-                action_size=env.action_size,
-                max_len=env.episode_length,
-                n=cfg.n_demos,
+            demos = load_env_demos(
+                env, args.demos or dataset_path(args.task, args.dataset), cfg.n_demos
             )
         trainer = make_train(cfg, env, demos, hp)
         trainers[method] = trainer

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
-from experiments.demos import dataset_path, load_demos
+from experiments.demos import dataset_path, load_env_demos
 from experiments.run import PRESETS, _overrides, hardware
 from pail_jax.runner import seed_keys
 from pail_jax.train import make_train
@@ -43,13 +43,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg, hp = _overrides(*PRESETS[args.task](args.method), args.set)
         if args.field not in {f.name for f in dataclasses.fields(hp)} - {"teacher"}:
             raise ValueError(f"--field {args.field!r} is not a traced hyperparameter")
-        demos = load_demos(
-            dataset_path(args.task, "M"),
-            obs_size=env.obs_size,
-            action_size=env.action_size,
-            max_len=env.episode_length,
-            n=cfg.n_demos,
-        )
+        demos = load_env_demos(env, dataset_path(args.task, "M"), cfg.n_demos)
         trainer = make_train(cfg, env, demos, hp)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
