@@ -36,6 +36,7 @@ class Env(Protocol):
     obs_size: int
     action_size: int
     episode_length: int
+    reset_pool: int  # 0: a fresh reset per finished episode; P > 0: draw from P start states
 
     def reset(self, key: jax.Array) -> EnvState: ...
 
@@ -52,6 +53,7 @@ class Env(Protocol):
 class VecEnvState:
     env: EnvState  # batched [n]
     key: jax.Array  # [n] reset keys
+    pool: EnvState | None = None  # batched [P] start states (``reset_pool > 0``)
 
 
 @flax.struct.dataclass
@@ -70,28 +72,45 @@ class StepOutput:
 
 
 class VecEnv:
-    """``n`` copies of ``env`` stepped together with vmap; finished episodes reset in place."""
+    """``n`` copies of ``env`` stepped together with vmap; finished episodes reset in place.
+
+    Under ``vmap`` a reset cannot be skipped for the envs that did not finish, so a fresh
+    ``env.reset`` per step costs one reset per env per step. That is free for GridWorld but not
+    for MJX tasks, whose reset runs the physics (dm_control's cheetah settles for 200 steps). An
+    env with ``reset_pool = P > 0`` is instead reset to one of P independent start states drawn
+    once in ``reset``, picked uniformly at random per finished episode (brax's AutoResetWrapper
+    reuses one start state per env; a pool keeps more of the start distribution).
+    """
 
     def __init__(self, env: Env, n: int):
         if n <= 0:
             raise ValueError(f"n_envs must be positive, got {n}")
         self.env, self.n = env, n
+        self.pool_size = int(getattr(env, "reset_pool", 0))
 
     def reset(self, key: jax.Array) -> VecEnvState:
         k_env, k_next = jax.random.split(key)
         state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.n))
-        return VecEnvState(state, jax.random.split(k_next, self.n))
+        pool = None
+        if self.pool_size:
+            k_next, k_pool = jax.random.split(k_next)
+            pool = jax.vmap(self.env.reset)(jax.random.split(k_pool, self.pool_size))
+        return VecEnvState(state, jax.random.split(k_next, self.n), pool)
 
     def step(self, state: VecEnvState, action: jax.Array) -> tuple[VecEnvState, StepOutput]:
         nxt = jax.vmap(self.env.step)(state.env, action)
         out = StepOutput(nxt.obs, nxt.reward, nxt.terminated, nxt.truncated, nxt.metrics)
         done = (nxt.terminated + nxt.truncated) > 0
         keys = jax.vmap(jax.random.split)(state.key)
-        fresh = jax.vmap(self.env.reset)(keys[:, 0])
+        if self.pool_size:
+            idx = jax.vmap(lambda k: jax.random.randint(k, (), 0, self.pool_size))(keys[:, 0])
+            fresh = jax.tree_util.tree_map(lambda x: x[idx], state.pool)
+        else:
+            fresh = jax.vmap(self.env.reset)(keys[:, 0])
 
         def pick(a, b):
             d = done.reshape(done.shape + (1,) * (a.ndim - 1))
             return jnp.where(d, a, b)
 
         env_state = jax.tree_util.tree_map(pick, fresh, nxt)
-        return VecEnvState(env_state, keys[:, 1]), out
+        return VecEnvState(env_state, keys[:, 1], state.pool), out

@@ -66,6 +66,7 @@ class GridWorld:
     name = "gridworld"
     obs_size = 4
     action_size = 2
+    reset_pool = 0  # resets are cheap: a fresh one for every finished episode
 
     def __init__(self, config: GridWorldConfig | None = None):
         self.config = config or GridWorldConfig()

@@ -5,7 +5,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from envs.base import Env, VecEnv
+from envs.base import Env
 from pail_jax.buffers.trajectory import TrajectoryBatch
 
 
@@ -22,7 +22,7 @@ def rollout(
     per-step task metrics ``[n, L]`` (masked the same way).
     """
     k_reset, k_act = jax.random.split(key)
-    env0 = VecEnv(env, n).reset(k_reset).env
+    env0 = jax.vmap(env.reset)(jax.random.split(jax.random.split(k_reset)[0], n))
 
     def step(carry, k):
         s, alive = carry
@@ -30,17 +30,20 @@ def rollout(
         nxt = jax.vmap(env.step)(s, action)
         done = (nxt.terminated + nxt.truncated) > 0
         mask = alive.astype(jnp.float32)
-        return (nxt, alive & ~done), (s.obs, action, nxt.reward * mask, nxt.metrics, mask)
+        # ``where``, not a product: a physics state stepped past its end may hold inf/NaN.
+        reward = jnp.where(alive, nxt.reward, 0.0)
+        return (nxt, alive & ~done), (s.obs, action, reward, nxt.metrics, mask)
 
     keys = jax.random.split(k_act, env.episode_length)
     _, (obs, action, reward, metrics, mask) = jax.lax.scan(step, (env0, jnp.ones((n,), bool)), keys)
     swap = lambda x: jnp.swapaxes(x, 0, 1)
     mask = swap(mask)
+    keep = lambda x: jnp.where(mask.reshape(mask.shape + (1,) * (x.ndim - 2)) > 0, x, 0.0)
     trajs = TrajectoryBatch(
-        obs=swap(obs) * mask[..., None],
-        action=swap(action) * mask[..., None],
+        obs=keep(swap(obs)),
+        action=keep(swap(action)),
         oracle_reward=swap(reward),
         length=jnp.sum(mask, axis=1).astype(jnp.int32),
     )
-    metrics = jax.tree_util.tree_map(lambda x: swap(x) * mask, metrics)
+    metrics = jax.tree_util.tree_map(lambda x: keep(swap(x)), metrics)
     return trajs, metrics
