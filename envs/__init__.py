@@ -5,6 +5,7 @@ from collections.abc import Callable
 from envs.base import Env, EnvState, StepOutput, VecEnv, VecEnvState
 from envs.gridworld import GridWorld, GridWorldConfig
 
+
 def _brax(name: str) -> Callable[[], Env]:
     def make_task() -> Env:
         from envs.mujoco import BraxTask

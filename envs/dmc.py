@@ -246,12 +246,15 @@ def _quadruped_reward(task: "DMCTask", data: mjx.Data) -> jax.Array:
 
 
 SPECS = {
-    "cheetah_run": _Spec("cheetah", 0.01, _cheetah_model, _cheetah_init, _cheetah_obs,
-                         _cheetah_reward),  # fmt: skip
-    "walker_walk": _Spec("walker", 0.025, _walker_model, _walker_init, _walker_obs,
-                         _walker_reward),  # fmt: skip
-    "quadruped_walk": _Spec("quadruped", 0.02, _quadruped_model, _quadruped_init,
-                            _quadruped_obs, _quadruped_reward),  # fmt: skip
+    "cheetah_run": _Spec(
+        "cheetah", 0.01, _cheetah_model, _cheetah_init, _cheetah_obs, _cheetah_reward
+    ),  # fmt: skip
+    "walker_walk": _Spec(
+        "walker", 0.025, _walker_model, _walker_init, _walker_obs, _walker_reward
+    ),  # fmt: skip
+    "quadruped_walk": _Spec(
+        "quadruped", 0.02, _quadruped_model, _quadruped_init, _quadruped_obs, _quadruped_reward
+    ),  # fmt: skip
 }
 
 # Solver caps (None: the suite's own Newton settings, 100 iterations / 50 line search).

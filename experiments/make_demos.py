@@ -1,40 +1,100 @@
-"""``python -m experiments.make_demos --task gridworld``: build and ship a demonstration dataset.
+"""``python -m experiments.make_demos --task <task>``: build and ship demonstration datasets.
 
-Writes ``experiments/data/<task>_<dataset>.npz`` and its card ``<task>_<dataset>.json``.
+GridWorld: ``experiments/data/gridworld_M.npz`` from its own SAC snapshots (about a minute on
+CPU). MuJoCo/DMC tasks: roll out the snapshots of ``experiments.experts`` (``--experts``,
+default ``experts/<task>``), bin by normalised return (Appendix D.2) and write
+``experiments/data/<task>_<L|M|H>.npz`` with a card ``.json`` each, plus the task's row of
+``experiments/data/normalisation.json`` (our Table 5).
 """
 
 import argparse
 import json
+import pathlib
 import sys
 
 import numpy as np
 
+import envs
 from experiments.demos import DATA_DIR
 
-BUILDERS = {"gridworld": "M"}
+NORMALISATION = DATA_DIR / "normalisation.json"
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--task", required=True)
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
-    if args.task not in BUILDERS:
-        print(
-            f"error: no dataset builder for task {args.task!r}; valid: {', '.join(BUILDERS)}",
-            file=sys.stderr,
-        )
-        return 2
+def read_normalisation() -> dict:
+    return json.loads(NORMALISATION.read_text()) if NORMALISATION.exists() else {}
+
+
+def _gridworld(args) -> int:
     from experiments.gridworld_demos import make_gridworld_demos
 
     arrays, card = make_gridworld_demos(seed=args.seed)
     card["command"] = f"python -m experiments.make_demos --task {args.task} --seed {args.seed}"
     DATA_DIR.mkdir(parents=True, exist_ok=True)
-    stem = DATA_DIR / f"{args.task}_{BUILDERS[args.task]}"
+    stem = DATA_DIR / f"{args.task}_M"
     np.savez_compressed(stem.with_suffix(".npz"), **arrays)
     stem.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
     print(json.dumps({k: v for k, v in card.items() if k != "env_config"}, indent=2))
     return 0
+
+
+def _locomotion(args) -> int:
+    from experiments.experts import SNAPSHOTS, list_snapshots
+    from experiments.locomotion_demos import MIN_POOL, build_pools, rollout_snapshots
+
+    expert_dir = pathlib.Path(args.experts or f"experts/{args.task}")
+    summary_path = expert_dir / "summary.json"
+    snapshots = list_snapshots(expert_dir / SNAPSHOTS)
+    if not summary_path.exists() or not snapshots:
+        print(f"error: no expert run in {expert_dir}; run `make experts TASK={args.task}` first",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    expert = json.loads(summary_path.read_text())
+    if args.task in envs.DMC_TASKS:
+        lo, hi, source = 0.0, 1000.0, "DMC (Tassa et al., 2018): 0 and 1000"
+    else:
+        lo, hi = expert["train_episode_return_min"], expert["train_episode_return_max"]
+        source = f"min/max training-episode return of {expert['command']}"
+    arrays = rollout_snapshots(args.task, snapshots, seed=args.seed,
+                               episodes_per_snapshot=args.episodes)  # fmt: skip
+    pools, cards = build_pools(arrays, args.task, lo, hi, seed=args.seed, pool_size=args.pool)
+    command = " ".join(["python -m experiments.make_demos", *sys.argv[1:]])
+    DATA_DIR.mkdir(parents=True, exist_ok=True)
+    for name, card in cards.items():
+        card.update({
+            "task": args.task, "dataset": name, "command": command, "seed": args.seed,
+            "episodes_per_snapshot": args.episodes, "normalisation": [lo, hi],
+            "expert": {k: expert[k] for k in ("command", "date", "hardware", "best_eval_return")},
+        })  # fmt: skip
+        stem = DATA_DIR / f"{args.task}_{name}"
+        if name in pools:
+            np.savez_compressed(stem.with_suffix(".npz"), **pools[name])
+        stem.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
+        print(json.dumps(card))
+    table = read_normalisation()
+    table[args.task] = {"min": lo, "max": hi, "source": source,
+                        "expert_best_eval_return": expert["best_eval_return"]}  # fmt: skip
+    NORMALISATION.write_text(json.dumps(table, indent=2, sort_keys=True) + "\n")
+    short = [n for n, c in cards.items() if c["pool"] < MIN_POOL]
+    if short:
+        print(f"warning: fewer than {MIN_POOL} trajectories in {', '.join(short)}", file=sys.stderr)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--task", required=True)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--experts", default=None, help="expert run directory")
+    parser.add_argument("--episodes", type=int, default=16, help="episodes per snapshot")
+    parser.add_argument("--pool", type=int, default=30, help="trajectories kept per dataset")
+    args = parser.parse_args(argv)
+    if args.task == "gridworld":
+        return _gridworld(args)
+    if args.task not in envs.names():
+        print(f"error: unknown task {args.task!r}; valid: {', '.join(envs.names())}",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    return _locomotion(args)
 
 
 if __name__ == "__main__":

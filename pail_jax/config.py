@@ -31,6 +31,7 @@ class TrainConfig:
     warmup_env_steps: int = 2_000  # uniform random actions, no updates, before this
     n_disc_updates: int = 1  # n^disr of Algorithm 1
     n_policy_updates: int = 1  # n^policy of Algorithm 1
+    scan_policy_updates: bool = False  # lax.scan over them (compiles one update) or unroll
     # SAC (Table 9).
     actor_hidden: tuple[int, ...] = (128, 128)
     critic_hidden: tuple[int, ...] = (128, 128)
@@ -60,8 +61,9 @@ class TrainConfig:
     aug_m: int = 3
     aug_recent: int = 50  # M: the latest M finished trajectories
     n_demos: int = 10
-    # Evaluation.
+    # Evaluation and logging.
     n_eval_envs: int = 100
+    log_episodes: bool = False  # chunk metrics also carry every training episode's return
 
     @property
     def n_iterations(self) -> int:
@@ -209,4 +211,36 @@ def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
         n_eval_envs=200,
     )
     hp = method_hyperparams(method, Hyperparams(beta=5.0, alpha=0.01, lr_disc=3e-4, lr_reward=1e-3))
+    return cfg, hp
+
+
+def expert_preset(task: str) -> tuple[TrainConfig, Hyperparams]:
+    """SAC on the oracle reward, for the experts whose snapshots make the L/M/H datasets.
+
+    Ours (the paper's experts come from its codebases): 2x256 networks, lr 3e-4, batch 256,
+    automatic temperature from alpha 1, 32 envs with 16 updates per vectorised step (0.5 updates
+    per env step), 1.5e6 env steps in 25 chunks (one policy snapshot per chunk), 1e6 replay.
+    """
+    cfg = TrainConfig(
+        task=task,
+        method="sac",
+        total_env_steps=1_500_000,
+        n_envs=32,
+        iterations_per_chunk=1875,
+        warmup_env_steps=10_000,
+        n_policy_updates=16,
+        scan_policy_updates=True,
+        actor_hidden=(256, 256),
+        critic_hidden=(256, 256),
+        sac_batch=256,
+        auto_alpha=True,
+        discount=0.99,
+        replay_capacity=1_000_000,
+        disc_batch=256,
+        aug_every_env_steps=1_500_000,
+        n_demos=0,
+        n_eval_envs=10,
+        log_episodes=True,
+    )
+    hp = Hyperparams(alpha=1.0, lr_actor=3e-4, lr_critic=3e-4, lr_alpha=3e-4)
     return cfg, hp

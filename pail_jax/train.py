@@ -68,6 +68,7 @@ class TrainState:
     ring: TrajectoryStoreState  # the latest M finished trajectories
     current: TrajectoryBatch  # [n_envs, L] episodes in progress
     env: VecEnvState
+    episode_return: jax.Array  # [n_envs] oracle return of the training episodes in progress
     hparams: Hyperparams
     env_steps: jax.Array
     pref_stats: Metrics  # last Bradley-Terry fit
@@ -237,6 +238,7 @@ def make_train(
             ring=ring_store.init(),
             current=TrajectoryBatch(zeros(O), zeros(A), zeros(), jnp.zeros((n,), jnp.int32)),
             env=vec.reset(ks[4]),
+            episode_return=jnp.zeros((n,), jnp.float32),
             hparams=hp,
             env_steps=jnp.zeros((), jnp.int32),
             pref_stats={
@@ -252,7 +254,9 @@ def make_train(
             state = refresh_preferences(state, ks[7], cfg.queries_initial, "uniform")
         return state
 
-    def act(state: TrainState, key, random_phase) -> TrainState:
+    def act(state: TrainState, key, random_phase) -> tuple[TrainState, tuple[jax.Array, ...]]:
+        """One vectorised env step. Also returns ``(return [n], finished [n])`` of the training
+        episodes that ended on this step (oracle reward: logging and expert normalisation)."""
         k_pi, k_rand = jax.random.split(key)
         obs = state.env.env.obs
         mean, log_std = nets.actor.apply(state.sac.actor, obs)
@@ -274,9 +278,16 @@ def make_train(
         )
         done = (out.terminated + out.truncated) > 0
         ring = ring_store.add(state.ring, cur, done) if use_prefs else state.ring
-        return state.replace(
-            env=env_state, replay=replay, current=cur, ring=ring, env_steps=state.env_steps + n
+        ep_return = state.episode_return + out.reward
+        state = state.replace(
+            env=env_state,
+            replay=replay,
+            current=cur,
+            ring=ring,
+            env_steps=state.env_steps + n,
+            episode_return=jnp.where(done, 0.0, ep_return),
         )
+        return state, (ep_return, done)
 
     def augment(state: TrainState, key) -> TrainState:
         """Eq. 10 from the ring into D^d, then a disagreement query round and a refit."""
@@ -316,8 +327,9 @@ def make_train(
                 grad_penalty=cfg.disc_grad_penalty,
             )
             metrics.update(m)
-        sac = state.sac
-        for _ in range(cfg.n_policy_updates):
+
+        def policy_update(carry, _):
+            sac, key = carry
             key, k_batch, k_upd = jax.random.split(key, 3)
             batch = replay_buf.sample(state.replay, k_batch, cfg.sac_batch)
             if use_disc:
@@ -335,14 +347,23 @@ def make_train(
                 target_entropy=target_entropy,
                 auto_alpha=cfg.auto_alpha,
             )
-            metrics.update(m)
-        return (sac, disc_params, disc_opt), metrics
+            return (sac, key), m
+
+        carry = (state.sac, key)
+        if cfg.scan_policy_updates:  # one traced update (compile time); metrics of the last
+            carry, m = jax.lax.scan(policy_update, carry, None, length=cfg.n_policy_updates)
+            metrics.update(jax.tree_util.tree_map(lambda x: x[-1], m))
+        else:
+            for _ in range(cfg.n_policy_updates):
+                carry, m = policy_update(carry, None)
+                metrics.update(m)
+        return (carry[0], disc_params, disc_opt), metrics
 
     def iteration(state: TrainState, i: jax.Array) -> tuple[TrainState, tuple[Metrics, Any]]:
         """One iteration; ``i`` is the global iteration index, never batched over seeds."""
         traces["iteration"] += 1
         key, k_act, k_learn = jax.random.split(state.key, 3)
-        state = act(state.replace(key=key), k_act, i * n < cfg.warmup_env_steps)
+        state, episodes = act(state.replace(key=key), k_act, i * n < cfg.warmup_env_steps)
         learning = i * n >= cfg.warmup_env_steps
         shapes = jax.eval_shape(learn, state, k_learn)
         skip = lambda s, _: (
@@ -351,7 +372,7 @@ def make_train(
         )
         (sac, disc, disc_opt), metrics = jax.lax.cond(learning, learn, skip, state, k_learn)
         state = state.replace(sac=sac, disc_params=disc, disc_opt=disc_opt)
-        return state, (metrics, learning)
+        return state, (metrics, learning, episodes)
 
     def evaluate(actor_params, key: jax.Array) -> Metrics:
         """Deterministic policy (tanh of the mean) on ``n_eval_envs`` fresh episodes."""
@@ -365,7 +386,7 @@ def make_train(
         traces["chunk"] += 1
         ipc = cfg.iterations_per_chunk
         idx = chunk_idx * ipc + jnp.arange(ipc)
-        state, (metrics, learning) = jax.lax.scan(iteration, state, idx)
+        state, (metrics, learning, (ep_ret, ep_done)) = jax.lax.scan(iteration, state, idx)
         if use_prefs:
             # Every aug_every_iterations iterations (a multiple of the chunk, checked by the
             # config); the predicate depends on the unbatched chunk index only.
@@ -380,8 +401,18 @@ def make_train(
         finite = lambda tree: jnp.all(
             jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(tree)])
         )
+        n_ep = jnp.sum(ep_done)
         extra = {
             "env_steps": state.env_steps,
+            "train/episodes": n_ep,
+            "train/episode_return": jnp.sum(jnp.where(ep_done, ep_ret, 0.0)) / jnp.maximum(n_ep, 1),
+            # 0 when no episode ended in this chunk (``train/episodes`` says how many did)
+            "train/episode_return_min": jnp.where(
+                n_ep > 0, jnp.min(jnp.where(ep_done, ep_ret, jnp.inf)), 0.0
+            ),
+            "train/episode_return_max": jnp.where(
+                n_ep > 0, jnp.max(jnp.where(ep_done, ep_ret, -jnp.inf)), 0.0
+            ),
             "health/actor_finite": finite(state.sac.actor),
             "health/critic_finite": finite(state.sac.critic),
             "health/discriminator_finite": finite(state.disc_params),
@@ -389,12 +420,10 @@ def make_train(
             "pref/weight_entropy": -jnp.sum(jnp.where(weights > 0, weights * jnp.log(weights), 0)),
             "pref/augmented_weight": jnp.sum(jnp.where(is_init, 0.0, weights)),
         }
-        return state, {
-            **agg,
-            **state.pref_stats,
-            **extra,
-            **evaluate(state.sac.actor, state.eval_key),
-        }
+        out = {**agg, **state.pref_stats, **extra, **evaluate(state.sac.actor, state.eval_key)}
+        if cfg.log_episodes:  # every finished training episode: [ipc, n] returns and flags
+            out["episodes/return"], out["episodes/done"] = ep_ret, ep_done
+        return state, out
 
     def train(key: jax.Array, hp: Hyperparams | None = None) -> tuple[TrainState, Metrics]:
         """Pure: init, then every chunk in one ``lax.scan``. Metrics are ``[n_chunks]``."""

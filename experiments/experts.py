@@ -1,0 +1,135 @@
+"""``python -m experiments.experts --task hopper``: an expert by our SAC on the oracle reward.
+
+Writes ``experts/<task>/`` (or ``--out``):
+  - ``snapshots/<env_steps>/``: the actor parameters after every chunk (orbax);
+  - ``episodes.jsonl``: the oracle return and length of every finished training episode;
+  - ``metrics.jsonl``: chunk metrics (deterministic eval return, SAC losses, temperature);
+  - ``summary.json``: best eval return, min/max training-episode return (the normalisation of
+    Appendix D.3), schedule, timing, hardware and the command.
+"""
+
+import argparse
+import dataclasses
+import json
+import pathlib
+import sys
+import time
+
+import jax
+import numpy as np
+import orbax.checkpoint as ocp
+
+import envs
+from pail_jax.config import expert_preset
+from pail_jax.metrics import JsonlWriter
+from pail_jax.runner import run_seeds
+from pail_jax.train import make_train
+
+SNAPSHOTS = "snapshots"
+
+
+def hardware() -> str:
+    import os
+
+    dev = jax.devices()[0]
+    return f"{dev.platform}:{dev.device_kind}, {os.cpu_count()} cpus, jax {jax.__version__}"
+
+
+def save_actor(directory: pathlib.Path, env_steps: int, actor_params) -> None:
+    """One snapshot: the actor's parameters under ``directory/<env_steps>``."""
+    path = (directory / f"{env_steps:09d}").absolute()
+    with ocp.StandardCheckpointer() as ckptr:
+        ckptr.save(path, actor_params, force=True)
+
+
+def load_actor(path: pathlib.Path, like):
+    """Restore a snapshot into the structure of ``like`` (an actor parameter pytree)."""
+    with ocp.StandardCheckpointer() as ckptr:
+        return ckptr.restore(pathlib.Path(path).absolute(), like)
+
+
+def list_snapshots(directory: pathlib.Path) -> list[tuple[int, pathlib.Path]]:
+    """``(env_steps, path)`` of every snapshot, in training order."""
+    if not directory.exists():
+        return []
+    return sorted((int(p.name), p) for p in directory.iterdir() if p.name.isdigit())
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--task", required=True)
+    p.add_argument("--steps", type=int, default=None, help="env steps (preset: 1.5e6)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=None)
+    p.add_argument("--chunk", type=int, default=None, help="iterations per chunk (snapshot)")
+    p.add_argument("--no-progress", action="store_true")
+    args = p.parse_args(argv)
+    if args.task not in envs.names() or args.task == "gridworld":
+        print(f"error: no expert for task {args.task!r}", file=sys.stderr)
+        return 2
+    cfg, hp = expert_preset(args.task)
+    changes = {}
+    if args.steps is not None:
+        changes["total_env_steps"] = changes["aug_every_env_steps"] = args.steps
+    if args.chunk is not None:
+        changes["iterations_per_chunk"] = args.chunk
+    cfg = dataclasses.replace(cfg, **changes)
+    try:
+        cfg.validate()
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    out = pathlib.Path(args.out or f"experts/{args.task}")
+    out.mkdir(parents=True, exist_ok=True)
+    env = envs.make(args.task)
+    trainer = make_train(cfg, env, None, hp)
+    metrics = JsonlWriter(out / "metrics.jsonl")
+    episodes_path = out / "episodes.jsonl"
+    episodes_path.write_text("")
+    returns: list[float] = []
+    evals: list[tuple[int, float]] = []
+
+    def on_chunk(c, state, host):
+        ret, done = host.pop("episodes/return")[0], host.pop("episodes/done")[0]  # [ipc, n]
+        base = (c * cfg.iterations_per_chunk) * cfg.n_envs
+        with episodes_path.open("a") as f:
+            for it, e in zip(*np.nonzero(done)):
+                step = base + (int(it) + 1) * cfg.n_envs
+                f.write(json.dumps({"env_steps": step, "return": float(ret[it, e])}) + "\n")
+                returns.append(float(ret[it, e]))
+        metrics.write_chunk(c, host, [args.seed])
+        steps = int(host["env_steps"][0])
+        evals.append((steps, float(host["eval/return"][0])))
+        actor = jax.tree_util.tree_map(lambda x: x[0], state.sac.actor)
+        save_actor(out / SNAPSHOTS, steps, actor)
+
+    t0 = time.time()
+    _, _, timing = run_seeds(
+        trainer, [args.seed], hp, on_chunk=on_chunk, progress=not args.no_progress,
+        desc=f"expert {args.task}",
+    )  # fmt: skip
+    best_step, best = max(evals, key=lambda x: x[1])
+    summary = {
+        "task": args.task,
+        "command": "python -m experiments.experts " + " ".join(argv or sys.argv[1:]),
+        "date": time.strftime("%Y-%m-%d"),
+        "hardware": hardware(),
+        "seed": args.seed,
+        "config": dataclasses.asdict(cfg),
+        "hparams": {k: float(v) for k, v in dataclasses.asdict(hp).items() if k != "teacher"},
+        "solver": dataclasses.asdict(env.solver) if hasattr(env, "solver") else None,
+        "best_eval_return": best,
+        "best_eval_env_steps": best_step,
+        "final_eval_return": evals[-1][1],
+        "train_episode_return_min": min(returns) if returns else None,
+        "train_episode_return_max": max(returns) if returns else None,
+        "train_episodes": len(returns),
+        "timing": {**timing, "wall_s": time.time() - t0},
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(json.dumps({k: v for k, v in summary.items() if k not in ("config", "hparams")}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

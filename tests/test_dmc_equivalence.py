@@ -1,0 +1,90 @@
+"""Our jax.numpy rewards and observations equal dm_control's own tasks on the same states."""
+
+import functools
+
+import jax
+import numpy as np
+import pytest
+from dm_control import suite
+from dm_control.utils import rewards as dm_rewards
+from mujoco import mjx
+
+from envs.dmc import DMCTask, tolerance
+
+SUITE = {"cheetah_run": ("cheetah", "run"), "walker_walk": ("walker", "walk"),
+         "quadruped_walk": ("quadruped", "walk")}  # fmt: skip
+# Sensors computed by the constraint solver (quadruped's accelerometer/gyro "imu" and toe
+# force/torque) agree to float32 solver precision, relative to the reading's scale.
+SOLVER_KEYS = {"imu", "force_torque"}
+
+
+@functools.cache
+def task(name):
+    t = DMCTask(name)
+    return t, jax.jit(lambda d: t.observe(mjx.forward(t.model, d)))
+
+
+def random_states(physics, rng, n):
+    """Limited joints in range, unlimited ones perturbed, random velocities/acts/controls;
+    quadruped gets a random orientation and heights from free fall to ground contact."""
+    m = physics.model
+    for i in range(n):
+        qpos = m.qpos0 + 0.3 * rng.standard_normal(m.nq)
+        lo, hi = m.jnt_range.T
+        for j in range(m.njnt):
+            if m.jnt_limited[j]:
+                qpos[m.jnt_qposadr[j]] = rng.uniform(lo[j], hi[j])
+        if m.nq == 23:  # quadruped: free root
+            q = rng.standard_normal(4)
+            qpos[3:7] = q / np.linalg.norm(q)
+            qpos[2] = [1.5, 0.3, 0.2, 0.1, 0.6, 0.25][i % 6]
+        yield qpos, rng.standard_normal(m.nv), rng.uniform(-1, 1, m.na), rng.uniform(-1, 1, m.nu)
+
+
+@pytest.mark.parametrize("name", list(SUITE))
+def test_reward_and_observation_match_dm_control(name):
+    ours, observe = task(name)
+    env = suite.load(*SUITE[name], task_kwargs={"random": 0})
+    env.reset()
+    physics = env.physics
+    rng = np.random.default_rng(1)
+    for qpos, qvel, act, ctrl in random_states(physics, rng, 6):
+        physics.data.qpos[:], physics.data.qvel[:] = qpos, qvel
+        physics.data.act[:], physics.data.ctrl[:] = act, ctrl
+        physics.forward()
+        ref_obs = env.task.get_observation(physics)
+        ref_reward = env.task.get_reward(physics)
+        obs, reward = observe(mjx.put_data(physics.model._model, physics.data._data))
+        assert abs(float(reward) - ref_reward) < 1e-4
+        obs, i = np.asarray(obs), 0
+        for key, value in ref_obs.items():
+            value = np.asarray(value, np.float64).ravel()
+            got = obs[i : i + value.size]
+            i += value.size
+            scale = 1.0 + np.abs(value).max()
+            tol = 2e-3 if key in SOLVER_KEYS else 1e-5
+            assert np.abs(got - value).max() / scale < tol, (name, key)
+        assert i == obs.size == ours.obs_size
+
+
+@pytest.mark.parametrize(
+    "sigmoid",
+    [
+        "gaussian",
+        "hyperbolic",
+        "long_tail",
+        "reciprocal",
+        "cosine",
+        "linear",
+        "quadratic",
+        "tanh_squared",
+    ],  # fmt: skip
+)
+def test_tolerance_matches_dm_control(sigmoid):
+    x = np.linspace(-3, 4, 141)
+    for bounds, margin, vam in [((0.0, 1.0), 0.5, 0.1), ((1.0, np.inf), 2.0, 0.3),
+                                ((0.5, 0.5), 0.0, 0.1)]:  # fmt: skip
+        ref = dm_rewards.tolerance(x, bounds=bounds, margin=margin, sigmoid=sigmoid,
+                                   value_at_margin=vam)  # fmt: skip
+        got = tolerance(x, bounds=bounds, margin=margin, sigmoid=sigmoid, value_at_margin=vam)
+        np.testing.assert_allclose(np.asarray(got), ref, atol=1e-6)
