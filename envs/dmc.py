@@ -150,8 +150,9 @@ def _cheetah_obs(task: "DMCTask", data: mjx.Data) -> jax.Array:
 
 def _cheetah_reward(task: "DMCTask", data: mjx.Data) -> jax.Array:
     speed = task.sensor(data, "torso_subtreelinvel")[0]
-    return tolerance(speed, bounds=(10.0, float("inf")), margin=10.0, value_at_margin=0.0,
-                     sigmoid="linear")  # fmt: skip
+    return tolerance(
+        speed, bounds=(10.0, float("inf")), margin=10.0, value_at_margin=0.0, sigmoid="linear"
+    )
 
 
 def _walker_model():
@@ -178,8 +179,9 @@ def _walker_reward(task: "DMCTask", data: mjx.Data) -> jax.Array:
     standing = tolerance(height, bounds=(1.2, float("inf")), margin=0.6)
     stand = (3 * standing + (1 + upright_zz) / 2) / 4
     speed = task.sensor(data, "torso_subtreelinvel")[0]
-    move = tolerance(speed, bounds=(1.0, float("inf")), margin=0.5, value_at_margin=0.5,
-                     sigmoid="linear")  # fmt: skip
+    move = tolerance(
+        speed, bounds=(1.0, float("inf")), margin=0.5, value_at_margin=0.5, sigmoid="linear"
+    )
     return stand * (5 * move + 1) / 6
 
 
@@ -216,8 +218,11 @@ def _quadruped_init(task: "DMCTask", key: jax.Array, data: mjx.Data) -> mjx.Data
         root = jnp.concatenate([jnp.array([0.0, 0.0]), 0.01 * k[None], q])
         return data.replace(qpos=data.qpos.at[adr : adr + 7].set(root))
 
-    k = jax.lax.while_loop(lambda k: _has_contact(task, at(k)) & (k < 10_000), lambda k: k + 1,
-                           jnp.zeros((), jnp.float32))  # fmt: skip
+    k = jax.lax.while_loop(
+        lambda k: _has_contact(task, at(k)) & (k < 10_000),
+        lambda k: k + 1,
+        jnp.zeros((), jnp.float32),
+    )
     return at(k)
 
 
@@ -228,8 +233,9 @@ def _quadruped_obs(task: "DMCTask", data: mjx.Data) -> jax.Array:
         [data.qpos[m.jnt_qposadr[hinges]], data.qvel[m.jnt_dofadr[hinges]], data.act]
     )
     upright = data.xmat.reshape(-1, 3, 3)[task.body("torso"), 2, 2]
-    imu = task.sensors_of_type(data, mujoco.mjtSensor.mjSENS_GYRO,
-                               mujoco.mjtSensor.mjSENS_ACCELEROMETER)  # fmt: skip
+    imu = task.sensors_of_type(
+        data, mujoco.mjtSensor.mjSENS_GYRO, mujoco.mjtSensor.mjSENS_ACCELEROMETER
+    )
     ft = task.sensors_of_type(data, mujoco.mjtSensor.mjSENS_FORCE, mujoco.mjtSensor.mjSENS_TORQUE)
     velocity = task.sensor(data, "velocimeter")
     return jnp.concatenate([ego, velocity, upright[None], imu, jnp.arcsinh(ft)])
@@ -237,24 +243,28 @@ def _quadruped_obs(task: "DMCTask", data: mjx.Data) -> jax.Array:
 
 def _quadruped_reward(task: "DMCTask", data: mjx.Data) -> jax.Array:
     upright_zz = data.xmat.reshape(-1, 3, 3)[task.body("torso"), 2, 2]
-    upright = tolerance(upright_zz, bounds=(1.0, float("inf")), sigmoid="linear", margin=2.0,
-                        value_at_margin=0.0)  # fmt: skip
+    upright = tolerance(
+        upright_zz, bounds=(1.0, float("inf")), sigmoid="linear", margin=2.0, value_at_margin=0.0
+    )
     speed = task.sensor(data, "velocimeter")[0]
-    move = tolerance(speed, bounds=(_QUADRUPED_WALK_SPEED, float("inf")),
-                     margin=_QUADRUPED_WALK_SPEED, value_at_margin=0.5, sigmoid="linear")  # fmt: skip
+    move = tolerance(
+        speed,
+        bounds=(_QUADRUPED_WALK_SPEED, float("inf")),
+        margin=_QUADRUPED_WALK_SPEED,
+        value_at_margin=0.5,
+        sigmoid="linear",
+    )
     return upright * move
 
 
 SPECS = {
     "cheetah_run": _Spec(
         "cheetah", 0.01, _cheetah_model, _cheetah_init, _cheetah_obs, _cheetah_reward
-    ),  # fmt: skip
-    "walker_walk": _Spec(
-        "walker", 0.025, _walker_model, _walker_init, _walker_obs, _walker_reward
-    ),  # fmt: skip
+    ),
+    "walker_walk": _Spec("walker", 0.025, _walker_model, _walker_init, _walker_obs, _walker_reward),
     "quadruped_walk": _Spec(
         "quadruped", 0.02, _quadruped_model, _quadruped_init, _quadruped_obs, _quadruped_reward
-    ),  # fmt: skip
+    ),
 }
 
 # Solver caps (None: the suite's own Newton settings, 100 iterations / 50 line search).
@@ -271,8 +281,9 @@ class DMCTask:
 
     reset_pool = 256
 
-    def __init__(self, name: str, solver: Solver | None = None,
-                 episode_length: int = EPISODE_LENGTH):  # fmt: skip
+    def __init__(
+        self, name: str, solver: Solver | None = None, episode_length: int = EPISODE_LENGTH
+    ):
         if name not in SPECS:
             raise ValueError(f"unknown DMC task {name!r}; valid: {', '.join(SPECS)}")
         spec = SPECS[name]
@@ -292,7 +303,7 @@ class DMCTask:
         m_noact.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_ACTUATION
         self._model_noact = mjx.put_model(m_noact)
         self.solver = Solver(int(m.opt.iterations), int(m.opt.ls_iterations))
-        self.n_substeps = int(round(spec.control_timestep / m.opt.timestep))
+        self.n_substeps = round(spec.control_timestep / m.opt.timestep)
         self.episode_length = episode_length
         self.action_size = int(m.nu)
         lo, hi = m.actuator_ctrlrange.T
@@ -311,8 +322,9 @@ class DMCTask:
         """Readings of every sensor of ``types``, in sensor-id order (dm_control's order)."""
         m = self.mj_model
         ids = np.nonzero(np.isin(m.sensor_type, types))[0]
-        idx = np.concatenate([np.arange(m.sensor_adr[i], m.sensor_adr[i] + m.sensor_dim[i])
-                              for i in ids])  # fmt: skip
+        idx = np.concatenate(
+            [np.arange(m.sensor_adr[i], m.sensor_adr[i] + m.sensor_dim[i]) for i in ids]
+        )
         return data.sensordata[idx]
 
     def sync(self, data: mjx.Data) -> mjx.Data:

@@ -93,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
         ret, done = host.pop("episodes/return")[0], host.pop("episodes/done")[0]  # [ipc, n]
         base = (c * cfg.iterations_per_chunk) * cfg.n_envs
         with episodes_path.open("a") as f:
-            for it, e in zip(*np.nonzero(done)):
+            for it, e in zip(*np.nonzero(done), strict=False):
                 step = base + (int(it) + 1) * cfg.n_envs
                 f.write(json.dumps({"env_steps": step, "return": float(ret[it, e])}) + "\n")
                 returns.append(float(ret[it, e]))
@@ -105,9 +105,13 @@ def main(argv: list[str] | None = None) -> int:
 
     t0 = time.time()
     _, _, timing = run_seeds(
-        trainer, [args.seed], hp, on_chunk=on_chunk, progress=not args.no_progress,
+        trainer,
+        [args.seed],
+        hp,
+        on_chunk=on_chunk,
+        progress=not args.no_progress,
         desc=f"expert {args.task}",
-    )  # fmt: skip
+    )
     best_step, best = max(evals, key=lambda x: x[1])
     summary = {
         "task": args.task,

@@ -38,8 +38,9 @@ def in_bin(x: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
     return (x >= lo) & ((x < hi) | ((hi >= 1.0) & (x <= hi)))
 
 
-def rollout_snapshots(task: str, snapshots: list[tuple[int, pathlib.Path]], *, seed: int,
-                      episodes_per_snapshot: int) -> dict[str, np.ndarray]:  # fmt: skip
+def rollout_snapshots(
+    task: str, snapshots: list[tuple[int, pathlib.Path]], *, seed: int, episodes_per_snapshot: int
+) -> dict[str, np.ndarray]:
     """Stochastic-policy episodes of every snapshot: padded arrays plus ``snapshot [N]``."""
     from experiments.experts import load_actor
 
@@ -70,8 +71,16 @@ def rollout_snapshots(task: str, snapshots: list[tuple[int, pathlib.Path]], *, s
     return arrays
 
 
-def build_pools(arrays: dict[str, np.ndarray], task: str, lo: float, hi: float, *, seed: int,
-                pool_size: int, n_demos: int = 10) -> tuple[dict, dict]:  # fmt: skip
+def build_pools(
+    arrays: dict[str, np.ndarray],
+    task: str,
+    lo: float,
+    hi: float,
+    *,
+    seed: int,
+    pool_size: int,
+    n_demos: int = 10,
+) -> tuple[dict, dict]:
     """Bin the normalised returns; returns ``({dataset: arrays}, {dataset: card fields})``."""
     ret = arrays["oracle_reward"].sum(axis=1)
     norm = (ret - lo) / (hi - lo)

@@ -45,8 +45,10 @@ def _locomotion(args) -> int:
     summary_path = expert_dir / "summary.json"
     snapshots = list_snapshots(expert_dir / SNAPSHOTS)
     if not summary_path.exists() or not snapshots:
-        print(f"error: no expert run in {expert_dir}; run `make experts TASK={args.task}` first",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"error: no expert run in {expert_dir}; run `make experts TASK={args.task}` first",
+            file=sys.stderr,
+        )
         return 2
     expert = json.loads(summary_path.read_text())
     if args.task in envs.DMC_TASKS:
@@ -54,25 +56,38 @@ def _locomotion(args) -> int:
     else:
         lo, hi = expert["train_episode_return_min"], expert["train_episode_return_max"]
         source = f"min/max training-episode return of {expert['command']}"
-    arrays = rollout_snapshots(args.task, snapshots, seed=args.seed,
-                               episodes_per_snapshot=args.episodes)  # fmt: skip
+    arrays = rollout_snapshots(
+        args.task, snapshots, seed=args.seed, episodes_per_snapshot=args.episodes
+    )
     pools, cards = build_pools(arrays, args.task, lo, hi, seed=args.seed, pool_size=args.pool)
     command = " ".join(["python -m experiments.make_demos", *sys.argv[1:]])
     DATA_DIR.mkdir(parents=True, exist_ok=True)
     for name, card in cards.items():
-        card.update({
-            "task": args.task, "dataset": name, "command": command, "seed": args.seed,
-            "episodes_per_snapshot": args.episodes, "normalisation": [lo, hi],
-            "expert": {k: expert[k] for k in ("command", "date", "hardware", "best_eval_return")},
-        })  # fmt: skip
+        card.update(
+            {
+                "task": args.task,
+                "dataset": name,
+                "command": command,
+                "seed": args.seed,
+                "episodes_per_snapshot": args.episodes,
+                "normalisation": [lo, hi],
+                "expert": {
+                    k: expert[k] for k in ("command", "date", "hardware", "best_eval_return")
+                },
+            }
+        )
         stem = DATA_DIR / f"{args.task}_{name}"
         if name in pools:
             np.savez_compressed(stem.with_suffix(".npz"), **pools[name])
         stem.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
         print(json.dumps(card))
     table = read_normalisation()
-    table[args.task] = {"min": lo, "max": hi, "source": source,
-                        "expert_best_eval_return": expert["best_eval_return"]}  # fmt: skip
+    table[args.task] = {
+        "min": lo,
+        "max": hi,
+        "source": source,
+        "expert_best_eval_return": expert["best_eval_return"],
+    }
     NORMALISATION.write_text(json.dumps(table, indent=2, sort_keys=True) + "\n")
     short = [n for n, c in cards.items() if c["pool"] < MIN_POOL]
     if short:
@@ -91,8 +106,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.task == "gridworld":
         return _gridworld(args)
     if args.task not in envs.names():
-        print(f"error: unknown task {args.task!r}; valid: {', '.join(envs.names())}",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"error: unknown task {args.task!r}; valid: {', '.join(envs.names())}", file=sys.stderr
+        )
         return 2
     return _locomotion(args)
 

@@ -11,8 +11,11 @@ from mujoco import mjx
 
 from envs.dmc import DMCTask, tolerance
 
-SUITE = {"cheetah_run": ("cheetah", "run"), "walker_walk": ("walker", "walk"),
-         "quadruped_walk": ("quadruped", "walk")}  # fmt: skip
+SUITE = {
+    "cheetah_run": ("cheetah", "run"),
+    "walker_walk": ("walker", "walk"),
+    "quadruped_walk": ("quadruped", "walk"),
+}
 # Sensors computed by the constraint solver (quadruped's accelerometer/gyro "imu" and toe
 # force/torque) agree to float32 solver precision, relative to the reading's scale.
 SOLVER_KEYS = {"imu", "force_torque"}
@@ -78,13 +81,17 @@ def test_reward_and_observation_match_dm_control(name):
         "linear",
         "quadratic",
         "tanh_squared",
-    ],  # fmt: skip
+    ],
 )
 def test_tolerance_matches_dm_control(sigmoid):
     x = np.linspace(-3, 4, 141)
-    for bounds, margin, vam in [((0.0, 1.0), 0.5, 0.1), ((1.0, np.inf), 2.0, 0.3),
-                                ((0.5, 0.5), 0.0, 0.1)]:  # fmt: skip
-        ref = dm_rewards.tolerance(x, bounds=bounds, margin=margin, sigmoid=sigmoid,
-                                   value_at_margin=vam)  # fmt: skip
+    for bounds, margin, vam in [
+        ((0.0, 1.0), 0.5, 0.1),
+        ((1.0, np.inf), 2.0, 0.3),
+        ((0.5, 0.5), 0.0, 0.1),
+    ]:
+        ref = dm_rewards.tolerance(
+            x, bounds=bounds, margin=margin, sigmoid=sigmoid, value_at_margin=vam
+        )
         got = tolerance(x, bounds=bounds, margin=margin, sigmoid=sigmoid, value_at_margin=vam)
         np.testing.assert_allclose(np.asarray(got), ref, atol=1e-6)

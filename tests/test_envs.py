@@ -40,7 +40,7 @@ def random_run(name: str):
 
 @pytest.mark.parametrize("name", TASKS)
 def test_shapes_and_finite(name):
-    env, (state, (obs, reward, terminated, truncated, t)) = random_run(name)
+    env, (state, (obs, reward, terminated, truncated, _t)) = random_run(name)
     assert state.env.obs.shape == (N, env.obs_size)
     assert state.env.obs.dtype == jnp.float32
     assert obs.shape == (STEPS, N, env.obs_size)
