@@ -26,13 +26,23 @@ import numpy as np
 import envs
 from experiments.demos import DemoFileError, dataset_path, load_env_demos
 from pail_jax.checkpoint import Checkpointer
-from pail_jax.config import METHODS, gridworld_preset
+from pail_jax.config import DMC, METHODS, gridworld_preset, locomotion_preset
 from pail_jax.metrics import JsonlWriter
 from pail_jax.runner import compile_fns, run_seeds, seed_keys, take_seed
 from pail_jax.train import make_train
 
-PRESETS = {"gridworld": gridworld_preset}
-DATASETS = {"gridworld": ("M",)}
+PRESETS = {
+    "gridworld": lambda method, dataset: gridworld_preset(method),
+    **{
+        t: (lambda method, dataset, t=t: locomotion_preset(t, method, dataset))
+        for t in ("hopper", "walker2d", "halfcheetah", "ant", "humanoid", *DMC)
+    },
+}
+DATASETS = {
+    "gridworld": ("M",),
+    **{t: ("L", "M", "H") for t in ("hopper", "walker2d", "halfcheetah", "ant", "humanoid")},
+    **{t: ("M",) for t in DMC},
+}
 
 
 class NumericalFault(RuntimeError):
@@ -111,7 +121,7 @@ def build(args) -> tuple[dict, dict]:
     env = envs.make(args.task)
     trainers, record = {}, {}
     for method in methods:
-        cfg, hp = PRESETS[args.task](method)
+        cfg, hp = PRESETS[args.task](method, args.dataset)
         if args.steps is not None:
             cfg = dataclasses.replace(cfg, total_env_steps=args.steps)
         cfg, hp = _overrides(cfg, hp, args.set)
@@ -192,7 +202,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, DemoFileError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    out = pathlib.Path(args.out or f"results/{args.task}")
+    default = args.task if args.task == "gridworld" else f"{args.task}-{args.dataset}"
+    out = pathlib.Path(args.out or f"results/{default}")
     run_path, metrics_path = out / "run_config.json", out / "metrics.jsonl"
     if args.resume:
         if not run_path.exists():
@@ -307,6 +318,10 @@ def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -
         "final": {m: {k: v.tolist() for k, v in f.items()} for m, f in finals.items()},
         "run": run,
     }
+    if args.task != "gridworld":
+        from experiments.locomotion_report import report
+
+        summary.update(report(out, args.task, args.dataset, card, rows, trainers, final_states))
     if args.task == "gridworld":
         from experiments.gridworld_report import format_table, plot_reward_maps, table_rows
 

@@ -31,7 +31,7 @@ class TrainConfig:
     warmup_env_steps: int = 2_000  # uniform random actions, no updates, before this
     n_disc_updates: int = 1  # n^disr of Algorithm 1
     n_policy_updates: int = 1  # n^policy of Algorithm 1
-    scan_policy_updates: bool = False  # lax.scan over them (compiles one update) or unroll
+    scan_updates: bool = False  # lax.scan over the updates (compiles one of each) or unroll
     # SAC (Table 9).
     actor_hidden: tuple[int, ...] = (128, 128)
     critic_hidden: tuple[int, ...] = (128, 128)
@@ -45,6 +45,7 @@ class TrainConfig:
     disc_state_only: bool = False  # AIRL-style r(s): used for GridWorld's heat maps (Sec. 5.2)
     reward_bound: float = 1.0  # |r_d| < reward_bound: the bounded part of psi
     disc_grad_penalty: float = 0.0  # DAC's gradient-penalty weight; 0 skips computing it
+    reward_offset: float = 0.0  # added to r_d for SAC (Eq. 7 is shift-invariant)
     # Preference reward (Table 7).
     reward_hidden: tuple[int, ...] = (256, 256, 256)
     n_reward_members: int = 3
@@ -229,7 +230,7 @@ def expert_preset(task: str) -> tuple[TrainConfig, Hyperparams]:
         iterations_per_chunk=1875,
         warmup_env_steps=10_000,
         n_policy_updates=16,
-        scan_policy_updates=True,
+        scan_updates=True,
         actor_hidden=(256, 256),
         critic_hidden=(256, 256),
         sac_batch=256,
@@ -244,3 +245,76 @@ def expert_preset(task: str) -> tuple[TrainConfig, Hyperparams]:
     )
     hp = Hyperparams(alpha=1.0, lr_actor=3e-4, lr_critic=3e-4, lr_alpha=3e-4)
     return cfg, hp
+
+
+# Table 6: entropy coefficient beta per task and dataset.
+BETA = {
+    ("ant", "L"): 50, ("ant", "M"): 50, ("ant", "H"): 50,
+    ("halfcheetah", "L"): 50, ("halfcheetah", "M"): 20, ("halfcheetah", "H"): 15,
+    ("hopper", "L"): 50, ("hopper", "M"): 50, ("hopper", "H"): 45,
+    ("humanoid", "L"): 50, ("humanoid", "M"): 50, ("humanoid", "H"): 50,
+    ("walker2d", "L"): 45, ("walker2d", "M"): 7, ("walker2d", "H"): 50,
+    ("cheetah_run", "M"): 50, ("quadruped_walk", "M"): 25, ("walker_walk", "M"): 50,
+}  # fmt: skip
+DMC = ("cheetah_run", "walker_walk", "quadruped_walk")
+
+
+def locomotion_preset(
+    task: str, method: str = "pail", dataset: str = "M"
+) -> tuple[TrainConfig, Hyperparams]:
+    """MuJoCo and DMC tasks: the paper's protocol (Section 5.3, Appendix D.5, Tables 6-9).
+
+    10 initial demonstrations, 60 queries (15 uniform from D^d, then 5 by disagreement after
+    each of the 9 augmentations), the 3 best ring trajectories by r^p every 1e5 env steps,
+    1e6 env steps, segments of 100 (MuJoCo) / 50 (DMC), beta of Table 6; discriminator 2x128
+    (2x256 DMC), weight decay 1e-3, batch 5000, lr 1e-4 (Table 8); reward model 3 x 3x256 tanh,
+    batch 128, lr 3e-4 (Table 7); SAC 2x128 (2x1024 DMC), batch 256, lr 1e-3 (Table 9).
+
+    Ours, where the paper is silent or where GPU speed asks: 32 envs per seed with 16
+    discriminator and 16 SAC updates per vectorised step (the paper's n_disr = n_policy = 1 at
+    0.5 updates per env step), automatic SAC temperature (the paper's fixed alpha has no value),
+    and r_d + 1 as the SAC reward (r_d in (-1, 1); Eq. 7 is shift-invariant, and a positive
+    reward keeps the policy from learning to end episodes early).
+    """
+    dmc = task in DMC
+    cfg = TrainConfig(
+        task=task,
+        method=method,
+        total_env_steps=1_000_000,
+        n_envs=32,
+        iterations_per_chunk=3125,  # 1e5 env steps: one eval per augmentation round
+        warmup_env_steps=10_000,
+        n_disc_updates=16,
+        n_policy_updates=16,
+        scan_updates=True,
+        actor_hidden=(1024, 1024) if dmc else (128, 128),
+        critic_hidden=(1024, 1024) if dmc else (128, 128),
+        sac_batch=256,
+        auto_alpha=True,
+        discount=0.99,
+        replay_capacity=1_000_000,
+        disc_hidden=(256, 256) if dmc else (128, 128),
+        disc_batch=5000,
+        reward_bound=1.0,
+        reward_offset=1.0,
+        reward_hidden=(256, 256, 256),
+        n_reward_members=3,
+        bt_batch=128,
+        segment_length=50 if dmc else 100,
+        queries_initial=15,
+        queries_per_round=5,
+        aug_every_env_steps=100_000,
+        aug_m=3,
+        aug_recent=50,
+        n_demos=10,
+        n_eval_envs=10,
+    )
+    hp = Hyperparams(
+        beta=float(BETA.get((task, dataset), 50)),
+        alpha=0.2,
+        lr_actor=1e-3,
+        lr_critic=1e-3,
+        lr_disc=1e-4,
+        lr_reward=3e-4,
+    )
+    return cfg, method_hyperparams(method, hp)

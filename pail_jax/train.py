@@ -307,8 +307,9 @@ def make_train(
         an output that carried the replay buffer would be copied on every iteration."""
         metrics: Metrics = {}
         hp = state.hparams
-        disc_params, disc_opt = state.disc_params, state.disc_opt
-        for _ in range(cfg.n_disc_updates if use_disc else 0):
+
+        def disc_step(carry, _):
+            disc_params, disc_opt, key = carry
             key, k_agent, k_demo, k_gp = jax.random.split(key, 4)
             agent = replay_buf.sample(state.replay, k_agent, cfg.disc_batch)
             d_obs, d_act = demo_store.sample_steps(
@@ -326,14 +327,35 @@ def make_train(
                 weight_decay=hp.disc_weight_decay,
                 grad_penalty=cfg.disc_grad_penalty,
             )
-            metrics.update(m)
+            return (disc_params, disc_opt, key), m
+
+        def repeat(step, carry, n):
+            """``n`` updates: scanned (one traced update) or unrolled; metrics of the last."""
+            if n == 0:
+                return carry
+            if cfg.scan_updates:
+                carry, m = jax.lax.scan(step, carry, None, length=n)
+                metrics.update(jax.tree_util.tree_map(lambda x: x[-1], m))
+                return carry
+            for _ in range(n):
+                carry, m = step(carry, None)
+                metrics.update(m)
+            return carry
+
+        disc_params, disc_opt, key = repeat(
+            disc_step,
+            (state.disc_params, state.disc_opt, key),
+            cfg.n_disc_updates if use_disc else 0,
+        )
 
         def policy_update(carry, _):
             sac, key = carry
             key, k_batch, k_upd = jax.random.split(key, 3)
             batch = replay_buf.sample(state.replay, k_batch, cfg.sac_batch)
             if use_disc:
-                reward = nets.disc.apply(disc_params, batch.obs, batch.action)
+                # Eq. 7 is unchanged by a constant shift of r_d; the offset only sets the sign
+                # of the per-step reward the policy sees (a survival bonus where tasks end).
+                reward = nets.disc.apply(disc_params, batch.obs, batch.action) + cfg.reward_offset
             else:
                 reward = batch.reward
             sac, m = sac_update(
@@ -349,14 +371,7 @@ def make_train(
             )
             return (sac, key), m
 
-        carry = (state.sac, key)
-        if cfg.scan_policy_updates:  # one traced update (compile time); metrics of the last
-            carry, m = jax.lax.scan(policy_update, carry, None, length=cfg.n_policy_updates)
-            metrics.update(jax.tree_util.tree_map(lambda x: x[-1], m))
-        else:
-            for _ in range(cfg.n_policy_updates):
-                carry, m = policy_update(carry, None)
-                metrics.update(m)
+        carry = repeat(policy_update, (state.sac, key), cfg.n_policy_updates)
         return (carry[0], disc_params, disc_opt), metrics
 
     def iteration(state: TrainState, i: jax.Array) -> tuple[TrainState, tuple[Metrics, Any]]:
