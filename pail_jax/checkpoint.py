@@ -27,7 +27,7 @@ class Checkpointer:
 
     def save(self, step: int, state: Any) -> None:
         """Write ``state`` as checkpoint ``step`` and wait until it is committed on disk."""
-        self.manager.save(step, args=ocp.args.StandardSave(state))
+        self.manager.save(step, args=ocp.args.StandardSave(_fill_empty(state)))
         self.manager.wait_until_finished()
 
     def steps(self) -> list[int]:
@@ -37,9 +37,11 @@ class Checkpointer:
         """``(step, state)`` of the newest checkpoint that restores, shaped like ``like``
         (a state or its ``jax.eval_shape``); ``None`` when there is none."""
         abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, like)
+        stored = _fill_empty(abstract)
         for step in reversed(self.steps()):
             try:
-                state = self.manager.restore(step, args=ocp.args.StandardRestore(abstract))
+                state = self.manager.restore(step, args=ocp.args.StandardRestore(stored))
+                state = jax.tree_util.tree_map(_unfill, state, abstract)
             except Exception as e:  # any failure means this checkpoint is unusable
                 print(
                     f"warning: checkpoint {self.directory / str(step)} is unreadable ({e}); "
@@ -51,3 +53,21 @@ class Checkpointer:
 
     def close(self) -> None:
         self.manager.close()
+
+
+def _fill_empty(tree: Any) -> Any:
+    """Orbax refuses zero-size arrays (MJX data has some, e.g. ``act`` of a model without
+    activations): store a one-element stand-in, put back by ``_unfill`` on restore."""
+
+    def fill(x):
+        if x.size:
+            return x
+        if isinstance(x, jax.ShapeDtypeStruct):
+            return jax.ShapeDtypeStruct((1,), x.dtype)
+        return jax.numpy.zeros((1,), x.dtype)
+
+    return jax.tree_util.tree_map(fill, tree)
+
+
+def _unfill(restored: Any, abstract: Any) -> Any:
+    return jax.numpy.zeros(abstract.shape, abstract.dtype) if not abstract.size else restored
