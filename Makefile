@@ -6,11 +6,11 @@ STAMP   := $(VENV)/.installed
 TASK    ?= gridworld
 DATASET ?= M
 SEEDS   ?= 5
-METHOD  ?= pail,mce_irl
+METHOD  ?=
 STEPS   ?=
 RESUME  ?=
 
-.PHONY: setup experiment demos test lint format bench clean
+.PHONY: setup experiment experts demos test lint format bench bench-envs clean
 
 $(STAMP): pyproject.toml
 	test -x $(PYTHON) || $(PY) -m venv $(VENV)
@@ -22,7 +22,10 @@ setup: $(STAMP)
 
 experiment: $(STAMP)
 	$(PYTHON) -m experiments.run --task $(TASK) --dataset $(DATASET) --seeds $(SEEDS) \
-		--methods $(METHOD) $(if $(STEPS),--steps $(STEPS)) $(if $(RESUME),--resume)
+		$(if $(METHOD),--methods $(METHOD)) $(if $(STEPS),--steps $(STEPS)) $(if $(RESUME),--resume)
+
+experts: $(STAMP)
+	$(PYTHON) -m experiments.experts --task $(TASK) $(if $(STEPS),--steps $(STEPS))
 
 demos: $(STAMP)
 	$(PYTHON) -m experiments.make_demos --task $(TASK)
@@ -39,7 +42,14 @@ format: $(STAMP)
 	$(VENV)/bin/ruff check --fix .
 
 bench: $(STAMP)
+ifeq ($(TASK),gridworld)
 	$(PYTHON) -m experiments.bench --task $(TASK)
+else
+	$(PYTHON) -m experiments.bench_envs --tasks $(TASK)
+endif
+
+bench-envs: $(STAMP)
+	$(PYTHON) -m experiments.bench_envs
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

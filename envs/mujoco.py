@@ -40,12 +40,16 @@ class Solver:
     ls_iterations: int | None = None
 
 
-# ant and humanoid already use (1, 4) in brax's mjx setup; hopper/walker2d/halfcheetah get the
-# same caps (returns of a fixed policy: experiments/solver_check.py, README "Solver settings").
+# ant and humanoid already use (1, 4) in brax's own mjx setup (kept as the task's own). hopper
+# uses (2, 8): with a fixed BC policy over 64 episodes the mean return changed by -0.68 % against
+# brax's default (4, 50), while (1, 4) changed it by -12.6 % (experiments/solver_check.py,
+# bench/solver_check.jsonl). walker2d keeps brax's default until it is checked the same way.
+# halfcheetah keeps the default: at (1, 4) one of 4 batches of 16 random-action episodes
+# diverged to NaN after 928 steps (CPU, 2026-12-13); none did at the default.
 FAST_SOLVER = {
-    "hopper": Solver(1, 4),
-    "walker2d": Solver(1, 4),
-    "halfcheetah": Solver(1, 4),
+    "hopper": Solver(2, 8),
+    "walker2d": Solver(),
+    "halfcheetah": Solver(),
     "ant": Solver(),
     "humanoid": Solver(),
 }

@@ -62,6 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None)
     p.add_argument("--chunk", type=int, default=None, help="iterations per chunk (snapshot)")
+    p.add_argument("--solver", default=None, help="MJX solver caps ITER:LS, or 'model'")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     if args.task not in envs.names() or args.task == "gridworld":
@@ -81,7 +82,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = pathlib.Path(args.out or f"experts/{args.task}")
     out.mkdir(parents=True, exist_ok=True)
-    env = envs.make(args.task)
+    try:
+        env = envs.make(args.task, args.solver)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     trainer = make_train(cfg, env, None, hp)
     metrics = JsonlWriter(out / "metrics.jsonl")
     episodes_path = out / "episodes.jsonl"

@@ -39,12 +39,17 @@ def in_bin(x: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
 
 
 def rollout_snapshots(
-    task: str, snapshots: list[tuple[int, pathlib.Path]], *, seed: int, episodes_per_snapshot: int
+    task: str,
+    snapshots: list[tuple[int, pathlib.Path]],
+    *,
+    seed: int,
+    episodes_per_snapshot: int,
+    solver: str | None = None,
 ) -> dict[str, np.ndarray]:
     """Stochastic-policy episodes of every snapshot: padded arrays plus ``snapshot [N]``."""
     from experiments.experts import load_actor
 
-    env = envs.make(task)
+    env = envs.make(task, solver)
     cfg, hp = expert_preset(task)
     nets = make_train(cfg, env, None, hp).networks
     like = nets.actor.init(jax.random.PRNGKey(0))

@@ -57,7 +57,11 @@ def _locomotion(args) -> int:
         lo, hi = expert["train_episode_return_min"], expert["train_episode_return_max"]
         source = f"min/max training-episode return of {expert['command']}"
     arrays = rollout_snapshots(
-        args.task, snapshots, seed=args.seed, episodes_per_snapshot=args.episodes
+        args.task,
+        snapshots,
+        seed=args.seed,
+        episodes_per_snapshot=args.episodes,
+        solver=args.solver,
     )
     pools, cards = build_pools(arrays, args.task, lo, hi, seed=args.seed, pool_size=args.pool)
     command = " ".join(["python -m experiments.make_demos", *sys.argv[1:]])
@@ -102,6 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--experts", default=None, help="expert run directory")
     parser.add_argument("--episodes", type=int, default=16, help="episodes per snapshot")
     parser.add_argument("--pool", type=int, default=30, help="trajectories kept per dataset")
+    parser.add_argument("--solver", default=None, help="MJX solver caps ITER:LS, or 'model'")
     args = parser.parse_args(argv)
     if args.task == "gridworld":
         return _gridworld(args)

@@ -59,7 +59,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--task", required=True)
     p.add_argument("--dataset", default="M")
     p.add_argument("--demos", default=None, help="a demonstration .npz instead of the dataset")
-    p.add_argument("--methods", default="pail,mce_irl")
+    p.add_argument(
+        "--methods", default=None, help="default: pail,mce_irl on gridworld, pail elsewhere"
+    )
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--steps", type=int, default=None, help="env steps per seed (preset default)")
     p.add_argument("--out", default=None, help="results directory (default results/<task>)")
@@ -73,6 +75,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         metavar="FIELD=VALUE",
         help="override a config or hyperparameter field, e.g. --set beta=10",
     )
+    p.add_argument("--solver", default=None, help="MJX solver caps ITER:LS, or 'model'")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
 
@@ -108,6 +111,8 @@ def build(args) -> tuple[dict, dict]:
             f"unknown dataset {args.dataset!r} for {args.task}; valid datasets: "
             f"{', '.join(DATASETS[args.task])}"
         )
+    if args.methods is None:
+        args.methods = "pail,mce_irl" if args.task == "gridworld" else "pail"
     methods = [m for m in args.methods.split(",") if m]
     bad = [m for m in methods if m not in METHODS]
     if bad or not methods:
@@ -118,7 +123,7 @@ def build(args) -> tuple[dict, dict]:
         raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
     if args.checkpoint_every < 1 or args.keep < 1:
         raise ValueError("--checkpoint-every and --keep must be at least 1")
-    env = envs.make(args.task)
+    env = envs.make(args.task, args.solver)
     trainers, record = {}, {}
     for method in methods:
         cfg, hp = PRESETS[args.task](method, args.dataset)
@@ -141,6 +146,8 @@ def build(args) -> tuple[dict, dict]:
             ),
         }
     run = {"task": args.task, "dataset": args.dataset, "seeds": args.seeds, "methods": record}
+    if hasattr(env, "solver"):
+        run["solver"] = dataclasses.asdict(env.solver)
     return trainers, run
 
 

@@ -27,6 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--task", default="gridworld")
     p.add_argument("--method", default="pail")
+    p.add_argument("--dataset", default="M")
     p.add_argument("--field", required=True, help="a traced Hyperparams field, e.g. beta")
     p.add_argument("--values", required=True, help="comma-separated values")
     p.add_argument("--seeds", default=None, help="comma-separated seeds, one per value")
@@ -40,10 +41,10 @@ def main(argv: list[str] | None = None) -> int:
         if len(seeds) != len(values):
             raise ValueError(f"--seeds needs one seed per value ({len(values)})")
         env = envs.make(args.task)
-        cfg, hp = _overrides(*PRESETS[args.task](args.method), args.set)
+        cfg, hp = _overrides(*PRESETS[args.task](args.method, args.dataset), args.set)
         if args.field not in {f.name for f in dataclasses.fields(hp)} - {"teacher"}:
             raise ValueError(f"--field {args.field!r} is not a traced hyperparameter")
-        demos = load_env_demos(env, dataset_path(args.task, "M"), cfg.n_demos)
+        demos = load_env_demos(env, dataset_path(args.task, args.dataset), cfg.n_demos)
         trainer = make_train(cfg, env, demos, hp)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -12,6 +12,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm import tqdm
 
 from pail_jax.config import Hyperparams
@@ -23,10 +24,26 @@ def seed_keys(seeds: list[int]) -> jax.Array:
     return jnp.stack([jax.random.PRNGKey(s) for s in seeds])
 
 
-def compile_fns(trainer: Trainer):
-    """``(init, chunk)`` jitted over a leading seed axis; ``chunk`` donates the state."""
-    init = jax.jit(jax.vmap(trainer.init, in_axes=(0, None)))
-    chunk = jax.jit(jax.vmap(trainer.chunk, in_axes=(0, None)), donate_argnums=0)
+def seed_sharding(n_seeds: int, devices: list | None = None):
+    """A ``NamedSharding`` of the leading seed axis over the local devices (a ``Mesh`` with one
+    axis, ``seed``), or ``None`` with one device or when the seeds do not split evenly."""
+    devices = jax.local_devices() if devices is None else devices
+    if len(devices) < 2 or n_seeds % len(devices):
+        return None
+    mesh = Mesh(np.array(devices), ("seed",))
+    return NamedSharding(mesh, PartitionSpec("seed"))
+
+
+def compile_fns(trainer: Trainer, sharding=None):
+    """``(init, chunk)`` jitted over a leading seed axis; ``chunk`` donates the state.
+
+    With ``sharding`` (``seed_sharding``), every output (the state and the metrics, all with a
+    leading seed axis) is laid out over the devices along that axis; each device runs its
+    seeds and no data crosses devices inside a chunk.
+    """
+    out = {} if sharding is None else {"out_shardings": sharding}
+    init = jax.jit(jax.vmap(trainer.init, in_axes=(0, None)), **out)
+    chunk = jax.jit(jax.vmap(trainer.chunk, in_axes=(0, None)), donate_argnums=0, **out)
     return init, chunk
 
 
@@ -41,6 +58,7 @@ def run_seeds(
     state: TrainState | None = None,
     start_chunk: int = 0,
     stop: Callable[[], bool] | None = None,
+    shard: bool = True,
 ) -> tuple[TrainState, list[dict[str, np.ndarray]], dict[str, float]]:
     """Train ``len(seeds)`` seeds together; returns ``(state, metrics per chunk, timing)``.
 
@@ -48,13 +66,19 @@ def run_seeds(
     init + chunk, compile included) and ``steady_env_steps_per_s`` (total over seeds, chunks
     after the first). ``state``/``start_chunk`` continue a restored run; ``stop()`` is asked
     after every chunk (and its ``on_chunk``), and a true answer ends the loop there.
+    With several local devices (and ``shard``), the seeds are sharded over them
+    (``seed_sharding``); ``timing["devices"]`` says how many were used.
     """
     cfg = trainer.config
     hp = trainer.default_hparams if hparams is None else hparams.as_arrays()
-    init, chunk = compile_fns(trainer)
+    sharding = seed_sharding(len(seeds)) if shard else None
+    init, chunk = compile_fns(trainer, sharding)
     t0 = time.perf_counter()
     if state is None:
-        state = init(seed_keys(seeds), hp)
+        keys = seed_keys(seeds)
+        state = init(keys if sharding is None else jax.device_put(keys, sharding), hp)
+    elif sharding is not None:
+        state = jax.device_put(state, sharding)
     history: list[dict[str, np.ndarray]] = []
     steps_per_chunk = cfg.iterations_per_chunk * cfg.n_envs * len(seeds)
     bar = tqdm(
@@ -88,6 +112,7 @@ def run_seeds(
         "compile_s": compile_s,
         "steady_env_steps_per_s": (n_steady * steps_per_chunk / steady) if n_steady > 0 else 0.0,
         "wall_s": time.perf_counter() - t0,
+        "devices": 1 if sharding is None else len(sharding.mesh.devices),
     }
     return state, history, timing
 

@@ -21,6 +21,7 @@ TERMINATING = {"hopper", "walker2d", "ant", "humanoid"}
 @functools.cache
 def random_run(name: str):
     env = envs.make(name)
+    env.reset_pool = 4  # fewer start states than a run's 256: CI time (cheetah settles 200 steps)
     vec = VecEnv(env, N)
 
     @jax.jit
