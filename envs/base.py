@@ -90,11 +90,16 @@ class VecEnv:
 
     def reset(self, key: jax.Array) -> VecEnvState:
         k_env, k_next = jax.random.split(key)
-        state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.n))
-        pool = None
-        if self.pool_size:
-            k_next, k_pool = jax.random.split(k_next)
-            pool = jax.vmap(self.env.reset)(jax.random.split(k_pool, self.pool_size))
+        keys = jax.random.split(k_env, self.n)
+        if not self.pool_size:
+            state = jax.vmap(self.env.reset)(keys)
+            return VecEnvState(state, jax.random.split(k_next, self.n))
+        k_next, k_pool = jax.random.split(k_next)
+        keys = jnp.concatenate([keys, jax.random.split(k_pool, self.pool_size)])
+        # one vmapped reset for the envs and the pool: MJX resets are costly to compile
+        both = jax.vmap(self.env.reset)(keys)
+        state = jax.tree_util.tree_map(lambda x: x[: self.n], both)
+        pool = jax.tree_util.tree_map(lambda x: x[self.n :], both)
         return VecEnvState(state, jax.random.split(k_next, self.n), pool)
 
     def step(self, state: VecEnvState, action: jax.Array) -> tuple[VecEnvState, StepOutput]:

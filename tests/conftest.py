@@ -2,6 +2,14 @@
 train-step test reuses (CPU compiles are slow on the 2-core CI machine)."""
 
 import dataclasses
+import os
+import tempfile
+
+# One persistent XLA compilation cache for the whole session, inherited by the subprocess tests
+# (test_resume, test_sharding), which compile the same GridWorld programs again.
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="pail-jax-xla-"))
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
 
 import jax
 import jax.numpy as jnp
