@@ -14,7 +14,7 @@ import jax
 
 import envs
 from envs.base import VecEnv
-from experiments.experts import hardware
+from pail_jax.metrics import hardware
 
 
 def bench(name: str, n: int, steps: int) -> dict:

@@ -21,18 +21,11 @@ import orbax.checkpoint as ocp
 
 import envs
 from pail_jax.config import expert_preset
-from pail_jax.metrics import JsonlWriter
+from pail_jax.metrics import JsonlWriter, hardware
 from pail_jax.runner import run_seeds
 from pail_jax.train import make_train
 
 SNAPSHOTS = "snapshots"
-
-
-def hardware() -> str:
-    import os
-
-    dev = jax.devices()[0]
-    return f"{dev.platform}:{dev.device_kind}, {os.cpu_count()} cpus, jax {jax.__version__}"
 
 
 def save_actor(directory: pathlib.Path, env_steps: int, actor_params) -> None:

@@ -14,7 +14,6 @@ import argparse
 import dataclasses
 import datetime
 import json
-import os
 import pathlib
 import signal
 import sys
@@ -26,8 +25,8 @@ import numpy as np
 import envs
 from experiments.demos import DemoFileError, dataset_path, load_env_demos
 from pail_jax.checkpoint import Checkpointer
-from pail_jax.config import DMC, METHODS, gridworld_preset, locomotion_preset
-from pail_jax.metrics import JsonlWriter
+from pail_jax.config import METHODS, gridworld_preset, locomotion_preset
+from pail_jax.metrics import JsonlWriter, hardware
 from pail_jax.runner import compile_fns, run_seeds, seed_keys, take_seed
 from pail_jax.train import make_train
 
@@ -35,23 +34,18 @@ PRESETS = {
     "gridworld": lambda method, dataset: gridworld_preset(method),
     **{
         t: (lambda method, dataset, t=t: locomotion_preset(t, method, dataset))
-        for t in ("hopper", "walker2d", "halfcheetah", "ant", "humanoid", *DMC)
+        for t in (*envs.MUJOCO_TASKS, *envs.DMC_TASKS)
     },
 }
 DATASETS = {
     "gridworld": ("M",),
-    **{t: ("L", "M", "H") for t in ("hopper", "walker2d", "halfcheetah", "ant", "humanoid")},
-    **{t: ("M",) for t in DMC},
+    **{t: ("L", "M", "H") for t in envs.MUJOCO_TASKS},
+    **{t: ("M",) for t in envs.DMC_TASKS},
 }
 
 
 class NumericalFault(RuntimeError):
     """A loss or parameter became non-finite."""
-
-
-def hardware() -> str:
-    dev = jax.devices()[0]
-    return f"{dev.platform}:{dev.device_kind}, {os.cpu_count()} cpus, jax {jax.__version__}"
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:

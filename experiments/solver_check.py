@@ -20,8 +20,8 @@ import optax
 
 from envs.mujoco import BraxTask, Solver
 from experiments.demos import dataset_path, load_env_demos
-from experiments.experts import hardware
 from pail_jax.losses import bc_loss
+from pail_jax.metrics import hardware
 from pail_jax.networks import make_actor
 from pail_jax.rollout import rollout
 

@@ -12,6 +12,7 @@ import math
 import flax.struct
 import jax.numpy as jnp
 
+from envs import DMC_TASKS
 from pail_jax.teacher import TeacherParams
 
 METHODS = ("pail", "mce_irl", "sac")
@@ -256,7 +257,6 @@ BETA = {
     ("walker2d", "L"): 45, ("walker2d", "M"): 7, ("walker2d", "H"): 50,
     ("cheetah_run", "M"): 50, ("quadruped_walk", "M"): 25, ("walker_walk", "M"): 50,
 }  # fmt: skip
-DMC = ("cheetah_run", "walker_walk", "quadruped_walk")
 
 
 def locomotion_preset(
@@ -276,7 +276,7 @@ def locomotion_preset(
     and r_d + 1 as the SAC reward (r_d in (-1, 1); Eq. 7 is shift-invariant, and a positive
     reward keeps the policy from learning to end episodes early).
     """
-    dmc = task in DMC
+    dmc = task in DMC_TASKS
     cfg = TrainConfig(
         task=task,
         method=method,

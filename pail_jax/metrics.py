@@ -1,10 +1,19 @@
 """Host-side metric writers: JSONL (one line per chunk and seed) and CSV summaries."""
 
 import json
+import os
 import pathlib
 from typing import Any
 
 import numpy as np
+
+
+def hardware() -> str:
+    """The first device, CPU count and jax version, for the record beside every number."""
+    import jax
+
+    dev = jax.devices()[0]
+    return f"{dev.platform}:{dev.device_kind}, {os.cpu_count()} cpus, jax {jax.__version__}"
 
 
 class JsonlWriter:
