@@ -42,11 +42,7 @@ format: $(STAMP)
 	$(VENV)/bin/ruff check --fix .
 
 bench: $(STAMP)
-ifeq ($(TASK),gridworld)
-	$(PYTHON) -m experiments.bench --task $(TASK)
-else
-	$(PYTHON) -m experiments.bench_envs --tasks $(TASK)
-endif
+	$(PYTHON) -m experiments.bench --task $(TASK) $(if $(filter gridworld,$(TASK)),,--brax)
 
 bench-envs: $(STAMP)
 	$(PYTHON) -m experiments.bench_envs

@@ -1,28 +1,84 @@
-"""``python -m experiments.bench --task gridworld``: train-step throughput, compile time apart.
+"""``python -m experiments.bench --task hopper``: full train-step throughput, split by phase.
 
-For 1 and for 5 vmapped seeds, times the first chunk call (compile + run) and then ``--chunks``
-steady-state chunk calls of the GridWorld PAIL preset, and reports env steps/s per seed and in
-total. Results are appended to ``bench/<task>.jsonl`` and printed as a table.
+For every seed count (``--seeds``, default 1 and 5, vmapped in one program) this times four
+variants of the task's preset, each one phase more than the last:
+
+  ``env``   SAC with no updates: acting, replay writes and the end-of-chunk evaluation;
+  ``sac``   plus the preset's SAC updates (on the replay buffer's oracle reward);
+  ``disc``  MCE-IRL: plus the discriminator updates (and the SAC reward from r_d);
+  ``full``  the preset's method (PAIL): plus one round of queries, teacher, BT refit,
+            reweighting and augmentation per chunk.
+
+Differences give the time of each phase. Compile time (init and the first chunk) is reported
+apart from the steady state (``--chunks`` chunks after the warm-up ones). A chunk is
+``--iterations`` iterations (default: the preset's; 100 on CPU, where a locomotion preset chunk
+of 1e5 env steps would take most of an hour), and PAIL augments once per chunk, so the
+reward-model time is measured per round and then charged at the preset's rate (one round per
+``aug_every_env_steps``). ``--brax`` adds brax's own SAC trainer (``brax.training.agents.sac``)
+on the same brax env, envs, updates per env step, batch and network sizes, timed in the same
+process (epoch wall time between its progress callbacks, evaluation included as in ours; the
+first two epochs untimed).
+
+Appends one JSON line per (variant, seeds) and per reference to ``bench/<task>.jsonl`` and
+prints the tables.
 """
 
 import argparse
+import dataclasses
 import datetime
+import functools
+import itertools
 import json
+import math
 import pathlib
 import sys
 import time
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 import envs
 from experiments.demos import dataset_path, load_env_demos
 from experiments.run import PRESETS, hardware
+from pail_jax.config import TrainConfig
 from pail_jax.runner import compile_fns, seed_keys
 from pail_jax.train import make_train
 
+VARIANTS = ("env", "sac", "disc", "full")
 
-def bench_one(trainer, n_seeds: int, n_chunks: int) -> dict:
+
+def variant_config(cfg: TrainConfig, variant: str, iterations: int, chunks: int) -> TrainConfig:
+    """The preset ``cfg`` cut to ``variant``'s phases, with one augmentation per chunk and a
+    warm-up that ends before the timed chunks (so every timed iteration learns)."""
+    n = cfg.n_envs
+    warmup = max(cfg.sac_batch, cfg.disc_batch)
+    warmup = -(-warmup // n) * n
+    warm_chunks = -(-warmup // (n * iterations))
+    total = n * iterations * (warm_chunks + chunks + 1)
+    changes: dict = {
+        "iterations_per_chunk": iterations,
+        "warmup_env_steps": warmup,
+        "total_env_steps": total,
+        "aug_every_env_steps": n * iterations,
+        "replay_capacity": min(cfg.replay_capacity, total),
+    }
+    if variant in ("env", "sac"):
+        changes["method"] = "sac"
+    if variant == "env":
+        changes["n_policy_updates"] = 0
+    if variant == "disc":
+        changes["method"] = "mce_irl"
+    return dataclasses.replace(cfg, **changes)
+
+
+def warm_chunks(cfg: TrainConfig) -> int:
+    """Chunks whose iterations include warm-up (random actions, no updates): never timed."""
+    return -(-cfg.warmup_env_steps // (cfg.n_envs * cfg.iterations_per_chunk))
+
+
+def time_trainer(trainer, n_seeds: int, n_chunks: int) -> dict:
+    """Compile + first chunk, the rest of the warm-up, then ``n_chunks`` timed chunks."""
     cfg = trainer.config
     t0 = time.perf_counter()
     init, chunk = compile_fns(trainer)
@@ -30,63 +86,216 @@ def bench_one(trainer, n_seeds: int, n_chunks: int) -> dict:
     state, m = chunk(state, jnp.int32(0))
     jax.block_until_ready(m)
     first = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    for c in range(1, n_chunks + 1):
+    start = warm_chunks(cfg)
+    for c in range(1, start):
         state, m = chunk(state, jnp.int32(c))
     jax.block_until_ready(m)
-    steady = time.perf_counter() - t1
-    steps = n_chunks * cfg.iterations_per_chunk * cfg.n_envs
+    t1 = time.perf_counter()
+    for c in range(start, start + n_chunks):
+        state, m = chunk(state, jnp.int32(c))
+    jax.block_until_ready(m)
+    steady = (time.perf_counter() - t1) / n_chunks
+    steps = cfg.iterations_per_chunk * cfg.n_envs
     return {
         "seeds": n_seeds,
         "compile_plus_first_chunk_s": round(first, 2),
-        "steady_s": round(steady, 3),
+        "steady_s_per_chunk": round(steady, 4),
+        "env_steps_per_chunk": steps,
         "env_steps_per_s_per_seed": round(steps / steady, 1),
         "env_steps_per_s_total": round(n_seeds * steps / steady, 1),
     }
 
 
+def phase_split(rows: dict[str, dict], preset: TrainConfig) -> dict:
+    """Seconds per 1e5 env steps (per seed-batch) of each phase, from the variant rows.
+
+    The reward-model phase is measured once per chunk and charged once per the preset's
+    ``aug_every_env_steps``; the others scale with env steps.
+    """
+    steps = rows["env"]["env_steps_per_chunk"]
+    t = {v: rows[v]["steady_s_per_chunk"] for v in VARIANTS if v in rows}
+    per = 1e5 / steps
+    split = {"env": t["env"] * per}
+    if "sac" in t:
+        split["sac"] = (t["sac"] - t["env"]) * per
+    if "disc" in t:
+        split["disc"] = (t["disc"] - t["sac"]) * per
+    if "full" in t:
+        round_s = t["full"] - t["disc"]
+        split["reward_model"] = round_s * 1e5 / preset.aug_every_env_steps
+        split["reward_model_round_s"] = round_s
+    phases = [k for k in ("env", "sac", "disc", "reward_model") if k in split]
+    total = sum(split[k] for k in phases)
+    seeds = rows["env"]["seeds"]
+    return {
+        "seeds": seeds,
+        "s_per_1e5_env_steps": {k: round(v, 3) for k, v in split.items()},
+        "fraction": {k: round(split[k] / total, 3) for k in phases},
+        "preset_env_steps_per_s_per_seed": round(1e5 / total, 1),
+        "preset_env_steps_per_s_total": round(seeds * 1e5 / total, 1),
+    }
+
+
+def _device_put_replicated(x, devices):
+    """``jax.device_put_replicated`` (removed in jax 0.10; brax 0.14.2's SAC still calls it):
+    ``x`` stacked once per device on a leading axis, that axis laid out over ``devices``."""
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    sharding = NamedSharding(Mesh(np.array(devices), ("d",)), PartitionSpec("d"))
+    stack = lambda a: jnp.stack([jnp.asarray(a)] * len(devices))
+    return jax.tree_util.tree_map(lambda a: jax.device_put(stack(a), sharding), x)
+
+
+def brax_reference(task: str, cfg: TrainConfig, lr: float, n_chunks: int) -> dict:
+    """brax's SAC on the same brax env (and solver), envs, updates per vectorised step, batch,
+    hidden sizes and discount; one seed. Epoch = one of our chunks of env steps."""
+    from brax.training.agents.sac import networks as sac_networks
+    from brax.training.agents.sac import train as brax_sac
+
+    if not hasattr(jax, "device_put_replicated"):
+        jax.device_put_replicated = _device_put_replicated
+    env = envs.make(task)
+    if not hasattr(env, "_env"):
+        raise ValueError(f"task {task!r} is not a brax env; no brax SAC reference")
+    n, ipc = cfg.n_envs, cfg.iterations_per_chunk
+    warmup = -(-max(cfg.sac_batch, 1) // n) * n
+    epochs = n_chunks + 2
+    stamps: list[float] = []
+    sps: list[float] = []
+
+    def progress(step, metrics):
+        stamps.append(time.perf_counter())
+        if "training/sps" in metrics:
+            sps.append(float(metrics["training/sps"]))
+
+    t0 = time.perf_counter()
+    brax_sac.train(
+        environment=env._env,
+        num_timesteps=warmup + epochs * n * ipc,
+        episode_length=env.episode_length,
+        num_envs=n,
+        num_eval_envs=cfg.n_eval_envs,
+        learning_rate=lr,
+        discounting=cfg.discount,
+        batch_size=cfg.sac_batch,
+        num_evals=epochs + 1,
+        min_replay_size=warmup,
+        max_replay_size=min(cfg.replay_capacity, warmup + epochs * n * ipc),
+        grad_updates_per_step=cfg.n_policy_updates,
+        deterministic_eval=True,
+        network_factory=functools.partial(
+            sac_networks.make_sac_networks, hidden_layer_sizes=tuple(cfg.actor_hidden)
+        ),
+        progress_fn=progress,
+    )
+    # stamps: [initial eval, after epoch 1 (compile), after epoch 2, ...]. Epoch 2 is not timed
+    # either: its evaluation recompiles for the parameters' new layout after the first epoch.
+    steady = [b - a for a, b in itertools.pairwise(stamps[2:])]
+    per_chunk = sum(steady) / len(steady)
+    steps = n * ipc
+    return {
+        "variant": "brax_sac",
+        "seeds": 1,
+        "compile_plus_first_chunk_s": round(stamps[1] - t0, 2),
+        "steady_s_per_chunk": round(per_chunk, 4),
+        "env_steps_per_chunk": steps,
+        "env_steps_per_s_per_seed": round(steps / per_chunk, 1),
+        "env_steps_per_s_total": round(steps / per_chunk, 1),
+        # brax's own measure per epoch (training only, no evaluation; the first has the compile)
+        "brax_training_sps": [round(s, 1) for s in sps],
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__)
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--task", default="gridworld")
-    p.add_argument("--method", default="pail")
-    p.add_argument("--chunks", type=int, default=4)
+    p.add_argument("--dataset", default="M")
+    p.add_argument("--chunks", type=int, default=2, help="timed chunks per variant")
+    p.add_argument(
+        "--iterations",
+        type=int,
+        default=None,
+        help="iterations per chunk (default: the preset's on an accelerator, 100 on CPU)",
+    )
     p.add_argument("--seeds", default="1,5")
+    p.add_argument("--variants", default=",".join(VARIANTS))
+    p.add_argument("--brax", action="store_true", help="add brax's SAC as a reference")
+    p.add_argument("--out", default=None, help="JSON lines file (default bench/<task>.jsonl)")
     args = p.parse_args(argv)
-    if args.task not in PRESETS:
-        print(
-            f"error: no benchmark for task {args.task!r}; valid: {', '.join(PRESETS)}",
-            file=sys.stderr,
+    try:
+        if args.task not in PRESETS:
+            raise ValueError(f"no benchmark for task {args.task!r}; valid: {', '.join(PRESETS)}")
+        variants = args.variants.split(",")
+        if bad := [v for v in variants if v not in VARIANTS]:
+            raise ValueError(f"unknown variants {bad}; valid: {', '.join(VARIANTS)}")
+        seed_counts = [int(s) for s in args.seeds.split(",")]
+        if args.chunks < 1 or min(seed_counts) < 1:
+            raise ValueError("--chunks and every --seeds count must be >= 1")
+        env = envs.make(args.task)
+        preset, hp = PRESETS[args.task]("pail", args.dataset)
+        cpu = jax.default_backend() == "cpu"
+        iterations = args.iterations or (
+            min(100, preset.iterations_per_chunk) if cpu else preset.iterations_per_chunk
         )
+        demos = load_env_demos(env, dataset_path(args.task, args.dataset), preset.n_demos)
+        trainers = {}
+        for v in variants:
+            cfg = variant_config(preset, v, iterations, args.chunks)
+            trainers[v] = make_train(cfg, env, None if cfg.method == "sac" else demos, hp)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
         return 2
-    env = envs.make(args.task)
-    cfg, hp = PRESETS[args.task](args.method)
-    demos = load_env_demos(env, dataset_path(args.task, "M"), cfg.n_demos)
-    trainer = make_train(cfg, env, demos, hp)
-    rows = [bench_one(trainer, int(s), args.chunks) for s in args.seeds.split(",")]
     meta = {
         "task": args.task,
-        "method": args.method,
+        "dataset": args.dataset,
         "hardware": hardware(),
         "date": datetime.date.today().isoformat(),
         "command": "python -m experiments.bench " + " ".join(argv or sys.argv[1:]),
-        "iterations_per_chunk": cfg.iterations_per_chunk,
-        "n_envs": cfg.n_envs,
-        "updates_per_iteration": {"disc": cfg.n_disc_updates, "sac": cfg.n_policy_updates},
+        "n_envs": preset.n_envs,
+        "iterations_per_chunk": iterations,
+        "updates_per_iteration": {"disc": preset.n_disc_updates, "sac": preset.n_policy_updates},
+        "preset_aug_every_env_steps": preset.aug_every_env_steps,
     }
-    out = pathlib.Path("bench") / f"{args.task}.jsonl"
-    out.parent.mkdir(exist_ok=True)
-    with out.open("a") as f:
-        for r in rows:
-            f.write(json.dumps({**meta, **r}) + "\n")
-    print(f"{args.task} {args.method} on {meta['hardware']} ({meta['date']})")
-    print("| seeds | compile + first chunk (s) | env steps/s per seed | env steps/s total |")
-    print("| --- | --- | --- | --- |")
-    for r in rows:
-        print(
-            f"| {r['seeds']} | {r['compile_plus_first_chunk_s']} | "
-            f"{r['env_steps_per_s_per_seed']} | {r['env_steps_per_s_total']} |"
-        )
-    return 0
+    out = pathlib.Path(args.out or f"bench/{args.task}.jsonl")
+    out.parent.mkdir(parents=True, exist_ok=True)
+
+    def emit(row: dict) -> None:
+        with out.open("a") as f:
+            f.write(json.dumps({**meta, **row}) + "\n")
+
+    print(f"{args.task} on {meta['hardware']} ({meta['date']}), {iterations} iterations/chunk")
+    print("| variant | seeds | compile + first chunk (s) | env steps/s per seed | total |")
+    print("| --- | --- | --- | --- | --- |")
+    table = lambda r: print(
+        f"| {r['variant']} | {r['seeds']} | {r['compile_plus_first_chunk_s']} | "
+        f"{r['env_steps_per_s_per_seed']} | {r['env_steps_per_s_total']} |",
+        flush=True,
+    )
+    splits, timed = [], {}
+    for s in seed_counts:
+        rows = {}
+        for v in variants:
+            rows[v] = timed[(v, s)] = {"variant": v, **time_trainer(trainers[v], s, args.chunks)}
+            emit(rows[v])
+            table(rows[v])
+        if "env" in rows:
+            split = phase_split(rows, preset)
+            emit({"variant": "split", **split})
+            splits.append(split)
+    if args.brax:
+        ref = brax_reference(args.task, trainers["sac"].config, float(hp.lr_actor), args.chunks)
+        for name in ("sac", "full"):
+            if (name, 1) in timed:
+                ours = timed[(name, 1)]["env_steps_per_s_per_seed"]
+                ref[f"ratio_{name}_to_brax"] = round(ours / ref["env_steps_per_s_per_seed"], 3)
+        emit(ref)
+        table(ref)
+        print({k: v for k, v in ref.items() if k.startswith("ratio")})
+    for split in splits:
+        print(f"phase split, {split['seeds']} seed(s), s per 1e5 env steps:", end=" ")
+        print(split["s_per_1e5_env_steps"], "->", split["preset_env_steps_per_s_per_seed"], end="")
+        print(" env steps/s per seed at the preset schedule")
+    return 0 if all(math.isfinite(x["preset_env_steps_per_s_total"]) for x in splits) else 1
 
 
 if __name__ == "__main__":

@@ -274,7 +274,11 @@ def locomotion_preset(
     discriminator and 16 SAC updates per vectorised step (the paper's n_disr = n_policy = 1 at
     0.5 updates per env step), automatic SAC temperature (the paper's fixed alpha has no value),
     and r_d + 1 as the SAC reward (r_d in (-1, 1); Eq. 7 is shift-invariant, and a positive
-    reward keeps the policy from learning to end episodes early).
+    reward keeps the policy from learning to end episodes early). The preference return of Eq. 5
+    is undiscounted (gamma = 1; the paper gives no value): at 0.99 every trajectory longer than
+    ~300 steps has nearly the same r^p(tau), so a demonstration that falls at step 450 weighs as
+    much as one that runs 1000 steps (measured on hopper M, 2026-12-13: weight entropy ln(37),
+    i.e. uniform rho, and Pearson(r^p, oracle return) = -0.09 over the 37 demonstrations).
     """
     dmc = task in DMC_TASKS
     cfg = TrainConfig(
@@ -311,6 +315,7 @@ def locomotion_preset(
     )
     hp = Hyperparams(
         beta=float(BETA.get((task, dataset), 50)),
+        pref_discount=1.0,
         alpha=0.2,
         lr_actor=1e-3,
         lr_critic=1e-3,
