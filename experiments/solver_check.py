@@ -1,8 +1,9 @@
 """``python -m experiments.solver_check --task hopper``: does a reduced solver change returns?
 
-A fixed policy is needed whose returns mean something. The expert snapshots stay on the GPU
-machine, so this fits one by behaviour cloning (tanh-Gaussian log-likelihood, ``bc_loss``) on
-the task's shipped H dataset, on CPU. Its deterministic policy then runs ``--episodes``
+A fixed policy is needed whose returns mean something: an expert snapshot (``--snapshot
+experts/<task>/snapshots/<env_steps>``, an actor saved by ``experiments.experts``) or, without
+one, a policy fitted by behaviour cloning (tanh-Gaussian log-likelihood, ``bc_loss``) on the
+task's shipped H dataset. Its deterministic policy then runs ``--episodes``
 episodes with the same reset keys under each solver setting; the relative change of the mean
 return against the model's default solver is the number to check (< 2 %). Writes
 ``bench/solver_check.jsonl``.
@@ -56,14 +57,27 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=32)
     p.add_argument("--bc-steps", type=int, default=20_000)
     p.add_argument("--solvers", default="default,1:4", help="default or ITER:LS, comma-separated")
+    p.add_argument("--snapshot", default=None, help="an expert actor snapshot instead of BC")
     p.add_argument("--out", default="bench/solver_check.jsonl")
     args = p.parse_args(argv)
     t0 = time.time()
     ref_env = BraxTask(args.task, solver=Solver())
-    demos = load_env_demos(ref_env, dataset_path(args.task, args.dataset))
-    actor, params, loss = fit_bc(
-        demos, ref_env.obs_size, ref_env.action_size, steps=args.bc_steps, seed=0
-    )
+    if args.snapshot:
+        from experiments.experts import load_actor
+        from pail_jax.config import expert_preset
+
+        cfg, _ = expert_preset(args.task)
+        actor = make_actor(ref_env.obs_size, ref_env.action_size, cfg.actor_hidden)
+        params = load_actor(args.snapshot, actor.init(jax.random.PRNGKey(0)))
+        source = f"expert snapshot {args.snapshot}"
+    else:
+        demos = load_env_demos(ref_env, dataset_path(args.task, args.dataset))
+        actor, params, loss = fit_bc(
+            demos, ref_env.obs_size, ref_env.action_size, steps=args.bc_steps, seed=0
+        )
+        source = (
+            f"BC on {args.task}_{args.dataset} ({args.bc_steps} Adam steps, final NLL {loss:.3f})"
+        )
     policy = lambda obs, _: jnp.tanh(actor.apply(params, obs)[0])
     rows = []
     for spec in args.solvers.split(","):
@@ -86,8 +100,7 @@ def main(argv=None) -> int:
         r["relative_change_vs_first"] = (r["mean_return"] - base) / abs(base)
     record = {
         "task": args.task,
-        "policy": f"BC on {args.task}_{args.dataset} "
-        f"({args.bc_steps} Adam steps, final NLL {loss:.3f})",
+        "policy": source,
         "episodes": args.episodes,
         "results": rows,
         "hardware": hardware(),
