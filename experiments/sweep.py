@@ -70,13 +70,16 @@ def main(argv: list[str] | None = None) -> int:
                 row = {**meta, "chunk": c, args.field: v, "seed": s}
                 row.update({k: m[k][i].item() for k in m if k.startswith("eval/")})
                 f.write(json.dumps(row) + "\n")
-            evals = ", ".join(
-                f"{v:g}: {100 * m['eval/arrival_rate'][i]:.1f}/{100 * m['eval/out_rate'][i]:.1f}"
-                for i, v in enumerate(values)
-            )
-            print(
-                f"chunk {c + 1}/{cfg.n_chunks} {args.field} -> arrival/out %: {evals}", flush=True
-            )
+            if "eval/arrival_rate" in m:
+                what = "arrival/out %"
+                arr, out_ = 100 * m["eval/arrival_rate"], 100 * m["eval/out_rate"]
+                evals = ", ".join(
+                    f"{v:g}: {arr[i]:.1f}/{out_[i]:.1f}" for i, v in enumerate(values)
+                )
+            else:
+                what = "eval return"
+                evals = ", ".join(f"{v:g}: {m['eval/return'][i]:.1f}" for i, v in enumerate(values))
+            print(f"chunk {c + 1}/{cfg.n_chunks} {args.field} -> {what}: {evals}", flush=True)
     return 0
 
 
