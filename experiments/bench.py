@@ -11,13 +11,13 @@ variants of the task's preset, each one phase more than the last:
 
 Differences give the time of each phase. Compile time (init and the first chunk) is reported
 apart from the steady state (``--chunks`` chunks after the warm-up ones). A chunk is
-``--iterations`` iterations (default: the preset's; 100 on CPU, where a locomotion preset chunk
-of 1e5 env steps would take most of an hour), and PAIL augments once per chunk, so the
+``--iterations`` iterations (default: the preset's; 100 on CPU for presets with chunks over 2e4
+env steps, where a locomotion chunk of 1e5 would take most of an hour), and PAIL augments once
+per chunk, so the
 reward-model time is measured per round and then charged at the preset's rate (one round per
 ``aug_every_env_steps``). ``--brax`` adds brax's own SAC trainer (``brax.training.agents.sac``)
 on the same brax env, envs, updates per env step, batch and network sizes, timed in the same
-process (epoch wall time between its progress callbacks, evaluation included as in ours; the
-first two epochs untimed).
+process (brax's own training steps/s per epoch after the first; ours includes evaluation).
 
 Appends one JSON line per (variant, seeds) and per reference to ``bench/<task>.jsonl`` and
 prints the tables.
@@ -46,6 +46,8 @@ from pail_jax.runner import compile_fns, seed_keys
 from pail_jax.train import make_train
 
 VARIANTS = ("env", "sac", "disc", "full")
+# Above this many env steps per preset chunk, the CPU default chunk is 100 iterations.
+CPU_CHUNK_ENV_STEPS = 20_000
 
 
 def variant_config(cfg: TrainConfig, variant: str, iterations: int, chunks: int) -> TrainConfig:
@@ -190,18 +192,22 @@ def brax_reference(task: str, cfg: TrainConfig, lr: float, n_chunks: int) -> dic
     )
     # stamps: [initial eval, after epoch 1 (compile), after epoch 2, ...]. Epoch 2 is not timed
     # either: its evaluation recompiles for the parameters' new layout after the first epoch.
-    steady = [b - a for a, b in itertools.pairwise(stamps[2:])]
-    per_chunk = sum(steady) / len(steady)
+    wall = [b - a for a, b in itertools.pairwise(stamps[2:])]
     steps = n * ipc
+    # Throughput is brax's own per-epoch measure (training only) over the epochs after the
+    # first: its evaluation between epochs recompiled every time here (~18 s on CPU), so the
+    # wall time between callbacks, kept as ``wall_s_per_chunk_with_eval``, would flatter us.
+    # Ours includes our evaluation, so the ratios are conservative for pail-jax.
+    steady_sps = sum(sps[1:]) / len(sps[1:])
     return {
         "variant": "brax_sac",
         "seeds": 1,
         "compile_plus_first_chunk_s": round(stamps[1] - t0, 2),
-        "steady_s_per_chunk": round(per_chunk, 4),
+        "steady_s_per_chunk": round(steps / steady_sps, 4),
         "env_steps_per_chunk": steps,
-        "env_steps_per_s_per_seed": round(steps / per_chunk, 1),
-        "env_steps_per_s_total": round(steps / per_chunk, 1),
-        # brax's own measure per epoch (training only, no evaluation; the first has the compile)
+        "env_steps_per_s_per_seed": round(steady_sps, 1),
+        "env_steps_per_s_total": round(steady_sps, 1),
+        "wall_s_per_chunk_with_eval": round(sum(wall) / len(wall), 4),
         "brax_training_sps": [round(s, 1) for s in sps],
     }
 
@@ -215,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
         "--iterations",
         type=int,
         default=None,
-        help="iterations per chunk (default: the preset's on an accelerator, 100 on CPU)",
+        help="iterations per chunk (default: the preset's; 100 on CPU for locomotion presets)",
     )
     p.add_argument("--seeds", default="1,5")
     p.add_argument("--variants", default=",".join(VARIANTS))
@@ -233,10 +239,10 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("--chunks and every --seeds count must be >= 1")
         env = envs.make(args.task)
         preset, hp = PRESETS[args.task]("pail", args.dataset)
-        cpu = jax.default_backend() == "cpu"
-        iterations = args.iterations or (
-            min(100, preset.iterations_per_chunk) if cpu else preset.iterations_per_chunk
-        )
+        iterations = args.iterations or preset.iterations_per_chunk
+        big = preset.iterations_per_chunk * preset.n_envs > CPU_CHUNK_ENV_STEPS
+        if args.iterations is None and jax.default_backend() == "cpu" and big:
+            iterations = 100
         demos = load_env_demos(env, dataset_path(args.task, args.dataset), preset.n_demos)
         trainers = {}
         for v in variants:
