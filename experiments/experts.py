@@ -56,6 +56,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default=None)
     p.add_argument("--chunk", type=int, default=None, help="iterations per chunk (snapshot)")
     p.add_argument("--solver", default=None, help="MJX solver caps ITER:LS, or 'model'")
+    p.add_argument(
+        "--max-wall",
+        type=float,
+        default=None,
+        help="seconds: stop after the chunk in flight once exceeded (summary says how far it got)",
+    )
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     if args.task not in envs.names() or args.task == "gridworld":
@@ -100,8 +106,11 @@ def main(argv: list[str] | None = None) -> int:
         evals.append((steps, float(host["eval/return"][0])))
         actor = jax.tree_util.tree_map(lambda x: x[0], state.sac.actor)
         save_actor(out / SNAPSHOTS, steps, actor)
+        if args.no_progress:  # one line per chunk, so a log cut short still shows the curve
+            print(json.dumps({"env_steps": steps, "eval_return": evals[-1][1]}), flush=True)
 
     t0 = time.time()
+    over = lambda: args.max_wall is not None and time.time() - t0 > args.max_wall
     _, _, timing = run_seeds(
         trainer,
         [args.seed],
@@ -109,6 +118,7 @@ def main(argv: list[str] | None = None) -> int:
         on_chunk=on_chunk,
         progress=not args.no_progress,
         desc=f"expert {args.task}",
+        stop=over,
     )
     best_step, best = max(evals, key=lambda x: x[1])
     summary = {
@@ -126,6 +136,8 @@ def main(argv: list[str] | None = None) -> int:
         "train_episode_return_min": min(returns) if returns else None,
         "train_episode_return_max": max(returns) if returns else None,
         "train_episodes": len(returns),
+        "env_steps_done": evals[-1][0],
+        "completed": evals[-1][0] >= cfg.total_env_steps,
         "timing": {**timing, "wall_s": time.time() - t0},
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
