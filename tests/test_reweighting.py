@@ -65,3 +65,23 @@ def test_augmentation_sampling_follows_eq10():
     draw = jax.vmap(lambda k: augmentation_draw(k, ret, jnp.ones(2, bool), 1.0, m=1)[0])
     picks = draw(jax.random.split(jax.random.PRNGKey(0), 20000))
     assert np.mean(np.asarray(picks) == 1) == pytest.approx(0.75, abs=0.015)
+
+
+def test_locomotion_preference_return_tells_long_runs_from_falls():
+    """At gamma 0.99 a run that falls at step 450 and a 1000-step run get nearly the same
+    r^p(tau) and so the same weight; the locomotion preset's gamma = 1 separates them."""
+    from pail_jax.config import locomotion_preset
+
+    _, hp = locomotion_preset("hopper", "pail", "M")
+    assert float(hp.pref_discount) == 1.0
+    t = jnp.arange(1000)
+    mask = jnp.stack([t < 450, t < 1000]).astype(jnp.float32)
+    r = jnp.full((2, 1000), 0.5)
+    valid = jnp.ones(2, bool)
+    for gamma, min_ratio in ((0.99, None), (float(hp.pref_discount), 100.0)):
+        ret = discounted_return(r, mask, discount=gamma)
+        w = softmax_weights(ret, valid, beta=float(hp.beta))
+        if min_ratio is None:
+            assert float(w[1] / w[0]) < 1.05  # indistinguishable
+        else:
+            assert float(w[1] / w[0]) > min_ratio
