@@ -42,7 +42,7 @@ format: $(STAMP)
 	$(VENV)/bin/ruff check --fix .
 
 bench: $(STAMP)
-	$(PYTHON) -m experiments.bench --task $(TASK) $(if $(filter gridworld,$(TASK)),,--brax)
+	$(PYTHON) -m experiments.bench --task $(TASK) --brax
 
 bench-envs: $(STAMP)
 	$(PYTHON) -m experiments.bench_envs

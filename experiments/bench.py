@@ -40,8 +40,9 @@ import numpy as np
 
 import envs
 from experiments.demos import dataset_path, load_env_demos
-from experiments.run import PRESETS, hardware
+from experiments.run import PRESETS
 from pail_jax.config import TrainConfig
+from pail_jax.metrics import hardware
 from pail_jax.runner import compile_fns, seed_keys
 from pail_jax.train import make_train
 
@@ -54,24 +55,23 @@ def variant_config(cfg: TrainConfig, variant: str, iterations: int, chunks: int)
     """The preset ``cfg`` cut to ``variant``'s phases, with one augmentation per chunk and a
     warm-up that ends before the timed chunks (so every timed iteration learns)."""
     n = cfg.n_envs
-    warmup = max(cfg.sac_batch, cfg.disc_batch)
-    warmup = -(-warmup // n) * n
-    warm_chunks = -(-warmup // (n * iterations))
-    total = n * iterations * (warm_chunks + chunks + 1)
-    changes: dict = {
-        "iterations_per_chunk": iterations,
-        "warmup_env_steps": warmup,
-        "total_env_steps": total,
-        "aug_every_env_steps": n * iterations,
-        "replay_capacity": min(cfg.replay_capacity, total),
-    }
-    if variant in ("env", "sac"):
-        changes["method"] = "sac"
-    if variant == "env":
-        changes["n_policy_updates"] = 0
-    if variant == "disc":
-        changes["method"] = "mce_irl"
-    return dataclasses.replace(cfg, **changes)
+    method = {"env": "sac", "sac": "sac", "disc": "mce_irl"}.get(variant, cfg.method)
+    cfg = dataclasses.replace(
+        cfg,
+        method=method,
+        n_policy_updates=0 if variant == "env" else cfg.n_policy_updates,
+        iterations_per_chunk=iterations,
+        warmup_env_steps=_round_up(max(cfg.sac_batch, cfg.disc_batch), n),
+        aug_every_env_steps=n * iterations,
+    )
+    total = n * iterations * (warm_chunks(cfg) + chunks + 1)
+    return dataclasses.replace(
+        cfg, total_env_steps=total, replay_capacity=min(cfg.replay_capacity, total)
+    )
+
+
+def _round_up(x: int, multiple: int) -> int:
+    return -(-x // multiple) * multiple
 
 
 def warm_chunks(cfg: TrainConfig) -> int:
@@ -160,7 +160,7 @@ def brax_reference(task: str, cfg: TrainConfig, lr: float, n_chunks: int) -> dic
     if not hasattr(env, "_env"):
         raise ValueError(f"task {task!r} is not a brax env; no brax SAC reference")
     n, ipc = cfg.n_envs, cfg.iterations_per_chunk
-    warmup = -(-max(cfg.sac_batch, 1) // n) * n
+    warmup = _round_up(cfg.sac_batch, n)
     epochs = n_chunks + 2
     stamps: list[float] = []
     sps: list[float] = []
@@ -190,14 +190,13 @@ def brax_reference(task: str, cfg: TrainConfig, lr: float, n_chunks: int) -> dic
         ),
         progress_fn=progress,
     )
-    # stamps: [initial eval, after epoch 1 (compile), after epoch 2, ...]. Epoch 2 is not timed
-    # either: its evaluation recompiles for the parameters' new layout after the first epoch.
+    # stamps: [initial eval, after epoch 1 (compile), after epoch 2, ...]. Throughput is brax's
+    # own per-epoch measure (training only) over the epochs after the first: its evaluation
+    # between epochs took ~18 s each on CPU (a recompile, we think; not checked), so the wall
+    # time between callbacks, kept as ``wall_s_per_chunk_with_eval``, would flatter us. Ours
+    # includes our evaluation, so the ratios are conservative for pail-jax.
     wall = [b - a for a, b in itertools.pairwise(stamps[2:])]
     steps = n * ipc
-    # Throughput is brax's own per-epoch measure (training only) over the epochs after the
-    # first: its evaluation between epochs recompiled every time here (~18 s on CPU), so the
-    # wall time between callbacks, kept as ``wall_s_per_chunk_with_eval``, would flatter us.
-    # Ours includes our evaluation, so the ratios are conservative for pail-jax.
     steady_sps = sum(sps[1:]) / len(sps[1:])
     return {
         "variant": "brax_sac",
@@ -225,7 +224,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--seeds", default="1,5")
     p.add_argument("--variants", default=",".join(VARIANTS))
-    p.add_argument("--brax", action="store_true", help="add brax's SAC as a reference")
+    p.add_argument(
+        "--brax", action="store_true", help="add brax's SAC as a reference (brax tasks only)"
+    )
     p.add_argument("--out", default=None, help="JSON lines file (default bench/<task>.jsonl)")
     args = p.parse_args(argv)
     try:
@@ -238,6 +239,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.chunks < 1 or min(seed_counts) < 1:
             raise ValueError("--chunks and every --seeds count must be >= 1")
         env = envs.make(args.task)
+        if args.brax and args.task not in envs.MUJOCO_TASKS:
+            print(f"note: {args.task} is not a brax env; no brax SAC reference", flush=True)
+            args.brax = False
         preset, hp = PRESETS[args.task]("pail", args.dataset)
         iterations = args.iterations or preset.iterations_per_chunk
         big = preset.iterations_per_chunk * preset.n_envs > CPU_CHUNK_ENV_STEPS
