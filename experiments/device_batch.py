@@ -17,13 +17,17 @@ import tarfile
 import time
 
 
-def pack(paths: list[str], dest: pathlib.Path) -> None:
-    """Tar the existing ``paths`` into ``dest`` atomically (a partial tar never replaces one)."""
+def pack(paths: list[str], dest: pathlib.Path, exclude: tuple[str, ...] = ()) -> None:
+    """Tar the existing ``paths`` into ``dest`` atomically (a partial tar never replaces one).
+
+    A member whose path has a component named in ``exclude`` is left out (e.g. ``checkpoints``).
+    """
+    skip = lambda info: None if set(pathlib.Path(info.name).parts) & set(exclude) else info
     tmp = dest.with_suffix(".tmp")
     with tarfile.open(tmp, "w") as tar:
         for p in paths:
             if pathlib.Path(p).exists():
-                tar.add(p)
+                tar.add(p, filter=skip)
     tmp.replace(dest)
 
 
@@ -31,6 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--cmd", action="append", required=True, help="a shell command (repeatable)")
     p.add_argument("--save", action="append", default=[], help="a path to bring back")
+    p.add_argument("--exclude", action="append", default=[], help="a path component to skip")
     p.add_argument("--every", type=float, default=45.0, help="seconds between packs")
     p.add_argument("--out", default=os.environ.get("OUT", "out"))
     args = p.parse_args(argv)
@@ -46,10 +51,10 @@ def main(argv: list[str] | None = None) -> int:
     while any(j.poll() is None for j in jobs):
         time.sleep(1.0)
         if args.save and time.time() - last > args.every:
-            pack(args.save, out / "save.tar")
+            pack(args.save, out / "save.tar", tuple(args.exclude))
             last = time.time()
     if args.save:
-        pack(args.save, out / "save.tar")
+        pack(args.save, out / "save.tar", tuple(args.exclude))
     codes = [j.returncode for j in jobs]
     print(f"exit codes {codes}, wall {time.time() - t0:.1f} s", flush=True)
     return max(codes)
