@@ -43,13 +43,14 @@ class Solver:
 # ant and humanoid already use (1, 4) in brax's own mjx setup (kept as the task's own). hopper
 # uses (2, 8): with a fixed BC policy over 64 episodes the mean return changed by -0.68 % against
 # brax's default (4, 50), while (1, 4) changed it by -12.6 % (experiments/solver_check.py,
-# bench/solver_check.jsonl). walker2d keeps brax's default until it is checked the same way.
-# halfcheetah keeps the default: at (1, 4) one of 4 batches of 16 random-action episodes
-# diverged to NaN after 928 steps (CPU, 2026-12-13); none did at the default.
+# bench/solver_check.jsonl). halfcheetah uses (3, 12): with an expert snapshot (return ~5170)
+# over 64 episodes, (3, 12) changed the mean return by +0.32 %, (4, 16) by -0.06 % and (2, 8) by
+# -2.5 % (fails); at (1, 4) random actions diverged to NaN. walker2d keeps brax's default: (2, 8)
+# changed a weak expert's return by +6.8 % (the check with a good walker2d policy is still due).
 FAST_SOLVER = {
     "hopper": Solver(2, 8),
     "walker2d": Solver(),
-    "halfcheetah": Solver(),
+    "halfcheetah": Solver(3, 12),
     "ant": Solver(),
     "humanoid": Solver(),
 }
