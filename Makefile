@@ -44,8 +44,10 @@ format: $(STAMP)
 bench: $(STAMP)
 	$(PYTHON) -m experiments.bench --task $(TASK) --brax
 
+# n = 4096 on one core: XLA's 2-thread CPU pool deadlocks there (experiments/bench_envs.py).
 bench-envs: $(STAMP)
-	$(PYTHON) -m experiments.bench_envs
+	$(PYTHON) -m experiments.bench_envs --n 1,16,256
+	$(PYTHON) -m experiments.bench_envs --n 4096 --one-core
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -3,10 +3,18 @@
 For each task and batch size n, one jitted ``lax.scan`` of ``--steps`` auto-resetting steps with
 random actions. Compile time (first call) and steady-state env steps/s (the third call) are
 reported apart. Appends one JSON line per (task, n) to ``bench/envs.jsonl``.
+
+``--one-core`` pins the process to one CPU before JAX starts its CPU client, so XLA's intra-op
+pool has one thread. On the 2-core CPU, large batches (hopper at n = 4096) otherwise deadlock:
+MJX's Newton solver calls jaxlib's batched LAPACK Cholesky (``lapack_spotrf_ffi``), whose
+``ParallelBatchMap`` runs on the same pool that is executing it, and both pool threads end up
+waiting for sub-tasks that no free thread can run (gdb: both ``tf_XLAEigen`` workers in
+``BlockingCounter::Wait`` under ``ParallelBatchMap``). A pool of one runs them inline.
 """
 
 import argparse
 import json
+import os
 import pathlib
 import time
 
@@ -55,12 +63,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--n", default="1,16,256,4096")
     p.add_argument("--steps", type=int, default=100)
     p.add_argument("--out", default="bench/envs.jsonl")
+    p.add_argument("--one-core", action="store_true", help="pin to one CPU (see the docstring)")
     args = p.parse_args(argv)
+    if args.one_core:
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for name in args.tasks.split(","):
         for n in (int(x) for x in args.n.split(",")):
             row = bench(name, n, args.steps)
+            row["one_core"] = args.one_core
             with out.open("a") as f:
                 f.write(json.dumps(row) + "\n")
             print(json.dumps(row), flush=True)

@@ -76,7 +76,15 @@ def _locomotion(args) -> int:
                 "episodes_per_snapshot": args.episodes,
                 "normalisation": [lo, hi],
                 "expert": {
-                    k: expert[k] for k in ("command", "date", "hardware", "best_eval_return")
+                    k: expert.get(k)
+                    for k in (
+                        "command",
+                        "date",
+                        "hardware",
+                        "best_eval_return",
+                        "env_steps_done",
+                        "completed",
+                    )
                 },
             }
         )
