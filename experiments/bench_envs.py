@@ -25,8 +25,8 @@ from envs.base import VecEnv
 from pail_jax.metrics import hardware
 
 
-def bench(name: str, n: int, steps: int) -> dict:
-    env = envs.make(name)
+def bench(name: str, n: int, steps: int, solver: str | None = None) -> dict:
+    env = envs.make(name, solver)
     vec = VecEnv(env, n)
 
     @jax.jit
@@ -52,6 +52,9 @@ def bench(name: str, n: int, steps: int) -> dict:
         "compile_plus_first_call_s": compile_s,
         "steady_env_steps_per_s": n * steps / dt,
         "ms_per_batched_step": 1e3 * dt / steps,
+        "solver": [env.solver.iterations, env.solver.ls_iterations]
+        if hasattr(env, "solver")
+        else None,
         "hardware": hardware(),
         "date": time.strftime("%Y-%m-%d"),
     }
@@ -63,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--n", default="1,16,256,4096")
     p.add_argument("--steps", type=int, default=100)
     p.add_argument("--out", default="bench/envs.jsonl")
+    p.add_argument("--solver", default=None, help="MJX solver caps ITER:LS, or 'model'")
     p.add_argument("--one-core", action="store_true", help="pin to one CPU (see the docstring)")
     args = p.parse_args(argv)
     if args.one_core:
@@ -71,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     for name in args.tasks.split(","):
         for n in (int(x) for x in args.n.split(",")):
-            row = bench(name, n, args.steps)
+            row = bench(name, n, args.steps, args.solver)
             row["one_core"] = args.one_core
             with out.open("a") as f:
                 f.write(json.dumps(row) + "\n")

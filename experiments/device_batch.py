@@ -1,8 +1,8 @@
 """``python -m experiments.device_batch --save DIR ... --cmd "..." --cmd "..."``: one device call.
 
-Runs every ``--cmd`` as its own process at the same time (they share the one GPU: small-batch
-MJX/SAC steps leave it idle between kernels, so two or three jobs overlap), writes each job's
-output to ``$OUT/job<i>.log``, and every ``--every`` seconds packs the ``--save`` paths into
+Runs every ``--cmd`` as its own process at the same time (on one GPU that was slow: three expert
+jobs ran at 720-1 614 env steps/s each, README; one job per call is the rule), writes each
+job's output to ``$OUT/job<i>.log``, and every ``--every`` seconds packs the ``--save`` paths into
 ``$OUT/save.tar`` (written to a temporary name, then renamed), so a call that is cut off or
 times out still brings back what the jobs had written. ``$OUT`` returns flat files only, hence
 the tar. Exits with the largest job exit status.
@@ -44,8 +44,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.time()
     jobs = []
     for i, cmd in enumerate(args.cmd):
-        log = (out / f"job{i}.log").open("w")
-        jobs.append(subprocess.Popen(cmd, shell=True, stdout=log, stderr=subprocess.STDOUT))
+        with (out / f"job{i}.log").open("w") as log:  # the child keeps its own descriptor
+            jobs.append(subprocess.Popen(cmd, shell=True, stdout=log, stderr=subprocess.STDOUT))
         print(f"job{i} started: {cmd}", flush=True)
     last = time.time()
     while any(j.poll() is None for j in jobs):
