@@ -175,8 +175,9 @@ def method_hyperparams(method: str, hparams: Hyperparams) -> Hyperparams:
 def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
     """GridWorld (Appendix D.1): 1e5 env steps, 500 queries, state-only discriminator.
 
-    Our choices, where the paper is silent (GridWorld has no table): 10 envs per seed, 1
-    discriminator and 5 SAC updates per iteration (1e4 and 5e4 in all), discount 0.95 (100-step
+    Our choices, where the paper is silent (GridWorld has no table): 10 envs per seed, 2
+    discriminator and 5 SAC updates per iteration (2e4 and 5e4 in all; with 1 discriminator
+    update the out rate was 6.6-8.7 %, README), discount 0.95 (100-step
     episodes, targets at most ~25 steps away), augmentation every 1e4 env steps (9 rounds inside
     training), 140 initial + 9 x 40 = 500 queries, 64-unit networks (4-d observations),
     fixed alpha 0.01, discriminator lr 3e-4, reward-model lr 1e-3, and beta = 5 on GridWorld's
@@ -190,7 +191,7 @@ def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
         n_envs=10,
         iterations_per_chunk=500,
         warmup_env_steps=2_000,
-        n_disc_updates=1,
+        n_disc_updates=2,
         n_policy_updates=5,
         discount=0.95,
         actor_hidden=(64, 64),
@@ -259,6 +260,9 @@ BETA = {
 }  # fmt: skip
 
 
+HALF_DISC = {("halfcheetah", "M"), ("halfcheetah", "H")}
+
+
 def locomotion_preset(
     task: str, method: str = "pail", dataset: str = "M"
 ) -> tuple[TrainConfig, Hyperparams]:
@@ -279,6 +283,8 @@ def locomotion_preset(
     ~300 steps has nearly the same r^p(tau), so a demonstration that falls at step 450 weighs as
     much as one that runs 1000 steps (measured on hopper M, 2026-12-13: weight entropy ln(37),
     i.e. uniform rho, and Pearson(r^p, oracle return) = -0.09 over the 37 demonstrations).
+    HalfCheetah M and H keep the paper's 1 : 2 ratio of discriminator to SAC updates
+    (Appendix D.5): 8 discriminator updates per 16 SAC updates (``HALF_DISC``).
     """
     dmc = task in DMC_TASKS
     cfg = TrainConfig(
@@ -288,7 +294,8 @@ def locomotion_preset(
         n_envs=32,
         iterations_per_chunk=3125,  # 1e5 env steps: one eval per augmentation round
         warmup_env_steps=10_000,
-        n_disc_updates=16,
+        # The paper's n_disr = 1, n_policy = 2 for HalfCheetah M and H (Appendix D.5).
+        n_disc_updates=8 if (task, dataset) in HALF_DISC else 16,
         n_policy_updates=16,
         scan_updates=True,
         actor_hidden=(1024, 1024) if dmc else (128, 128),
