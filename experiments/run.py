@@ -3,7 +3,9 @@
 For each method, all seeds train in one compiled program (``pail_jax.runner``). Writes
 ``results/<task>/``: ``run_config.json`` (what was asked), ``metrics.jsonl`` (every chunk and
 seed), ``checkpoints/<method>/`` (orbax, the whole train state), ``summary.json`` (final table,
-timing, hardware, command) and, for GridWorld, ``table.md`` and ``reward_maps.png``.
+timing, hardware, command) and, for GridWorld, ``table.md`` and ``reward_maps.png``. With
+``--save-actors`` also ``actors/<method>/<env_steps>/`` after every chunk (every seed's actor,
+for ``experiments.eval_actor``).
 
 Exit status: 0 done; 2 bad input (one sentence on stderr, nothing compiled); 3 a non-finite
 loss or parameter (the last good checkpoint is kept); 128 + signal number after SIGINT/SIGTERM
@@ -24,6 +26,7 @@ import numpy as np
 
 import envs
 from experiments.demos import DemoFileError, dataset_path, load_env_demos
+from experiments.experts import save_actor
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import METHODS, gridworld_preset, locomotion_preset
 from pail_jax.metrics import JsonlWriter, hardware
@@ -62,6 +65,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--resume", action="store_true", help="continue from the latest checkpoint")
     p.add_argument("--checkpoint-every", type=int, default=1, help="chunks between checkpoints")
     p.add_argument("--keep", type=int, default=3, help="checkpoints kept per method")
+    p.add_argument(
+        "--save-actors",
+        action="store_true",
+        help="after every chunk save all seeds' actors to <out>/actors/<method>/<env_steps>/ "
+        "(small; for experiments.eval_actor)",
+    )
     p.add_argument(
         "--set",
         action="append",
@@ -256,6 +265,8 @@ def _train_all(args, argv, out, trainers, run, interrupt: _Interrupt) -> int:
         def on_chunk(c, s, host, method=method, cfg=cfg, ckpt=ckpt):
             _check_health(method, seeds, host)
             writer.write_chunk(c, host, seeds, method=method)
+            if args.save_actors:  # one checkpoint per chunk, leading axis = seed
+                save_actor(out / "actors" / method, int(host["env_steps"][0]), s.sac.actor)
             if (c + 1) % args.checkpoint_every == 0 or c + 1 == cfg.n_chunks or interrupt:
                 ckpt.save(c + 1, s)
 

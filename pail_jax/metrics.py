@@ -25,14 +25,21 @@ class JsonlWriter:
         if not append:
             self.path.write_text("")
 
+    def write(self, *rows: dict[str, Any]) -> None:
+        """Append each row as one JSON line."""
+        with self.path.open("a") as f:
+            f.writelines(json.dumps(row) + "\n" for row in rows)
+
     def write_chunk(
         self, chunk: int, metrics: dict[str, np.ndarray], seeds: list[int], **extra: Any
     ) -> None:
-        with self.path.open("a") as f:
-            for i, seed in enumerate(seeds):
-                row = {"chunk": chunk, "seed": seed, **extra}
-                row.update({k: np.asarray(v)[i].item() for k, v in metrics.items()})
-                f.write(json.dumps(row) + "\n")
+        self.write(
+            *(
+                {"chunk": chunk, "seed": seed, **extra}
+                | {k: np.asarray(v)[i].item() for k, v in metrics.items()}
+                for i, seed in enumerate(seeds)
+            )
+        )
 
 
 def mean_std(values: np.ndarray) -> tuple[float, float]:

@@ -98,6 +98,12 @@ def _as_batch(demos: TrajectoryBatch) -> TrajectoryBatch:
     )
 
 
+def eval_key_for(key: jax.Array) -> jax.Array:
+    """The fixed evaluation key that ``init`` derives from a seed's key (``[2]``): every
+    evaluation of that run sees the episodes it starts (``experiments.eval_actor`` reuses it)."""
+    return jax.random.split(key, 9)[6]
+
+
 def make_train(
     config: TrainConfig,
     env: Env,
@@ -248,7 +254,7 @@ def make_train(
                 "pref/queries": jnp.zeros(()),
             },
             key=ks[5],
-            eval_key=ks[6],
+            eval_key=eval_key_for(key),
         )
         if use_prefs:
             state = refresh_preferences(state, ks[7], cfg.queries_initial, "uniform")

@@ -7,7 +7,12 @@ from pail_jax.config import BETA, locomotion_preset
 
 @pytest.mark.parametrize(
     ("task", "dataset", "n_disc"),
-    [("halfcheetah", "M", 8), ("halfcheetah", "H", 8), ("halfcheetah", "L", 16), ("hopper", "M", 16)],
+    [
+        ("halfcheetah", "M", 8),
+        ("halfcheetah", "H", 8),
+        ("halfcheetah", "L", 16),
+        ("hopper", "M", 16),
+    ],
 )
 def test_halfcheetah_m_h_update_the_policy_twice_per_discriminator_update(task, dataset, n_disc):
     """Appendix D.5: n_disr = 1, n_policy = 2 for HalfCheetah M and H, 1 : 1 elsewhere."""

@@ -58,7 +58,7 @@ def _wait_for_checkpoint(out: pathlib.Path, step: int, proc: subprocess.Popen) -
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory) -> pathlib.Path:
     out = tmp_path_factory.mktemp("full")
-    assert main([*TINY, "--out", str(out)]) == 0
+    assert main([*TINY, "--out", str(out), "--save-actors"]) == 0
     return out
 
 
@@ -69,6 +69,32 @@ def test_run_writes_outputs_and_checkpoints(uninterrupted):
     assert (uninterrupted / "reward_maps.png").exists()
     steps = Checkpointer(uninterrupted / "checkpoints" / "pail").steps()
     assert steps == [2, 3, 4]  # the last three are kept
+
+
+def test_saved_actors_repeat_the_runs_evaluation(uninterrupted, capsys):
+    """``--save-actors`` keeps one actor checkpoint per chunk; ``eval_actor`` on the run's own
+    evaluation episodes repeats the run's deterministic eval/return, seed by seed."""
+    from experiments.eval_actor import MODES
+    from experiments.eval_actor import main as eval_main
+    from experiments.experts import list_snapshots
+
+    saved = [s for s, _ in list_snapshots(uninterrupted / "actors" / "pail")]
+    assert saved == [500, 1000, 1500, 2000]
+    assert eval_main(["--run", str(uninterrupted), "--training-episodes"]) == 0
+    rows = [json.loads(x) for x in (uninterrupted / "eval_actor.jsonl").read_text().splitlines()]
+    assert {(r["seed"], r["mode"]) for r in rows} == {(s, m) for s in (0, 1) for m in MODES}
+    last = {r["seed"]: r for r in _rows(uninterrupted) if r["chunk"] == 3}
+    for r in rows:
+        assert r["env_steps"] == 2000 and r["episodes"] == 20
+        if r["mode"] == "deterministic":
+            assert r["return_mean"] == pytest.approx(last[r["seed"]]["eval/return"], rel=1e-4)
+    for bad, message in (
+        (["--method", "mce_irl"], "not in"),
+        (["--env-steps", "7"], "no actor at 7 env steps"),
+        (["--modes", "greedy"], "--modes takes"),
+    ):
+        assert eval_main(["--run", str(uninterrupted), *bad]) == 2
+        assert message in capsys.readouterr().err
 
 
 def test_sigterm_checkpoints_and_resume_is_bitwise(uninterrupted, tmp_path):

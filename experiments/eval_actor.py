@@ -1,0 +1,146 @@
+"""``python -m experiments.eval_actor --run results/halfcheetah-M``: re-evaluate saved actors.
+
+Reads ``<run>/run_config.json`` (task, solver, actor sizes) and the actors that
+``experiments.run --save-actors`` wrote under ``<run>/actors/<method>/<env_steps>/`` (one
+checkpoint per chunk, leading axis = seed). Each seed's actor runs ``--episodes`` fresh episodes
+(the same start states for every seed and mode; with ``--training-episodes`` each seed's own
+evaluation episodes of the run instead) in two modes: ``deterministic`` (tanh of the
+mean: the training run's own evaluation) and ``stochastic`` (a sampled tanh-Gaussian action, as
+when acting in training). A policy whose sampled actions run well while its mean action stalls
+shows up as a gap between the two. Prints one line per seed and mode and appends the rows to
+``<run>/eval_actor.jsonl``.
+"""
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import envs
+from experiments.experts import list_snapshots, load_actor
+from experiments.locomotion_report import normalisation
+from pail_jax.metrics import JsonlWriter, hardware
+from pail_jax.networks import make_actor, sample_tanh_gaussian
+from pail_jax.rollout import rollout
+from pail_jax.runner import seed_keys, take_seed
+from pail_jax.train import eval_key_for
+
+MODES = ("deterministic", "stochastic")
+
+
+def make_evaluator(env, actor, episodes: int):
+    """``evaluate(params, key, stochastic) -> (returns [episodes], lengths [episodes])``, jitted."""
+
+    def evaluate(params, key, stochastic: bool):
+        def action_fn(obs, k):
+            mean, log_std = actor.apply(params, obs)
+            if stochastic:
+                return sample_tanh_gaussian(k, mean, log_std)[0]
+            return jnp.tanh(mean)
+
+        trajs, _ = rollout(env, action_fn, key, episodes)
+        return jnp.sum(trajs.oracle_reward, axis=1), trajs.length
+
+    return jax.jit(evaluate, static_argnums=2)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--run", required=True, help="a results/<run> directory")
+    p.add_argument("--method", default="pail")
+    p.add_argument("--env-steps", type=int, default=None, help="which snapshot (default: last)")
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0, help="key of the evaluation episodes")
+    p.add_argument(
+        "--training-episodes",
+        action="store_true",
+        help="each seed's own evaluation episodes of the run (its key, n_eval_envs episodes): "
+        "the deterministic row then repeats the run's eval/return",
+    )
+    p.add_argument("--modes", default=",".join(MODES))
+    args = p.parse_args(argv)
+    try:
+        run_dir = pathlib.Path(args.run)
+        config_path = run_dir / "run_config.json"
+        if not config_path.exists():
+            raise ValueError(f"{config_path} not found: --run must be an experiments.run output")
+        run = json.loads(config_path.read_text())
+        if args.method not in run["methods"]:
+            raise ValueError(
+                f"method {args.method!r} not in {config_path}; it has {', '.join(run['methods'])}"
+            )
+        snaps = list_snapshots(run_dir / "actors" / args.method)
+        if not snaps:
+            raise ValueError(
+                f"no actors under {run_dir / 'actors' / args.method}: run experiments.run "
+                "with --save-actors"
+            )
+        steps = [s for s, _ in snaps]
+        if args.env_steps is not None and args.env_steps not in steps:
+            raise ValueError(f"no actor at {args.env_steps} env steps; saved: {steps}")
+        modes = [m for m in args.modes.split(",") if m]
+        if not modes or set(modes) - set(MODES):
+            raise ValueError(f"--modes takes {', '.join(MODES)}, got {args.modes!r}")
+        if args.episodes < 1:
+            raise ValueError(f"--episodes must be at least 1, got {args.episodes}")
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    env_steps, path = snaps[-1] if args.env_steps is None else snaps[steps.index(args.env_steps)]
+    solver = run.get("solver")
+    env = envs.make(
+        run["task"], f"{solver['iterations']}:{solver['ls_iterations']}" if solver else None
+    )
+    cfg = run["methods"][args.method]["config"]
+    actor = make_actor(env.obs_size, env.action_size, tuple(cfg["actor_hidden"]))
+    one = actor.init(jax.random.PRNGKey(0))
+    like = jax.tree_util.tree_map(lambda x: jnp.zeros((run["seeds"], *x.shape), x.dtype), one)
+    params = load_actor(path, like)
+    try:
+        lo, hi = normalisation(run["task"])
+        norm = lambda r: (r - lo) / (hi - lo)
+    except ValueError:  # GridWorld: no normalisation table entry
+        norm = None
+    episodes = cfg["n_eval_envs"] if args.training_episodes else args.episodes
+    evaluate = make_evaluator(env, actor, episodes)
+    writer = JsonlWriter(run_dir / "eval_actor.jsonl", append=True)
+    base_key = jax.random.PRNGKey(args.seed)
+    t0 = time.perf_counter()
+    for seed in range(run["seeds"]):
+        actor_params = take_seed(params, seed)
+        key = eval_key_for(seed_keys([seed])[0]) if args.training_episodes else base_key
+        for mode in modes:
+            ret, length = map(np.asarray, evaluate(actor_params, key, mode == "stochastic"))
+            row = {
+                "run": str(run_dir),
+                "method": args.method,
+                "env_steps": env_steps,
+                "seed": seed,
+                "mode": mode,
+                "episodes": episodes,
+                "eval_key": "training" if args.training_episodes else args.seed,
+                "return_mean": float(ret.mean()),
+                "return_min": float(ret.min()),
+                "return_max": float(ret.max()),
+                "length_mean": float(length.mean()),
+                "normalised_mean": float(norm(ret.mean())) if norm else None,
+                "hardware": hardware(),
+            }
+            writer.write(row)
+            shown = f", normalised {row['normalised_mean']:.2f}" if norm else ""
+            print(
+                f"seed {seed} {mode:13s}: return {ret.mean():9.1f} "
+                f"(min {ret.min():.1f}, max {ret.max():.1f}){shown}",
+                flush=True,
+            )
+    print(f"{env_steps} env steps, {time.perf_counter() - t0:.1f} s on {hardware()}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
