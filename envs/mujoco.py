@@ -45,11 +45,12 @@ class Solver:
 # brax's default (4, 50), while (1, 4) changed it by -12.6 % (experiments/solver_check.py,
 # bench/solver_check.jsonl). halfcheetah uses (3, 12): with an expert snapshot (return ~5170)
 # over 64 episodes, (3, 12) changed the mean return by +0.32 %, (4, 16) by -0.06 % and (2, 8) by
-# -2.5 % (fails); at (1, 4) random actions diverged to NaN. walker2d keeps brax's default: (2, 8)
-# changed a weak expert's return by +6.8 % (the check with a good walker2d policy is still due).
+# -2.5 % (fails); at (1, 4) random actions diverged to NaN. walker2d uses (3, 12): with its
+# expert snapshot (return ~3540) over 32 episodes, (3, 12) changed the mean return by +0.03 % and
+# (2, 8) by -4.2 % (fails); its 1.32e6-step expert was trained at brax's (4, 50).
 FAST_SOLVER = {
     "hopper": Solver(2, 8),
-    "walker2d": Solver(),
+    "walker2d": Solver(3, 12),
     "halfcheetah": Solver(3, 12),
     "ant": Solver(),
     "humanoid": Solver(),
