@@ -25,7 +25,7 @@ import envs
 from experiments.experts import list_snapshots, load_actor
 from experiments.locomotion_report import normalisation
 from pail_jax.metrics import JsonlWriter, hardware
-from pail_jax.networks import make_actor, sample_tanh_gaussian
+from pail_jax.networks import make_actor, policy_action
 from pail_jax.rollout import rollout
 from pail_jax.runner import seed_keys, take_seed
 from pail_jax.train import eval_key_for
@@ -37,12 +37,7 @@ def make_evaluator(env, actor, episodes: int):
     """``evaluate(params, key, stochastic) -> (returns [episodes], lengths [episodes])``, jitted."""
 
     def evaluate(params, key, stochastic: bool):
-        def action_fn(obs, k):
-            mean, log_std = actor.apply(params, obs)
-            if stochastic:
-                return sample_tanh_gaussian(k, mean, log_std)[0]
-            return jnp.tanh(mean)
-
+        action_fn = lambda obs, k: policy_action(actor, params, obs, k, stochastic)
         trajs, _ = rollout(env, action_fn, key, episodes)
         return jnp.sum(trajs.oracle_reward, axis=1), trajs.length
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from envs.gridworld import GridWorld
 from pail_jax.config import gridworld_preset
+from pail_jax.networks import policy_action
 from pail_jax.rollout import rollout
 from pail_jax.runner import run_seeds, take_seed
 from pail_jax.train import make_train
@@ -60,7 +61,7 @@ def make_gridworld_demos(seed: int = 0, episodes_per_snapshot: int = 100) -> tup
     actor = trainer.networks.actor
 
     def snapshot_rollout(params, key):
-        act = lambda obs, _: jnp.tanh(actor.apply(params, obs)[0])
+        act = lambda obs, k: policy_action(actor, params, obs, k, stochastic=False)
         return rollout(env, act, key, episodes_per_snapshot)
 
     keys = jax.random.split(jax.random.PRNGKey(seed + 1), len(snapshots))

@@ -19,7 +19,7 @@ import numpy as np
 
 import envs
 from pail_jax.config import expert_preset
-from pail_jax.networks import sample_tanh_gaussian
+from pail_jax.networks import policy_action
 from pail_jax.rollout import rollout
 from pail_jax.train import make_train
 
@@ -56,10 +56,7 @@ def rollout_snapshots(
 
     @jax.jit
     def episodes(params, key):
-        def act(obs, k):
-            mean, log_std = nets.actor.apply(params, obs)
-            return sample_tanh_gaussian(k, mean, log_std)[0]
-
+        act = lambda obs, k: policy_action(nets.actor, params, obs, k, stochastic=True)
         return rollout(env, act, key, episodes_per_snapshot)[0]
 
     out: dict[str, list] = {"obs": [], "action": [], "oracle_reward": [], "length": []}

@@ -23,7 +23,7 @@ from envs.mujoco import BraxTask, Solver
 from experiments.demos import dataset_path, load_env_demos
 from pail_jax.losses import bc_loss
 from pail_jax.metrics import hardware
-from pail_jax.networks import make_actor
+from pail_jax.networks import make_actor, policy_action
 from pail_jax.rollout import rollout
 
 
@@ -78,7 +78,7 @@ def main(argv=None) -> int:
         source = (
             f"BC on {args.task}_{args.dataset} ({args.bc_steps} Adam steps, final NLL {loss:.3f})"
         )
-    policy = lambda obs, _: jnp.tanh(actor.apply(params, obs)[0])
+    policy = lambda obs, k: policy_action(actor, params, obs, k, stochastic=False)
     rows = []
     for spec in args.solvers.split(","):
         solver = Solver() if spec == "default" else Solver(*map(int, spec.split(":")))

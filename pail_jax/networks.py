@@ -79,6 +79,15 @@ def sample_tanh_gaussian(
     return jnp.tanh(u), log_prob
 
 
+def policy_action(
+    actor: Network, params: Params, obs: jax.Array, key: jax.Array, stochastic: bool
+) -> jax.Array:
+    """The actor's action ``[..., A]`` for ``obs [..., O]``: a tanh-Gaussian sample (acting in
+    training) or, with ``stochastic=False``, tanh of the mean (evaluation; ``key`` unused)."""
+    mean, log_std = actor.apply(params, obs)
+    return sample_tanh_gaussian(key, mean, log_std)[0] if stochastic else jnp.tanh(mean)
+
+
 def make_critic(obs_size: int, action_size: int, hidden: Sequence[int]) -> Network:
     """Twin Q-network: ``apply(params, obs [B, O], action [B, A]) -> (q1, q2)`` each ``[B]``."""
 

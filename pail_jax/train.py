@@ -42,7 +42,7 @@ from pail_jax.buffers.preference import PreferenceState
 from pail_jax.buffers.replay import ReplayState
 from pail_jax.buffers.trajectory import TrajectoryStoreState
 from pail_jax.config import Hyperparams, TrainConfig, method_hyperparams
-from pail_jax.networks import sample_tanh_gaussian
+from pail_jax.networks import policy_action
 from pail_jax.queries import select_queries
 from pail_jax.reweighting import augmentation_draw, discounted_return, softmax_weights
 from pail_jax.rollout import rollout
@@ -265,8 +265,7 @@ def make_train(
         episodes that ended on this step (oracle reward: logging and expert normalisation)."""
         k_pi, k_rand = jax.random.split(key)
         obs = state.env.env.obs
-        mean, log_std = nets.actor.apply(state.sac.actor, obs)
-        a_pi, _ = sample_tanh_gaussian(k_pi, mean, log_std)
+        a_pi = policy_action(nets.actor, state.sac.actor, obs, k_pi, stochastic=True)
         a_rand = jax.random.uniform(k_rand, a_pi.shape, minval=-1.0, maxval=1.0)
         action = jnp.where(random_phase, a_rand, a_pi)
         t = state.env.env.t
@@ -397,7 +396,7 @@ def make_train(
 
     def evaluate(actor_params, key: jax.Array) -> Metrics:
         """Deterministic policy (tanh of the mean) on ``n_eval_envs`` fresh episodes."""
-        policy = lambda obs, _: jnp.tanh(nets.actor.apply(actor_params, obs)[0])
+        policy = lambda obs, k: policy_action(nets.actor, actor_params, obs, k, stochastic=False)
         trajs, metrics = rollout(env, policy, key, cfg.n_eval_envs)
         out = env.episode_metrics(metrics, trajs.oracle_reward, trajs.step_mask())
         return {f"eval/{k}": v for k, v in out.items()}
