@@ -4,11 +4,13 @@ Reads ``<run>/run_config.json`` (task, solver, actor sizes) and the actors that
 ``experiments.run --save-actors`` wrote under ``<run>/actors/<method>/<env_steps>/`` (one
 checkpoint per chunk, leading axis = seed). Each seed's actor runs ``--episodes`` fresh episodes
 (the same start states for every seed and mode; with ``--training-episodes`` each seed's own
-evaluation episodes of the run instead) in two modes: ``deterministic`` (tanh of the
-mean: the training run's own evaluation) and ``stochastic`` (a sampled tanh-Gaussian action, as
-when acting in training). A policy whose sampled actions run well while its mean action stalls
-shows up as a gap between the two. Prints one line per seed and mode and appends the rows to
-``<run>/eval_actor.jsonl``.
+evaluation episodes of the run instead) in up to three modes: ``deterministic`` (tanh of the
+mean: the training run's own evaluation), ``stochastic`` (a sampled tanh-Gaussian action, as
+when acting in training) and ``kick`` (sampled actions for the first ``--kick-steps`` steps,
+then tanh of the mean). A policy whose sampled actions run well while its mean action stalls
+shows up as a gap between the first two; ``kick`` then says whether the mean action only stalls
+at the start states (it runs once kicked) or everywhere. Prints one line per seed and mode and
+appends the rows to ``<run>/eval_actor.jsonl``.
 """
 
 import argparse
@@ -30,18 +32,22 @@ from pail_jax.rollout import rollout
 from pail_jax.runner import seed_keys, take_seed
 from pail_jax.train import eval_key_for
 
-MODES = ("deterministic", "stochastic")
+MODES = ("deterministic", "stochastic", "kick")
 
 
 def make_evaluator(env, actor, episodes: int):
-    """``evaluate(params, key, stochastic) -> (returns [episodes], lengths [episodes])``, jitted."""
+    """``evaluate(params, key, stochastic_steps) -> (returns [episodes], lengths [episodes])``,
+    jitted: sampled actions while ``t < stochastic_steps`` (an int: 0 = deterministic,
+    ``env.episode_length`` = stochastic), tanh of the mean after."""
 
-    def evaluate(params, key, stochastic: bool):
-        action_fn = lambda obs, k: policy_action(actor, params, obs, k, stochastic)
-        trajs, _ = rollout(env, action_fn, key, episodes)
+    def evaluate(params, key, stochastic_steps):
+        def action_fn(obs, k, t):
+            return policy_action(actor, params, obs, k, stochastic=t < stochastic_steps)
+
+        trajs, _ = rollout(env, action_fn, key, episodes, timed=True)
         return jnp.sum(trajs.oracle_reward, axis=1), trajs.length
 
-    return jax.jit(evaluate, static_argnums=2)
+    return jax.jit(evaluate)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -57,7 +63,10 @@ def main(argv: list[str] | None = None) -> int:
         help="each seed's own evaluation episodes of the run (its key, n_eval_envs episodes): "
         "the deterministic row then repeats the run's eval/return",
     )
-    p.add_argument("--modes", default=",".join(MODES))
+    p.add_argument("--modes", default="deterministic,stochastic", help=f"of {', '.join(MODES)}")
+    p.add_argument(
+        "--kick-steps", type=int, default=20, help="kick mode: sampled actions for these steps"
+    )
     args = p.parse_args(argv)
     try:
         run_dir = pathlib.Path(args.run)
@@ -81,6 +90,8 @@ def main(argv: list[str] | None = None) -> int:
         modes = [m for m in args.modes.split(",") if m]
         if not modes or set(modes) - set(MODES):
             raise ValueError(f"--modes takes {', '.join(MODES)}, got {args.modes!r}")
+        if args.kick_steps < 0:
+            raise ValueError(f"--kick-steps must be >= 0, got {args.kick_steps}")
         if args.episodes < 1:
             raise ValueError(f"--episodes must be at least 1, got {args.episodes}")
     except ValueError as e:
@@ -110,13 +121,17 @@ def main(argv: list[str] | None = None) -> int:
         actor_params = take_seed(params, seed)
         key = eval_key_for(seed_keys([seed])[0]) if args.training_episodes else base_key
         for mode in modes:
-            ret, length = map(np.asarray, evaluate(actor_params, key, mode == "stochastic"))
+            n_sampled = {"deterministic": 0, "stochastic": env.episode_length}.get(
+                mode, args.kick_steps
+            )
+            ret, length = map(np.asarray, evaluate(actor_params, key, n_sampled))
             row = {
                 "run": str(run_dir),
                 "method": args.method,
                 "env_steps": env_steps,
                 "seed": seed,
                 "mode": mode,
+                "sampled_steps": min(n_sampled, env.episode_length),
                 "episodes": episodes,
                 "eval_key": "training" if args.training_episodes else args.seed,
                 "return_mean": float(ret.mean()),

@@ -33,6 +33,9 @@ class TrainConfig:
     n_disc_updates: int = 1  # n^disr of Algorithm 1
     n_policy_updates: int = 1  # n^policy of Algorithm 1
     scan_updates: bool = False  # lax.scan over the updates (compiles one of each) or unroll
+    # Envs (of n_envs, the first ones) that act by tanh of the mean after warmup, so that the
+    # replay also holds states where the evaluation policy stalls (ours; the paper samples).
+    mean_action_envs: int = 0
     # SAC (Table 9).
     actor_hidden: tuple[int, ...] = (128, 128)
     critic_hidden: tuple[int, ...] = (128, 128)
@@ -119,6 +122,10 @@ class TrainConfig:
             raise ValueError(
                 f"aug_every_env_steps={self.aug_every_env_steps} must be a multiple of one chunk, "
                 f"n_envs * iterations_per_chunk = {self.n_envs * self.iterations_per_chunk}"
+            )
+        if not 0 <= self.mean_action_envs <= self.n_envs:
+            raise ValueError(
+                f"mean_action_envs={self.mean_action_envs} must be in [0, n_envs={self.n_envs}]"
             )
         if self.replay_capacity < self.n_envs:
             raise ValueError(f"replay_capacity={self.replay_capacity} must be >= n_envs")

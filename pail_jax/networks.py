@@ -80,12 +80,20 @@ def sample_tanh_gaussian(
 
 
 def policy_action(
-    actor: Network, params: Params, obs: jax.Array, key: jax.Array, stochastic: bool
+    actor: Network, params: Params, obs: jax.Array, key: jax.Array, stochastic: bool | jax.Array
 ) -> jax.Array:
     """The actor's action ``[..., A]`` for ``obs [..., O]``: a tanh-Gaussian sample (acting in
-    training) or, with ``stochastic=False``, tanh of the mean (evaluation; ``key`` unused)."""
+    training) or, with ``stochastic=False``, tanh of the mean (evaluation; ``key`` unused).
+
+    ``stochastic`` may also be a boolean array of shape ``obs.shape[:-1]`` (or a scalar array):
+    sampled where true, tanh of the mean elsewhere."""
     mean, log_std = actor.apply(params, obs)
-    return sample_tanh_gaussian(key, mean, log_std)[0] if stochastic else jnp.tanh(mean)
+    if stochastic is False:
+        return jnp.tanh(mean)
+    sampled = sample_tanh_gaussian(key, mean, log_std)[0]
+    if stochastic is True:
+        return sampled
+    return jnp.where(jnp.asarray(stochastic)[..., None], sampled, jnp.tanh(mean))
 
 
 def make_critic(obs_size: int, action_size: int, hidden: Sequence[int]) -> Network:

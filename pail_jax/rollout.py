@@ -14,19 +14,22 @@ def rollout(
     action_fn: Callable[[jax.Array, jax.Array], jax.Array],
     key: jax.Array,
     n: int,
+    timed: bool = False,
 ) -> tuple[TrajectoryBatch, dict[str, jax.Array]]:
     """Run ``n`` episodes to termination or the time limit, without auto-reset.
 
-    ``action_fn(obs [n, O], key) -> action [n, A]``. Returns padded trajectories
-    ``[n, L, ...]`` (steps after the episode ended are zeros, ``length`` says where) and the
-    per-step task metrics ``[n, L]`` (masked the same way).
+    ``action_fn(obs [n, O], key) -> action [n, A]``; with ``timed``, ``action_fn(obs, key, t)``
+    also gets the step index ``t`` (a scalar). Returns padded trajectories ``[n, L, ...]``
+    (steps after the episode ended are zeros, ``length`` says where) and the per-step task
+    metrics ``[n, L]`` (masked the same way).
     """
     k_reset, k_act = jax.random.split(key)
     env0 = jax.vmap(env.reset)(jax.random.split(jax.random.split(k_reset)[0], n))
 
-    def step(carry, k):
+    def step(carry, x):
         s, alive = carry
-        action = action_fn(s.obs, k)
+        k, t = x
+        action = action_fn(s.obs, k, t) if timed else action_fn(s.obs, k)
         nxt = jax.vmap(env.step)(s, action)
         done = (nxt.terminated + nxt.truncated) > 0
         mask = alive.astype(jnp.float32)
@@ -35,7 +38,8 @@ def rollout(
         return (nxt, alive & ~done), (s.obs, action, reward, nxt.metrics, mask)
 
     keys = jax.random.split(k_act, env.episode_length)
-    _, (obs, action, reward, metrics, mask) = jax.lax.scan(step, (env0, jnp.ones((n,), bool)), keys)
+    xs = (keys, jnp.arange(env.episode_length))
+    _, (obs, action, reward, metrics, mask) = jax.lax.scan(step, (env0, jnp.ones((n,), bool)), xs)
     swap = lambda x: jnp.swapaxes(x, 0, 1)
     mask = swap(mask)
     keep = lambda x: jnp.where(mask.reshape(mask.shape + (1,) * (x.ndim - 2)) > 0, x, 0.0)

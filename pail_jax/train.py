@@ -265,7 +265,8 @@ def make_train(
         episodes that ended on this step (oracle reward: logging and expert normalisation)."""
         k_pi, k_rand = jax.random.split(key)
         obs = state.env.env.obs
-        a_pi = policy_action(nets.actor, state.sac.actor, obs, k_pi, stochastic=True)
+        sampled = jnp.arange(n) >= cfg.mean_action_envs if cfg.mean_action_envs else True
+        a_pi = policy_action(nets.actor, state.sac.actor, obs, k_pi, stochastic=sampled)
         a_rand = jax.random.uniform(k_rand, a_pi.shape, minval=-1.0, maxval=1.0)
         action = jnp.where(random_phase, a_rand, a_pi)
         t = state.env.env.t

@@ -73,25 +73,28 @@ def test_run_writes_outputs_and_checkpoints(uninterrupted):
 
 def test_saved_actors_repeat_the_runs_evaluation(uninterrupted, capsys):
     """``--save-actors`` keeps one actor checkpoint per chunk; ``eval_actor`` on the run's own
-    evaluation episodes repeats the run's deterministic eval/return, seed by seed."""
+    evaluation episodes repeats the run's deterministic eval/return, seed by seed; a kick of
+    0 sampled steps is the deterministic policy."""
     from experiments.eval_actor import MODES
     from experiments.eval_actor import main as eval_main
     from experiments.experts import list_snapshots
 
     saved = [s for s, _ in list_snapshots(uninterrupted / "actors" / "pail")]
     assert saved == [500, 1000, 1500, 2000]
-    assert eval_main(["--run", str(uninterrupted), "--training-episodes"]) == 0
+    modes = ["--modes", ",".join(MODES), "--kick-steps", "0"]
+    assert eval_main(["--run", str(uninterrupted), "--training-episodes", *modes]) == 0
     rows = [json.loads(x) for x in (uninterrupted / "eval_actor.jsonl").read_text().splitlines()]
     assert {(r["seed"], r["mode"]) for r in rows} == {(s, m) for s in (0, 1) for m in MODES}
     last = {r["seed"]: r for r in _rows(uninterrupted) if r["chunk"] == 3}
     for r in rows:
         assert r["env_steps"] == 2000 and r["episodes"] == 20
-        if r["mode"] == "deterministic":
+        if r["mode"] in ("deterministic", "kick"):
             assert r["return_mean"] == pytest.approx(last[r["seed"]]["eval/return"], rel=1e-4)
     for bad, message in (
         (["--method", "mce_irl"], "not in"),
         (["--env-steps", "7"], "no actor at 7 env steps"),
         (["--modes", "greedy"], "--modes takes"),
+        (["--kick-steps", "-1"], "--kick-steps must be"),
     ):
         assert eval_main(["--run", str(uninterrupted), *bad]) == 2
         assert message in capsys.readouterr().err

@@ -5,6 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from pail_jax.config import Hyperparams
 from pail_jax.runner import take_seed
 from tests.conftest import tiny_config
 
@@ -130,3 +131,24 @@ def test_demo_shape_mismatch_is_reported(tiny_env, tiny_demos):
     bad = tiny_demos.replace(obs=tiny_demos.obs[..., :3])
     with pytest.raises(ValueError, match="demonstrations must be obs"):
         make_train(tiny_config(), tiny_env, bad)
+
+
+def test_mean_action_envs_act_by_the_mean(tiny_env):
+    """With ``mean_action_envs=2`` of 4, envs 0-1 act by tanh of the mean once warmup is over,
+    envs 2-3 keep sampling. A learning rate of 1e-30 keeps the actor at its initial parameters,
+    so the replay's actions can be recomputed from the final state."""
+    from pail_jax.train import make_train
+
+    cfg = tiny_config(method="sac", mean_action_envs=2, total_env_steps=80, aug_every_env_steps=80)
+    trainer = make_train(cfg, tiny_env, None, Hyperparams(alpha=0.05, lr_actor=1e-30))
+    state = jax.jit(trainer.init)(jax.random.PRNGKey(0), trainer.default_hparams)
+    state, _ = jax.jit(trainer.chunk)(state, jnp.int32(0))
+    obs = state.replay.data.obs[:80].reshape(20, 4, -1)
+    action = state.replay.data.action[:80].reshape(20, 4, -1)
+    mean, _ = trainer.networks.actor.apply(state.sac.actor, obs)
+    gap = np.abs(action - np.tanh(mean)).max(axis=-1)  # [iteration, env]
+    warm = cfg.warmup_env_steps // cfg.n_envs
+    np.testing.assert_allclose(gap[warm:, :2], 0.0, atol=1e-6)
+    assert (gap[warm:, 2:] > 1e-3).all() and (gap[:warm] > 1e-3).all()
+    with pytest.raises(ValueError, match="mean_action_envs=5 must be in"):
+        make_train(tiny_config(mean_action_envs=5), tiny_env, None)
