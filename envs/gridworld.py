@@ -124,12 +124,19 @@ class GridWorld:
     def episode_metrics(
         self, metrics: dict[str, jax.Array], rewards: jax.Array, mask: jax.Array
     ) -> dict[str, jax.Array]:
-        """Arrival rate (over inside targets), out rate and mean oracle return of ``[E, T]``."""
+        """Arrival rate (over inside targets), out rate and mean oracle return of ``[E, T]``.
+
+        Also where the outs come from: ``out_rate_target_outside`` (the share of all episodes
+        that are out *and* have their target outside the circle; the rest of ``out_rate`` had an
+        inside target) and ``out_steps`` (mean steps outside per out episode; 0 if none)."""
         arrived = jnp.max(metrics["arrived"] * mask, axis=1)
-        out = jnp.max(metrics["out"] * mask, axis=1)
+        steps_out = jnp.sum(metrics["out"] * mask, axis=1)
+        out = (steps_out > 0).astype(jnp.float32)
         inside = metrics["target_inside"][:, 0]
         return {
             "arrival_rate": jnp.sum(arrived * inside) / jnp.maximum(jnp.sum(inside), 1.0),
             "out_rate": jnp.mean(out),
+            "out_rate_target_outside": jnp.mean(out * (1.0 - inside)),
+            "out_steps": jnp.sum(steps_out) / jnp.maximum(jnp.sum(out), 1.0),
             "return": jnp.mean(jnp.sum(rewards * mask, axis=1)),
         }

@@ -66,3 +66,23 @@ def test_random_targets_sometimes_outside():
     assert frac == pytest.approx(0.8**2 / 0.9**2, abs=0.04)
     radius = jnp.linalg.norm(states.obs[:, 2:], axis=-1)
     assert float(radius.max()) <= 0.9 + 1e-6
+
+
+def test_episode_metrics_by_hand():
+    """4 episodes of 3 steps (the last step of episode 3 is padding): 2 arrive of 3 inside
+    targets; episode 1 (inside target) is out for 1 step, episode 3 (outside target) for 2
+    steps; its padded step, marked out, does not count."""
+    env = GridWorld()
+    f = lambda rows: jnp.asarray(rows, jnp.float32)
+    metrics = {
+        "arrived": f([[0, 1, 1], [0, 0, 0], [0, 0, 1], [0, 0, 0]]),
+        "out": f([[0, 0, 0], [0, 1, 0], [0, 0, 0], [1, 1, 1]]),
+        "target_inside": f([[1] * 3, [1] * 3, [1] * 3, [0] * 3]),
+    }
+    mask = f([[1, 1, 1], [1, 1, 1], [1, 1, 1], [1, 1, 0]])
+    m = env.episode_metrics(metrics, jnp.ones((4, 3)), mask)
+    np.testing.assert_allclose(m["arrival_rate"], 2 / 3, rtol=1e-6)
+    np.testing.assert_allclose(m["out_rate"], 2 / 4)
+    np.testing.assert_allclose(m["out_rate_target_outside"], 1 / 4)
+    np.testing.assert_allclose(m["out_steps"], (1 + 2) / 2)
+    np.testing.assert_allclose(m["return"], (3 + 3 + 3 + 2) / 4)
