@@ -269,6 +269,15 @@ def _train_all(args, argv, out, trainers, run, interrupt: _Interrupt) -> int:
                 save_actor(out / "actors" / method, int(host["env_steps"][0]), s.sac.actor)
             if (c + 1) % args.checkpoint_every == 0 or c + 1 == cfg.n_chunks or interrupt:
                 ckpt.save(c + 1, s)
+            if args.no_progress:  # one line per chunk, so a log cut short still shows progress
+                line = {
+                    "method": method,
+                    "chunk": c,
+                    "env_steps": int(host["env_steps"][0]),
+                    "wall_s": round(time.perf_counter() - t_start, 1),
+                    "eval_return_mean": float(np.mean(host["eval/return"])),
+                }
+                print(json.dumps(line), flush=True)
 
         try:
             state, _, timing = run_seeds(
