@@ -95,9 +95,13 @@ class GridWorld:
         metrics = self._metrics(pos, target)
         return self._state(pos, target, jnp.zeros(()), jnp.zeros((), jnp.int32), metrics)
 
+    def outside(self, pos: jax.Array) -> jax.Array:
+        """``||pos|| > r`` for positions ``[..., 2]``: the step counts as *out*."""
+        return jnp.linalg.norm(pos, axis=-1) > self.config.radius
+
     def _metrics(self, pos: jax.Array, target: jax.Array) -> dict[str, jax.Array]:
         c = self.config
-        inside = jnp.linalg.norm(pos) <= c.radius
+        inside = ~self.outside(pos)
         dist = jnp.linalg.norm(pos - target)
         return {
             "arrived": (inside & (dist <= c.arrive_radius)).astype(jnp.float32),

@@ -100,6 +100,31 @@ def test_saved_actors_repeat_the_runs_evaluation(uninterrupted, capsys):
         assert message in capsys.readouterr().err
 
 
+def test_inspect_demos_splits_initial_and_augmented(uninterrupted, capsys):
+    """``experiments.inspect_demos`` restores the last checkpoint: per seed 20 initial
+    demonstrations (the dataset's first 20, never out) and 2 rounds x 3 augmented ones (of the 3
+    rounds, the first comes at 50 iterations, before any 100-step episode has finished), whose
+    weights add up to 1."""
+    from experiments.demos import dataset_path
+    from experiments.inspect_demos import main as inspect_main
+
+    assert inspect_main(["--run", str(uninterrupted)]) == 0
+    rows = [json.loads(x) for x in (uninterrupted / "inspect_demos.jsonl").read_text().splitlines()]
+    assert [(r["seed"], r["part"]) for r in rows] == [
+        (s, p) for s in (0, 1) for p in ("initial", "augmented")
+    ]
+    data = np.load(dataset_path("gridworld", "M"))
+    first = data["oracle_reward"][:20].sum(-1).mean()
+    for s in (0, 1):
+        initial, augmented = rows[2 * s], rows[2 * s + 1]
+        assert initial["count"] == 20 and augmented["count"] == 6 and initial["chunks"] == 4
+        assert initial["out_count"] == 0
+        assert initial["oracle_return_mean"] == pytest.approx(first, rel=1e-5)
+        assert initial["weight"] + augmented["weight"] == pytest.approx(1.0, rel=1e-5)
+    assert inspect_main(["--run", str(uninterrupted), "--method", "sac"]) == 2
+    assert "not in" in capsys.readouterr().err
+
+
 def test_sigterm_checkpoints_and_resume_is_bitwise(uninterrupted, tmp_path):
     proc = _start(tmp_path)
     _wait_for_checkpoint(tmp_path, 1, proc)
