@@ -14,7 +14,6 @@ appends the rows to ``<run>/eval_actor.jsonl``.
 """
 
 import argparse
-import json
 import pathlib
 import sys
 import time
@@ -23,9 +22,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-import envs
 from experiments.experts import list_snapshots, load_actor
 from experiments.locomotion_report import normalisation
+from experiments.run import read_run, run_env
 from pail_jax.metrics import JsonlWriter, hardware
 from pail_jax.networks import make_actor, policy_action
 from pail_jax.rollout import rollout
@@ -70,14 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         run_dir = pathlib.Path(args.run)
-        config_path = run_dir / "run_config.json"
-        if not config_path.exists():
-            raise ValueError(f"{config_path} not found: --run must be an experiments.run output")
-        run = json.loads(config_path.read_text())
-        if args.method not in run["methods"]:
-            raise ValueError(
-                f"method {args.method!r} not in {config_path}; it has {', '.join(run['methods'])}"
-            )
+        run = read_run(run_dir, args.method)
         snaps = list_snapshots(run_dir / "actors" / args.method)
         if not snaps:
             raise ValueError(
@@ -98,10 +90,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     env_steps, path = snaps[-1] if args.env_steps is None else snaps[steps.index(args.env_steps)]
-    solver = run.get("solver")
-    env = envs.make(
-        run["task"], f"{solver['iterations']}:{solver['ls_iterations']}" if solver else None
-    )
+    env = run_env(run)
     cfg = run["methods"][args.method]["config"]
     actor = make_actor(env.obs_size, env.action_size, tuple(cfg["actor_hidden"]))
     one = actor.init(jax.random.PRNGKey(0))

@@ -9,15 +9,14 @@ and the weight on them. Rows are appended to ``<run>/inspect_demos.jsonl``.
 """
 
 import argparse
-import json
 import pathlib
 import sys
 
 import jax
 import numpy as np
 
-import envs
 from experiments.demos import dataset_path, load_env_demos
+from experiments.run import read_run, run_env
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import TrainConfig
 from pail_jax.metrics import JsonlWriter
@@ -26,34 +25,23 @@ from pail_jax.train import make_train
 
 
 def restore_run(run_dir: pathlib.Path, method: str):
-    """``(trainer, chunks done, state [seeds, ...], run config)`` of a run's latest checkpoint."""
-    config_path = run_dir / "run_config.json"
-    if not config_path.exists():
-        raise ValueError(f"{config_path} not found: --run must be an experiments.run output")
-    run = json.loads(config_path.read_text())
-    if method not in run["methods"]:
-        raise ValueError(
-            f"method {method!r} not in {config_path}; it has {', '.join(run['methods'])}"
-        )
+    """``(trainer, chunks done, state [seeds, ...])`` of a run's latest checkpoint."""
+    run = read_run(run_dir, method)
     fields = {
         k: tuple(v) if isinstance(v, list) else v
         for k, v in run["methods"][method]["config"].items()
     }
     cfg = TrainConfig(**fields)
-    solver = run.get("solver")
-    env = envs.make(
-        run["task"], f"{solver['iterations']}:{solver['ls_iterations']}" if solver else None
-    )
+    env = run_env(run)
     demos = load_env_demos(env, dataset_path(run["task"], run["dataset"]), cfg.n_demos)
     trainer = make_train(cfg, env, demos)
     init, _ = compile_fns(trainer)
-    seeds = list(range(run["seeds"]))
-    like = jax.eval_shape(init, seed_keys(seeds), trainer.default_hparams)
+    like = jax.eval_shape(init, seed_keys(list(range(run["seeds"]))), trainer.default_hparams)
     restored = Checkpointer(run_dir / "checkpoints" / method).restore_latest(like)
     if restored is None:
         raise ValueError(f"no checkpoint under {run_dir / 'checkpoints' / method}")
     chunks, state = restored
-    return trainer, chunks, state, run
+    return trainer, chunks, state
 
 
 def demo_rows(trainer, state) -> list[dict]:
@@ -64,16 +52,15 @@ def demo_rows(trainer, state) -> list[dict]:
     weights, pref = np.asarray(state.demo_weights), np.asarray(state.demo_pref_return)
     ret = np.asarray(trajs.oracle_reward).sum(-1)
     out = None
-    if hasattr(env, "outside"):  # GridWorld: positions after each step are obs[1:] (and the last)
-        length = np.asarray(trajs.length)
-        obs = np.asarray(trajs.obs)
-        steps = np.arange(obs.shape[2])
-        went = np.asarray(env.outside(obs[..., :2])) & (steps < length[..., None])
-        out = went[..., 1:].any(-1)
+    if hasattr(env, "outside"):  # GridWorld. obs[t] is the position before step t, so the
+        # position after an episode's last step is not stored: an out there alone is missed.
+        steps = np.arange(trajs.obs.shape[2])
+        stored = steps < np.asarray(trajs.length)[..., None]
+        out = (np.asarray(env.outside(trajs.obs[..., :2])) & stored).any(-1)
+    index = np.arange(valid.shape[1])
     rows = []
     for s in range(valid.shape[0]):
-        for part, sel in (("initial", np.arange(valid.shape[1]) < n0), ("augmented", None)):
-            sel = (np.arange(valid.shape[1]) >= n0) if sel is None else sel
+        for part, sel in (("initial", index < n0), ("augmented", index >= n0)):
             sel = sel & valid[s]
             row = {
                 "seed": s,
@@ -97,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     run_dir = pathlib.Path(args.run)
     try:
-        trainer, chunks, state, _ = restore_run(run_dir, args.method)
+        trainer, chunks, state = restore_run(run_dir, args.method)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

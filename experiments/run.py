@@ -154,6 +154,28 @@ def build(args) -> tuple[dict, dict]:
     return trainers, run
 
 
+def read_run(run_dir: pathlib.Path, method: str) -> dict:
+    """A finished or running ``experiments.run`` output's ``run_config.json``, checked to hold
+    ``method``; raises ``ValueError`` with one sentence otherwise."""
+    config_path = pathlib.Path(run_dir) / "run_config.json"
+    if not config_path.exists():
+        raise ValueError(f"{config_path} not found: --run must be an experiments.run output")
+    run = json.loads(config_path.read_text())
+    if method not in run["methods"]:
+        raise ValueError(
+            f"method {method!r} not in {config_path}; it has {', '.join(run['methods'])}"
+        )
+    return run
+
+
+def run_env(run: dict):
+    """The env a run trained on: its task at the solver it recorded."""
+    solver = run.get("solver")
+    return envs.make(
+        run["task"], f"{solver['iterations']}:{solver['ls_iterations']}" if solver else None
+    )
+
+
 def _diff(stored, given, prefix="") -> list[str]:
     if isinstance(stored, dict) and isinstance(given, dict):
         out = []
