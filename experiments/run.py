@@ -5,7 +5,10 @@ For each method, all seeds train in one compiled program (``pail_jax.runner``). 
 seed), ``checkpoints/<method>/`` (orbax, the whole train state), ``summary.json`` (final table,
 timing, hardware, command) and, for GridWorld, ``table.md`` and ``reward_maps.png``. With
 ``--save-actors`` also ``actors/<method>/<env_steps>/`` after every chunk (every seed's actor,
-for ``experiments.eval_actor``).
+for ``experiments.eval_actor``). ``timing.jsonl`` gets one line per chunk as it finishes
+(invocation number, command, hardware, wall seconds since that invocation started), so the time
+of a run that was killed, or finished over several ``--resume`` calls, is not lost; the summary
+lists every invocation.
 
 Exit status: 0 done; 2 bad input (one sentence on stderr, nothing compiled); 3 a non-finite
 loss or parameter (the last good checkpoint is kept); 128 + signal number after SIGINT/SIGTERM
@@ -191,6 +194,21 @@ def _read_rows(path: pathlib.Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
+def _invocations(rows: list[dict]) -> list[dict]:
+    """``timing.jsonl`` rows grouped by invocation: its command, hardware, date, the chunks it
+    ran per method and its wall seconds at its last chunk."""
+    out: dict[int, dict] = {}
+    for r in rows:
+        inv = out.setdefault(
+            r["invocation"],
+            {k: r[k] for k in ("invocation", "command", "hardware", "date")} | {"chunks": {}},
+        )
+        first, _ = inv["chunks"].get(r["method"], (r["chunk"], r["chunk"]))
+        inv["chunks"][r["method"]] = (first, r["chunk"])
+        inv["wall_s"] = r["wall_s"]
+    return list(out.values())
+
+
 def _check_health(method: str, seeds: list[int], host: dict[str, np.ndarray]) -> None:
     for name, value in host.items():
         v = np.asarray(value)
@@ -255,6 +273,7 @@ def main(argv: list[str] | None = None) -> int:
         out.mkdir(parents=True, exist_ok=True)
         run_path.write_text(json.dumps(run, indent=2) + "\n")
         metrics_path.write_text("")
+        (out / "timing.jsonl").write_text("")
 
     with _Interrupt() as interrupt:
         return _train_all(args, argv, out, trainers, run, interrupt)
@@ -265,6 +284,15 @@ def _train_all(args, argv, out, trainers, run, interrupt: _Interrupt) -> int:
     metrics_path = out / "metrics.jsonl"
     seeds = list(range(args.seeds))
     writer = JsonlWriter(metrics_path, append=True)
+    timing_path = out / "timing.jsonl"
+    invocation = 1 + max((r["invocation"] for r in _read_rows(timing_path)), default=0)
+    stamp = {
+        "invocation": invocation,
+        "command": "python -m experiments.run "
+        + " ".join(argv if argv is not None else sys.argv[1:]),
+        "hardware": hardware(),
+        "date": datetime.date.today().isoformat(),
+    }
     timings, final_states = {}, {}
     t_start = time.perf_counter()
     for method, trainer in trainers.items():
@@ -291,14 +319,16 @@ def _train_all(args, argv, out, trainers, run, interrupt: _Interrupt) -> int:
                 save_actor(out / "actors" / method, int(host["env_steps"][0]), s.sac.actor)
             if (c + 1) % args.checkpoint_every == 0 or c + 1 == cfg.n_chunks or interrupt:
                 ckpt.save(c + 1, s)
+            line = {
+                "method": method,
+                "chunk": c,
+                "env_steps": int(host["env_steps"][0]),
+                "wall_s": round(time.perf_counter() - t_start, 1),
+                "eval_return_mean": float(np.mean(host["eval/return"])),
+            }
+            with timing_path.open("a") as f:
+                f.write(json.dumps({**stamp, **line}) + "\n")
             if args.no_progress:  # one line per chunk, so a log cut short still shows progress
-                line = {
-                    "method": method,
-                    "chunk": c,
-                    "env_steps": int(host["env_steps"][0]),
-                    "wall_s": round(time.perf_counter() - t_start, 1),
-                    "eval_return_mean": float(np.mean(host["eval/return"])),
-                }
                 print(json.dumps(line), flush=True)
 
         try:
@@ -358,6 +388,7 @@ def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -
         "date": datetime.date.today().isoformat(),
         "wall_s": wall,
         "timing": timings,
+        "invocations": _invocations(_read_rows(out / "timing.jsonl")),
         "final": {m: {k: v.tolist() for k, v in f.items()} for m, f in finals.items()},
         "run": run,
     }

@@ -136,6 +136,16 @@ def test_sigterm_checkpoints_and_resume_is_bitwise(uninterrupted, tmp_path):
     assert done and done[-1] < 4
     assert main([*TINY, "--out", str(tmp_path), "--resume"]) == 0
     assert _rows(tmp_path) == _rows(uninterrupted)
+    # timing.jsonl keeps both invocations' chunks; the summary lists both
+    timing = [json.loads(x) for x in (tmp_path / "timing.jsonl").read_text().splitlines()]
+    first = [r["chunk"] for r in timing if r["invocation"] == 1]
+    second = [r["chunk"] for r in timing if r["invocation"] == 2]
+    assert first == list(range(len(first))) and len(first) >= done[-1]
+    assert second == list(range(done[-1], 4))
+    assert all(r["wall_s"] > 0 and r["command"].startswith("python -m") for r in timing)
+    invocations = json.loads((tmp_path / "summary.json").read_text())["invocations"]
+    assert [i["invocation"] for i in invocations] == [1, 2]
+    assert invocations[1]["chunks"] == {"pail": [done[-1], 3]} and "--resume" in invocations[1]["command"]
 
 
 def test_sigkill_loses_at_most_one_chunk(uninterrupted, tmp_path):
