@@ -145,7 +145,8 @@ def test_sigterm_checkpoints_and_resume_is_bitwise(uninterrupted, tmp_path):
     assert all(r["wall_s"] > 0 and r["command"].startswith("python -m") for r in timing)
     invocations = json.loads((tmp_path / "summary.json").read_text())["invocations"]
     assert [i["invocation"] for i in invocations] == [1, 2]
-    assert invocations[1]["chunks"] == {"pail": [done[-1], 3]} and "--resume" in invocations[1]["command"]
+    assert invocations[1]["chunks"] == {"pail": [done[-1], 3]}
+    assert "--resume" in invocations[1]["command"]
 
 
 def test_sigkill_loses_at_most_one_chunk(uninterrupted, tmp_path):
