@@ -5,13 +5,17 @@ Writes ``experts/<task>/`` (or ``--out``):
   - ``episodes.jsonl``: the oracle return and length of every finished training episode;
   - ``metrics.jsonl``: chunk metrics (deterministic eval return, SAC losses, temperature);
   - ``summary.json``: best eval return, min/max training-episode return (the normalisation of
-    Appendix D.3), schedule, timing, hardware and the command.
+    Appendix D.3), schedule, timing, hardware, the command and why it stopped early, if it did.
+
+SIGINT/SIGTERM (and ``--max-wall``) stop it after the chunk in flight; the summary is still
+written (exit status 128 + signal number after a signal).
 """
 
 import argparse
 import dataclasses
 import json
 import pathlib
+import signal
 import sys
 import time
 
@@ -22,7 +26,7 @@ import orbax.checkpoint as ocp
 import envs
 from pail_jax.config import expert_preset
 from pail_jax.metrics import JsonlWriter, hardware
-from pail_jax.runner import run_seeds
+from pail_jax.runner import Interrupt, run_seeds
 from pail_jax.train import make_train
 
 SNAPSHOTS = "snapshots"
@@ -111,15 +115,20 @@ def main(argv: list[str] | None = None) -> int:
 
     t0 = time.time()
     over = lambda: args.max_wall is not None and time.time() - t0 > args.max_wall
-    _, _, timing = run_seeds(
-        trainer,
-        [args.seed],
-        hp,
-        on_chunk=on_chunk,
-        progress=not args.no_progress,
-        desc=f"expert {args.task}",
-        stop=over,
-    )
+    with Interrupt() as interrupt:
+        _, _, timing = run_seeds(
+            trainer,
+            [args.seed],
+            hp,
+            on_chunk=on_chunk,
+            progress=not args.no_progress,
+            desc=f"expert {args.task}",
+            stop=lambda: over() or bool(interrupt),
+        )
+    if interrupt:
+        stopped_by = signal.Signals(interrupt.signum).name
+    else:
+        stopped_by = "max_wall" if evals[-1][0] < cfg.total_env_steps else None
     best_step, best = max(evals, key=lambda x: x[1])
     summary = {
         "task": args.task,
@@ -138,11 +147,12 @@ def main(argv: list[str] | None = None) -> int:
         "train_episodes": len(returns),
         "env_steps_done": evals[-1][0],
         "completed": evals[-1][0] >= cfg.total_env_steps,
+        "stopped_by": stopped_by,
         "timing": {**timing, "wall_s": time.time() - t0},
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps({k: v for k, v in summary.items() if k not in ("config", "hparams")}))
-    return 0
+    return 128 + interrupt.signum if interrupt else 0
 
 
 if __name__ == "__main__":

@@ -33,7 +33,7 @@ from experiments.experts import save_actor
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import METHODS, gridworld_preset, locomotion_preset
 from pail_jax.metrics import JsonlWriter, hardware
-from pail_jax.runner import compile_fns, run_seeds, seed_keys, take_seed
+from pail_jax.runner import Interrupt, compile_fns, run_seeds, seed_keys, take_seed
 from pail_jax.train import make_train
 
 PRESETS = {
@@ -222,29 +222,6 @@ def _check_health(method: str, seeds: list[int], host: dict[str, np.ndarray]) ->
             )
 
 
-class _Interrupt:
-    """SIGINT/SIGTERM set a flag; the run stops at the next chunk boundary."""
-
-    def __init__(self):
-        self.signum = 0
-        self._previous = {}
-
-    def __enter__(self) -> "_Interrupt":
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._previous[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def __exit__(self, *_) -> None:
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
-
-    def _handle(self, signum, _frame):
-        self.signum = signum
-
-    def __bool__(self) -> bool:
-        return self.signum != 0
-
-
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
@@ -275,11 +252,11 @@ def main(argv: list[str] | None = None) -> int:
         metrics_path.write_text("")
         (out / "timing.jsonl").write_text("")
 
-    with _Interrupt() as interrupt:
+    with Interrupt() as interrupt:
         return _train_all(args, argv, out, trainers, run, interrupt)
 
 
-def _train_all(args, argv, out, trainers, run, interrupt: _Interrupt) -> int:
+def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
     """Train every method (resuming where asked), then write the summary; returns the status."""
     metrics_path = out / "metrics.jsonl"
     seeds = list(range(args.seeds))

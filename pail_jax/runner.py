@@ -5,6 +5,7 @@ calls the chunk function ``n_chunks`` times. Between chunks it fetches the chunk
 the host, updates a progress bar (env steps/s and ETA) and hands them to ``on_chunk``.
 """
 
+import signal
 import time
 from collections.abc import Callable
 from typing import Any
@@ -45,6 +46,31 @@ def compile_fns(trainer: Trainer, sharding=None):
     init = jax.jit(jax.vmap(trainer.init, in_axes=(0, None)), **out)
     chunk = jax.jit(jax.vmap(trainer.chunk, in_axes=(0, None)), donate_argnums=0, **out)
     return init, chunk
+
+
+class Interrupt:
+    """A context in which SIGINT/SIGTERM only set a flag (``bool(interrupt)``, ``.signum``), so
+    that a ``run_seeds(..., stop=...)`` loop ends at the next chunk boundary and its caller can
+    still write what it has; the previous handlers come back on exit."""
+
+    def __init__(self):
+        self.signum = 0
+        self._previous = {}
+
+    def __enter__(self) -> "Interrupt":
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *_) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+    def _handle(self, signum, _frame):
+        self.signum = signum
+
+    def __bool__(self) -> bool:
+        return self.signum != 0
 
 
 def run_seeds(

@@ -230,3 +230,17 @@ def test_bad_demo_file_is_named(tmp_path, capsys):
     assert main(["--task", "gridworld", "--demos", str(bad), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert str(bad) in err and "shape (600, 100, 4)" in err
+
+
+def test_interrupt_flags_signals_and_restores_handlers():
+    """``Interrupt`` (used by ``experiments.run`` and ``experiments.experts``) turns SIGTERM
+    into a flag inside the context and puts the previous handler back on exit."""
+    from pail_jax.runner import Interrupt
+
+    before = signal.getsignal(signal.SIGTERM)
+    with Interrupt() as interrupt:
+        assert not interrupt
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.05)
+        assert interrupt and interrupt.signum == signal.SIGTERM
+    assert signal.getsignal(signal.SIGTERM) is before
