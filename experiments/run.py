@@ -96,8 +96,16 @@ def _overrides(cfg, hp, items: list[str]):
             raise ValueError(f"--set {item!r} must look like FIELD=VALUE")
         if name in cfg_fields:
             kind = type(getattr(cfg, name))
-            cast = (lambda v: v.lower() in ("1", "true", "yes")) if kind is bool else kind
-            cfg = dataclasses.replace(cfg, **{name: cast(value)})
+            if kind is bool:
+                cast = lambda v: v.lower() in ("1", "true", "yes")
+            elif kind is tuple:  # layer sizes: --set disc_hidden=128,128
+                cast = lambda v: tuple(int(x) for x in v.split(","))
+            else:
+                cast = kind
+            try:
+                cfg = dataclasses.replace(cfg, **{name: cast(value)})
+            except ValueError:
+                raise ValueError(f"--set {item!r}: {value!r} is not a {kind.__name__}") from None
         elif name in hp_fields:
             hp = hp.replace(**{name: float(value)})
         else:

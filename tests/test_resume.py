@@ -209,6 +209,8 @@ def test_resume_with_other_config_names_fields(uninterrupted, capsys):
         (["--task", "gridworld", "--set", "queries_initial=400000"], "trajectory pairs"),
         (["--task", "gridworld", "--set", "n_envs=7"], "n_envs=7 must be positive and divide"),
         (["--task", "gridworld", "--set", "colour=red"], "unknown field 'colour'"),
+        (["--task", "gridworld", "--set", "n_envs=ten"], "'ten' is not a int"),
+        (["--task", "gridworld", "--set", "disc_hidden=64,x"], "'64,x' is not a tuple"),
         (["--task", "gridworld", "--demos", "/nonexistent.npz"], "does not exist"),
     ],
 )
@@ -244,3 +246,11 @@ def test_interrupt_flags_signals_and_restores_handlers():
         time.sleep(0.05)
         assert interrupt and interrupt.signum == signal.SIGTERM
     assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_set_parses_layer_sizes_and_flags():
+    from experiments.run import _overrides
+    from pail_jax.config import gridworld_preset
+
+    cfg, hp = _overrides(*gridworld_preset("pail"), ["disc_hidden=128,32", "scan_updates=false"])
+    assert cfg.disc_hidden == (128, 32) and cfg.scan_updates is False
