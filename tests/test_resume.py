@@ -252,5 +252,6 @@ def test_set_parses_layer_sizes_and_flags():
     from experiments.run import _overrides
     from pail_jax.config import gridworld_preset
 
-    cfg, hp = _overrides(*gridworld_preset("pail"), ["disc_hidden=128,32", "scan_updates=false"])
-    assert cfg.disc_hidden == (128, 32) and cfg.scan_updates is False
+    sets = ["disc_hidden=128,32", "scan_updates=false", "beta=7"]
+    cfg, hp = _overrides(*gridworld_preset("pail"), sets)
+    assert cfg.disc_hidden == (128, 32) and cfg.scan_updates is False and hp.beta == 7.0
