@@ -86,6 +86,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
+def _cast(item: str, value: str, cast, kind: str):
+    """``cast(value)`` for the override ``item``; a one-sentence error if it does not parse."""
+    try:
+        return cast(value)
+    except ValueError:
+        raise ValueError(f"--set {item!r}: {value!r} is not a {kind}") from None
+
+
 def _overrides(cfg, hp, items: list[str]):
     """Apply ``FIELD=VALUE`` overrides to the config or the hyperparameters (typed by field)."""
     cfg_fields = {f.name: f for f in dataclasses.fields(cfg)}
@@ -102,12 +110,9 @@ def _overrides(cfg, hp, items: list[str]):
                 cast = lambda v: tuple(int(x) for x in v.split(","))
             else:
                 cast = kind
-            try:
-                cfg = dataclasses.replace(cfg, **{name: cast(value)})
-            except ValueError:
-                raise ValueError(f"--set {item!r}: {value!r} is not a {kind.__name__}") from None
+            cfg = dataclasses.replace(cfg, **{name: _cast(item, value, cast, kind.__name__)})
         elif name in hp_fields:
-            hp = hp.replace(**{name: float(value)})
+            hp = hp.replace(**{name: _cast(item, value, float, "float")})
         else:
             valid = sorted(cfg_fields) + sorted(hp_fields)
             raise ValueError(f"--set: unknown field {name!r}; valid fields: {', '.join(valid)}")
@@ -202,6 +207,10 @@ def _read_rows(path: pathlib.Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
+def _command(argv: list[str] | None) -> str:
+    return "python -m experiments.run " + " ".join(argv if argv is not None else sys.argv[1:])
+
+
 def _invocations(rows: list[dict]) -> list[dict]:
     """``timing.jsonl`` rows grouped by invocation: its command, hardware, date, the chunks it
     ran per method and its wall seconds at its last chunk."""
@@ -271,10 +280,10 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
     writer = JsonlWriter(metrics_path, append=True)
     timing_path = out / "timing.jsonl"
     invocation = 1 + max((r["invocation"] for r in _read_rows(timing_path)), default=0)
+    timing_log = JsonlWriter(timing_path, append=True)
     stamp = {
         "invocation": invocation,
-        "command": "python -m experiments.run "
-        + " ".join(argv if argv is not None else sys.argv[1:]),
+        "command": _command(argv),
         "hardware": hardware(),
         "date": datetime.date.today().isoformat(),
     }
@@ -311,8 +320,7 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
                 "wall_s": round(time.perf_counter() - t_start, 1),
                 "eval_return_mean": float(np.mean(host["eval/return"])),
             }
-            with timing_path.open("a") as f:
-                f.write(json.dumps({**stamp, **line}) + "\n")
+            timing_log.write(stamp | line)
             if args.no_progress:  # one line per chunk, so a log cut short still shows progress
                 print(json.dumps(line), flush=True)
 
@@ -367,8 +375,7 @@ def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -
         "task": args.task,
         "dataset": args.dataset,
         "seeds": list(range(args.seeds)),
-        "command": "python -m experiments.run "
-        + " ".join(argv if argv is not None else sys.argv[1:]),
+        "command": _command(argv),
         "hardware": hardware(),
         "date": datetime.date.today().isoformat(),
         "wall_s": wall,

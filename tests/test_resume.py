@@ -211,6 +211,7 @@ def test_resume_with_other_config_names_fields(uninterrupted, capsys):
         (["--task", "gridworld", "--set", "colour=red"], "unknown field 'colour'"),
         (["--task", "gridworld", "--set", "n_envs=ten"], "'ten' is not a int"),
         (["--task", "gridworld", "--set", "disc_hidden=64,x"], "'64,x' is not a tuple"),
+        (["--task", "gridworld", "--set", "beta=high"], "'high' is not a float"),
         (["--task", "gridworld", "--demos", "/nonexistent.npz"], "does not exist"),
     ],
 )
