@@ -24,7 +24,7 @@ import numpy as np
 import orbax.checkpoint as ocp
 
 import envs
-from pail_jax.config import expert_preset
+from pail_jax.config import apply_overrides, expert_preset
 from pail_jax.metrics import JsonlWriter, hardware
 from pail_jax.runner import Interrupt, run_seeds
 from pail_jax.train import make_train
@@ -66,6 +66,14 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="seconds: stop after the chunk in flight once exceeded (summary says how far it got)",
     )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override a config or hyperparameter field of the expert preset, "
+        "e.g. --set target_entropy_per_dim=-0.5 (as in experiments.run)",
+    )
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     if args.task not in envs.names() or args.task == "gridworld":
@@ -79,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         changes["iterations_per_chunk"] = args.chunk
     cfg = dataclasses.replace(cfg, **changes)
     try:
+        cfg, hp = apply_overrides(cfg, hp, args.set)
         cfg.validate()
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -31,7 +31,7 @@ import envs
 from experiments.demos import DemoFileError, dataset_path, load_env_demos
 from experiments.experts import save_actor
 from pail_jax.checkpoint import Checkpointer
-from pail_jax.config import METHODS, gridworld_preset, locomotion_preset
+from pail_jax.config import METHODS, apply_overrides, gridworld_preset, locomotion_preset
 from pail_jax.metrics import JsonlWriter, hardware
 from pail_jax.runner import Interrupt, compile_fns, run_seeds, seed_keys, take_seed
 from pail_jax.train import make_train
@@ -86,39 +86,6 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def _cast(item: str, value: str, cast, kind: str):
-    """``cast(value)`` for the override ``item``; a one-sentence error if it does not parse."""
-    try:
-        return cast(value)
-    except ValueError:
-        raise ValueError(f"--set {item!r}: {value!r} is not a {kind}") from None
-
-
-def _overrides(cfg, hp, items: list[str]):
-    """Apply ``FIELD=VALUE`` overrides to the config or the hyperparameters (typed by field)."""
-    cfg_fields = {f.name: f for f in dataclasses.fields(cfg)}
-    hp_fields = {f.name for f in dataclasses.fields(hp)} - {"teacher"}
-    for item in items:
-        name, sep, value = item.partition("=")
-        if not sep:
-            raise ValueError(f"--set {item!r} must look like FIELD=VALUE")
-        if name in cfg_fields:
-            kind = type(getattr(cfg, name))
-            if kind is bool:
-                cast = lambda v: v.lower() in ("1", "true", "yes")
-            elif kind is tuple:  # layer sizes: --set disc_hidden=128,128
-                cast = lambda v: tuple(int(x) for x in v.split(","))
-            else:
-                cast = kind
-            cfg = dataclasses.replace(cfg, **{name: _cast(item, value, cast, kind.__name__)})
-        elif name in hp_fields:
-            hp = hp.replace(**{name: _cast(item, value, float, "float")})
-        else:
-            valid = sorted(cfg_fields) + sorted(hp_fields)
-            raise ValueError(f"--set: unknown field {name!r}; valid fields: {', '.join(valid)}")
-    return cfg, hp
-
-
 def build(args) -> tuple[dict, dict]:
     """Check every input and build the trainers; raises ``ValueError`` before any compile."""
     if args.task not in PRESETS:
@@ -148,7 +115,7 @@ def build(args) -> tuple[dict, dict]:
         cfg, hp = PRESETS[args.task](method, args.dataset)
         if args.steps is not None:
             cfg = dataclasses.replace(cfg, total_env_steps=args.steps)
-        cfg, hp = _overrides(cfg, hp, args.set)
+        cfg, hp = apply_overrides(cfg, hp, args.set)
         demos = None
         if method != "sac":
             demos = load_env_demos(

@@ -18,7 +18,8 @@ import numpy as np
 
 import envs
 from experiments.demos import dataset_path, load_env_demos
-from experiments.run import PRESETS, _overrides, hardware
+from experiments.run import PRESETS, hardware
+from pail_jax.config import apply_overrides
 from pail_jax.runner import seed_keys
 from pail_jax.train import make_train
 
@@ -41,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
         if len(seeds) != len(values):
             raise ValueError(f"--seeds needs one seed per value ({len(values)})")
         env = envs.make(args.task)
-        cfg, hp = _overrides(*PRESETS[args.task](args.method, args.dataset), args.set)
+        cfg, hp = apply_overrides(*PRESETS[args.task](args.method, args.dataset), args.set)
         if args.field not in {f.name for f in dataclasses.fields(hp)} - {"teacher"}:
             raise ValueError(f"--field {args.field!r} is not a traced hyperparameter")
         demos = load_env_demos(env, dataset_path(args.task, args.dataset), cfg.n_demos)

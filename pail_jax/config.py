@@ -41,6 +41,9 @@ class TrainConfig:
     critic_hidden: tuple[int, ...] = (128, 128)
     sac_batch: int = 256
     auto_alpha: bool = False
+    # auto_alpha's target entropy is this times the action size A (SAC's usual -A at -1.0;
+    # nearer 0 keeps more exploration)
+    target_entropy_per_dim: float = -1.0
     discount: float = 0.99
     replay_capacity: int = 100_000
     # Discriminator reward (Table 8).
@@ -339,3 +342,42 @@ def locomotion_preset(
         lr_reward=3e-4,
     )
     return cfg, method_hyperparams(method, hp)
+
+
+def _cast(item: str, value: str, cast, kind: str):
+    """``cast(value)`` for the override ``item``; a one-sentence error if it does not parse."""
+    try:
+        return cast(value)
+    except ValueError:
+        raise ValueError(f"--set {item!r}: {value!r} is not a {kind}") from None
+
+
+def apply_overrides(
+    cfg: TrainConfig, hp: Hyperparams, items: list[str]
+) -> tuple[TrainConfig, Hyperparams]:
+    """Apply ``FIELD=VALUE`` overrides (the CLIs' ``--set``) to the config or the
+    hyperparameters, each value parsed by its field's type (``128,128`` for layer sizes).
+
+    Returns ``(cfg, hp)``; raises ``ValueError`` with one sentence for a malformed item, an
+    unknown field or a value of the wrong type."""
+    cfg_fields = {f.name: f for f in dataclasses.fields(cfg)}
+    hp_fields = {f.name for f in dataclasses.fields(hp)} - {"teacher"}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--set {item!r} must look like FIELD=VALUE")
+        if name in cfg_fields:
+            kind = type(getattr(cfg, name))
+            if kind is bool:
+                cast = lambda v: v.lower() in ("1", "true", "yes")
+            elif kind is tuple:  # layer sizes: --set disc_hidden=128,128
+                cast = lambda v: tuple(int(x) for x in v.split(","))
+            else:
+                cast = kind
+            cfg = dataclasses.replace(cfg, **{name: _cast(item, value, cast, kind.__name__)})
+        elif name in hp_fields:
+            hp = hp.replace(**{name: _cast(item, value, float, "float")})
+        else:
+            valid = sorted(cfg_fields) + sorted(hp_fields)
+            raise ValueError(f"--set: unknown field {name!r}; valid fields: {', '.join(valid)}")
+    return cfg, hp

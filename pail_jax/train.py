@@ -158,7 +158,7 @@ def make_train(
     demo_store = make_trajectory_store(max(cfg.demo_capacity, 1), L, O, A)
     ring_store = make_trajectory_store(cfg.aug_recent, L, O, A)
     pref_buf = make_preference_buffer(max(cfg.total_queries, 1), cfg.segment_length, O, A)
-    target_entropy = -float(A)
+    target_entropy = cfg.target_entropy_per_dim * float(A)
     traces = {"iteration": 0, "chunk": 0}
 
     def demo_weights(reward_params, demos_state: TrajectoryStoreState, hp: Hyperparams):

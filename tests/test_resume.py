@@ -198,25 +198,33 @@ def test_resume_with_other_config_names_fields(uninterrupted, capsys):
 
 
 @pytest.mark.parametrize(
-    "args, message",
+    "cli, args, message",
     [
-        (["--task", "hopperx"], "valid tasks: gridworld"),
-        (["--task", "gridworld", "--methods", "pail,bogus"], "valid methods: pail, mce_irl, sac"),
-        (["--task", "gridworld", "--dataset", "Q"], "valid datasets: M"),
-        (["--task", "gridworld", "--set", "segment_length=200"], "longer than the episode limit"),
-        (["--task", "gridworld", "--set", "beta=0"], "beta must be > 0"),
-        (["--task", "gridworld", "--set", "beta=-1"], "beta must be > 0"),
-        (["--task", "gridworld", "--set", "queries_initial=400000"], "trajectory pairs"),
-        (["--task", "gridworld", "--set", "n_envs=7"], "n_envs=7 must be positive and divide"),
-        (["--task", "gridworld", "--set", "colour=red"], "unknown field 'colour'"),
-        (["--task", "gridworld", "--set", "n_envs=ten"], "'ten' is not a int"),
-        (["--task", "gridworld", "--set", "disc_hidden=64,x"], "'64,x' is not a tuple"),
-        (["--task", "gridworld", "--set", "beta=high"], "'high' is not a float"),
-        (["--task", "gridworld", "--demos", "/nonexistent.npz"], "does not exist"),
+        ("run", ["--task", "hopperx"], "valid tasks: gridworld"),
+        ("run", ["--task", "gridworld", "--methods", "pail,x"], "valid methods: pail, mce_irl"),
+        ("run", ["--task", "gridworld", "--dataset", "Q"], "valid datasets: M"),
+        ("run", ["--task", "gridworld", "--set", "segment_length=200"], "longer than the episode"),
+        ("run", ["--task", "gridworld", "--set", "beta=0"], "beta must be > 0"),
+        ("run", ["--task", "gridworld", "--set", "beta=-1"], "beta must be > 0"),
+        ("run", ["--task", "gridworld", "--set", "queries_initial=400000"], "trajectory pairs"),
+        ("run", ["--task", "gridworld", "--set", "n_envs=7"], "n_envs=7 must be positive and"),
+        ("run", ["--task", "gridworld", "--set", "colour=red"], "unknown field 'colour'"),
+        ("run", ["--task", "gridworld", "--set", "n_envs=ten"], "'ten' is not a int"),
+        ("run", ["--task", "gridworld", "--set", "disc_hidden=64,x"], "'64,x' is not a tuple"),
+        ("run", ["--task", "gridworld", "--set", "beta=high"], "'high' is not a float"),
+        ("run", ["--task", "gridworld", "--demos", "/nonexistent.npz"], "does not exist"),
+        # experiments.experts checks --set like experiments.run, before any compile
+        ("experts", ["--task", "gridworld"], "no expert for task 'gridworld'"),
+        ("experts", ["--task", "ant", "--set", "colour=red"], "unknown field 'colour'"),
+        ("experts", ["--task", "ant", "--set", "target_entropy_per_dim=x"], "'x' is not a float"),
+        ("experts", ["--task", "ant", "--set", "n_envs=7"], "n_envs=7 must be positive"),
     ],
 )
-def test_bad_input_gives_one_sentence(args, message, capsys, tmp_path):
-    assert main([*args, "--out", str(tmp_path)]) == 2
+def test_bad_input_gives_one_sentence(cli, args, message, capsys, tmp_path):
+    from experiments import experts
+
+    cli_main = {"run": main, "experts": experts.main}[cli]
+    assert cli_main([*args, "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err and err.count("\n") == 1
 
@@ -250,9 +258,18 @@ def test_interrupt_flags_signals_and_restores_handlers():
 
 
 def test_set_parses_layer_sizes_and_flags():
-    from experiments.run import _overrides
-    from pail_jax.config import gridworld_preset
+    from pail_jax.config import apply_overrides, gridworld_preset
 
     sets = ["disc_hidden=128,32", "scan_updates=false", "beta=7"]
-    cfg, hp = _overrides(*gridworld_preset("pail"), sets)
+    cfg, hp = apply_overrides(*gridworld_preset("pail"), sets)
     assert cfg.disc_hidden == (128, 32) and cfg.scan_updates is False and hp.beta == 7.0
+
+
+def test_target_entropy_per_dim_is_an_expert_override():
+    from pail_jax.config import apply_overrides, expert_preset
+
+    cfg, _ = apply_overrides(*expert_preset("ant"), ["target_entropy_per_dim=-0.25"])
+    assert (
+        cfg.target_entropy_per_dim == -0.25
+        and expert_preset("ant")[0].target_entropy_per_dim == -1.0
+    )
