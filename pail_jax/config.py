@@ -360,7 +360,7 @@ def apply_overrides(
 
     Returns ``(cfg, hp)``; raises ``ValueError`` with one sentence for a malformed item, an
     unknown field or a value of the wrong type."""
-    cfg_fields = {f.name: f for f in dataclasses.fields(cfg)}
+    cfg_fields = {f.name for f in dataclasses.fields(cfg)}
     hp_fields = {f.name for f in dataclasses.fields(hp)} - {"teacher"}
     for item in items:
         name, sep, value = item.partition("=")

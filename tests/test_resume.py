@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from experiments import experts
 from experiments.run import main
 from pail_jax.checkpoint import Checkpointer
 
@@ -221,8 +222,6 @@ def test_resume_with_other_config_names_fields(uninterrupted, capsys):
     ],
 )
 def test_bad_input_gives_one_sentence(cli, args, message, capsys, tmp_path):
-    from experiments import experts
-
     cli_main = {"run": main, "experts": experts.main}[cli]
     assert cli_main([*args, "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
@@ -258,18 +257,11 @@ def test_interrupt_flags_signals_and_restores_handlers():
 
 
 def test_set_parses_layer_sizes_and_flags():
-    from pail_jax.config import apply_overrides, gridworld_preset
+    from pail_jax.config import apply_overrides, expert_preset, gridworld_preset
 
     sets = ["disc_hidden=128,32", "scan_updates=false", "beta=7"]
     cfg, hp = apply_overrides(*gridworld_preset("pail"), sets)
     assert cfg.disc_hidden == (128, 32) and cfg.scan_updates is False and hp.beta == 7.0
-
-
-def test_target_entropy_per_dim_is_an_expert_override():
-    from pail_jax.config import apply_overrides, expert_preset
-
     cfg, _ = apply_overrides(*expert_preset("ant"), ["target_entropy_per_dim=-0.25"])
-    assert (
-        cfg.target_entropy_per_dim == -0.25
-        and expert_preset("ant")[0].target_entropy_per_dim == -1.0
-    )
+    assert cfg.target_entropy_per_dim == -0.25
+    assert expert_preset("ant")[0].target_entropy_per_dim == -1.0  # SAC's -A by default
