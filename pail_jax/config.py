@@ -17,6 +17,7 @@ from pail_jax.teacher import TeacherParams
 
 METHODS = ("pail", "mce_irl", "sac")
 QUERY_SAMPLERS = ("uniform", "disagreement", "entropy")
+QUERY_POOLS = ("all", "augmented")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,6 +65,10 @@ class TrainConfig:
     queries_per_round: int = 5  # by query_sampler after each augmentation
     query_sampler: str = "disagreement"
     query_candidates: int = 10  # candidates per query for disagreement / entropy
+    # Where the first segment of each pair after an augmentation comes from: "all" of D^d (the
+    # paper's D^d + D^aug), or "augmented": the augmented trajectories only (ours; the second
+    # segment still comes from all of D^d).
+    query_pool: str = "all"
     # Demonstration augmentation (Section 4.3, Appendix D.5).
     aug_every_env_steps: int = 100_000
     aug_m: int = 3
@@ -106,6 +111,10 @@ class TrainConfig:
         """Raise ``ValueError`` naming the field and the expected value; called before compiling."""
         if self.method not in METHODS:
             raise ValueError(f"unknown method {self.method!r}; valid methods: {', '.join(METHODS)}")
+        if self.query_pool not in QUERY_POOLS:
+            raise ValueError(
+                f"unknown query_pool {self.query_pool!r}; valid pools: {', '.join(QUERY_POOLS)}"
+            )
         if self.query_sampler not in QUERY_SAMPLERS:
             raise ValueError(
                 f"unknown query_sampler {self.query_sampler!r}; "

@@ -18,14 +18,24 @@ EnsembleFn = Callable[[object, jax.Array, jax.Array], jax.Array]
 
 
 def sample_segments(
-    store: TrajectoryStoreState, key: jax.Array, n: int, segment_length: int
+    store: TrajectoryStoreState,
+    key: jax.Array,
+    n: int,
+    segment_length: int,
+    pool: jax.Array | None = None,
 ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
     """``n`` segments from valid trajectories (uniform over trajectories, then over starts).
 
+    ``pool [C]`` (bool, optional) narrows the trajectories to the valid ones it marks; where it
+    marks none, all valid trajectories are used.
     Returns ``(obs [n, H, O], action [n, H, A], oracle_reward [n, H], mask [n, H])``.
     """
     k_traj, k_start = jax.random.split(key)
-    traj = sample_index(k_traj, store.valid.astype(jnp.float32), (n,))
+    weights = store.valid.astype(jnp.float32)
+    if pool is not None:
+        narrowed = weights * pool.astype(jnp.float32)
+        weights = jnp.where(jnp.any(narrowed > 0), narrowed, weights)
+    traj = sample_index(k_traj, weights, (n,))
     length = store.trajs.length[traj]
     max_start = jnp.maximum(length - segment_length, 0)
     start = jnp.floor(jax.random.uniform(k_start, (n,)) * (max_start + 1)).astype(jnp.int32)
@@ -42,12 +52,17 @@ def sample_segments(
 
 
 def sample_pairs(
-    store: TrajectoryStoreState, key: jax.Array, n: int, segment_length: int
+    store: TrajectoryStoreState,
+    key: jax.Array,
+    n: int,
+    segment_length: int,
+    first_pool: jax.Array | None = None,
 ) -> tuple[SegmentPair, jax.Array, jax.Array]:
-    """``n`` uniform segment pairs. Returns ``(pairs, oracle0 [n, H], oracle1 [n, H])``; the
-    pairs' labels are zero until the teacher fills them."""
+    """``n`` uniform segment pairs, the first segment of each from ``first_pool [C]`` where it
+    marks a valid trajectory (see ``sample_segments``). Returns ``(pairs, oracle0 [n, H],
+    oracle1 [n, H])``; the pairs' labels are zero until the teacher fills them."""
     k0, k1 = jax.random.split(key)
-    o0, a0, r0, m0 = sample_segments(store, k0, n, segment_length)
+    o0, a0, r0, m0 = sample_segments(store, k0, n, segment_length, first_pool)
     o1, a1, r1, m1 = sample_segments(store, k1, n, segment_length)
     pairs = SegmentPair(o0, a0, m0, o1, a1, m1, jnp.zeros((n,), jnp.float32))
     return pairs, r0, r1
@@ -86,21 +101,24 @@ def select_queries(
     ensemble_fn: EnsembleFn | None = None,
     params=None,
     n_candidates: int | None = None,
+    first_pool: jax.Array | None = None,
 ) -> tuple[SegmentPair, jax.Array, jax.Array]:
     """Pick ``n`` segment pairs to query.
 
     ``sampler``: ``"uniform"``; ``"disagreement"`` or ``"entropy"``, which draw ``n_candidates``
     uniform pairs and keep the ``n`` of highest score under the ensemble (Lee et al. 2021a).
+    ``first_pool [C]`` (optional) draws every pair's first segment from the trajectories it
+    marks (e.g. the augmented ones), the second from all of them.
     Returns ``(pairs [n], oracle0 [n, H], oracle1 [n, H])``.
     """
     if sampler == "uniform":
-        return sample_pairs(store, key, n, segment_length)
+        return sample_pairs(store, key, n, segment_length, first_pool)
     scorers = {"disagreement": disagreement_scores, "entropy": entropy_scores}
     if sampler not in scorers:
         raise ValueError(f"unknown query sampler {sampler!r}; choose from uniform, {list(scorers)}")
     if n_candidates is None or n_candidates < n:
         raise ValueError(f"{sampler} sampling needs n_candidates >= n, got {n_candidates} < {n}")
-    pairs, r0, r1 = sample_pairs(store, key, n_candidates, segment_length)
+    pairs, r0, r1 = sample_pairs(store, key, n_candidates, segment_length, first_pool)
     scores = scorers[sampler](ensemble_fn, params, pairs)
     _, idx = jax.lax.top_k(scores, n)
     return _take(pairs, r0, r1, idx)

@@ -168,8 +168,11 @@ def make_train(
         ret = discounted_return(r, t.step_mask(), discount=hp.pref_discount)
         return softmax_weights(ret, demos_state.valid, hp.beta), ret
 
-    def refresh_preferences(state: TrainState, key, n_queries: int, sampler: str) -> TrainState:
-        """Query, label with the teacher, refit the ensemble, reweight (Algorithm 1)."""
+    def refresh_preferences(
+        state: TrainState, key, n_queries: int, sampler: str, first_pool=None
+    ) -> TrainState:
+        """Query, label with the teacher, refit the ensemble, reweight (Algorithm 1).
+        ``first_pool [C]`` (optional): the demo slots each pair's first segment comes from."""
         k_sel, k_teach, k_fit = jax.random.split(key, 3)
         pairs, r0, r1 = select_queries(
             state.demos,
@@ -180,6 +183,7 @@ def make_train(
             ensemble_fn=nets.reward.apply,
             params=state.reward_params,
             n_candidates=n_queries * cfg.query_candidates,
+            first_pool=first_pool,
         )
         hp = state.hparams
         label, answered = teacher_labels(k_teach, r0, r1, pairs.mask0, pairs.mask1, hp.teacher)
@@ -306,7 +310,11 @@ def make_train(
         demos_state = demo_store.add(state.demos, picked, state.ring.valid[idx])
         ring = state.ring.replace(valid=state.ring.valid.at[idx].set(False))
         state = state.replace(demos=demos_state, ring=ring)
-        return refresh_preferences(state, k_pref, cfg.queries_per_round, cfg.query_sampler)
+        # Slots from n_demos on hold augmented trajectories (the store never wraps:
+        # demo_capacity = n_demos + rounds x m).
+        augmented = jnp.arange(cfg.demo_capacity) >= cfg.n_demos
+        pool = augmented if cfg.query_pool == "augmented" else None
+        return refresh_preferences(state, k_pref, cfg.queries_per_round, cfg.query_sampler, pool)
 
     def learn(state: TrainState, key) -> tuple[tuple[SACParams, Any, Any], Metrics]:
         """Discriminator then SAC updates. Returns only what they change: inside ``lax.cond``

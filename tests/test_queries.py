@@ -82,3 +82,37 @@ def test_entropy_sampler_runs_and_unknown_sampler_raises():
         assert "uniform" in str(e)
     else:
         raise AssertionError("unknown sampler accepted")
+
+
+def test_first_pool_draws_first_segments_from_the_pool_only():
+    n, L = 6, 8
+    store = make_trajectory_store(n, L, 2, 1)
+    batch = TrajectoryBatch(
+        obs=jnp.zeros((n, L, 2)),
+        action=jnp.zeros((n, L, 1)),
+        oracle_reward=jnp.broadcast_to(jnp.arange(n, dtype=jnp.float32)[:, None], (n, L)),
+        length=jnp.full((n,), L, jnp.int32),
+    )
+    state = store.add(store.init(), batch, jnp.ones(n, bool))
+    pool = jnp.arange(n) >= 4  # trajectories 4 and 5, e.g. the augmented slots
+    for sampler in ("uniform", "disagreement"):
+        _, r0, r1 = select_queries(
+            state,
+            jax.random.PRNGKey(2),
+            n=32,
+            segment_length=4,
+            sampler=sampler,
+            ensemble_fn=ensemble_fn,
+            params=jnp.array([1.0, -1.0, 0.5]),
+            n_candidates=64,
+            first_pool=pool,
+        )
+        first, second = set(np.asarray(r0[:, 0]).tolist()), set(np.asarray(r1[:, 0]).tolist())
+        assert first <= {4.0, 5.0}, (sampler, first)
+        assert len(second - {4.0, 5.0}) > 0, (sampler, second)
+    # A pool that marks no valid trajectory falls back to all of them.
+    _, r0, _ = select_queries(
+        state, jax.random.PRNGKey(2), n=64, segment_length=4, sampler="uniform",
+        first_pool=jnp.zeros(n, bool),
+    )  # fmt: skip
+    assert len(set(np.asarray(r0[:, 0]).tolist())) > 2
