@@ -9,6 +9,7 @@ SEEDS   ?= 5
 METHOD  ?=
 STEPS   ?=
 RESUME  ?=
+MAX_WALL ?=
 
 .PHONY: setup experiment experts demos test lint format bench bench-envs clean
 
@@ -22,7 +23,8 @@ setup: $(STAMP)
 
 experiment: $(STAMP)
 	$(PYTHON) -m experiments.run --task $(TASK) --dataset $(DATASET) --seeds $(SEEDS) \
-		$(if $(METHOD),--methods $(METHOD)) $(if $(STEPS),--steps $(STEPS)) $(if $(RESUME),--resume)
+		$(if $(METHOD),--methods $(METHOD)) $(if $(STEPS),--steps $(STEPS)) $(if $(RESUME),--resume) \
+		$(if $(MAX_WALL),--max-wall $(MAX_WALL))
 
 experts: $(STAMP)
 	$(PYTHON) -m experiments.experts --task $(TASK) $(if $(STEPS),--steps $(STEPS))

@@ -2,15 +2,20 @@
 
 Runs every ``--cmd`` as its own process at the same time (on one GPU that was slow: three expert
 jobs ran at 720-1 614 env steps/s each, README; one job per call is the rule), writes each
-job's output to ``$OUT/job<i>.log``, and every ``--every`` seconds packs the ``--save`` paths into
-``$OUT/save.tar`` (written to a temporary name, then renamed), so a call that is cut off or
-times out still brings back what the jobs had written. ``$OUT`` returns flat files only, hence
-the tar. Exits with the largest job exit status.
+job's output to ``$OUT/job<i>.log``, and packs the ``--save`` paths into ``$OUT/save.tar``
+(written to a temporary name, then renamed) whenever a file under them changes (checked every
+second, at most one pack per ``--every`` seconds), once more when the jobs end, and on SIGTERM
+or SIGINT (then the jobs get the signal too), so a call that is cut off or times out still
+brings back what the jobs had written. A cheetah_run run once lost its last chunk's metrics:
+they were written 14 s before the limit, after the last of the packs that then came every 30 s.
+``$OUT`` returns flat files only, hence the tar. Exits with the largest job exit status, or
+128 + the signal number.
 """
 
 import argparse
 import os
 import pathlib
+import signal
 import subprocess
 import sys
 import tarfile
@@ -31,13 +36,35 @@ def pack(paths: list[str], dest: pathlib.Path, exclude: tuple[str, ...] = ()) ->
     tmp.replace(dest)
 
 
+def signature(paths: list[str], exclude: tuple[str, ...] = ()) -> tuple:
+    """``(path, size, mtime_ns)`` of every file under ``paths``, folders named in ``exclude``
+    not entered: it changes when a file that ``pack`` would take is written."""
+    rows = []
+    for p in paths:
+        for root, dirs, files in os.walk(p) if os.path.isdir(p) else [("", [], [p])]:
+            dirs[:] = sorted(d for d in dirs if d not in exclude)
+            for name in sorted(files):
+                try:
+                    st = os.stat(os.path.join(root, name))
+                except FileNotFoundError:  # removed between the listing and the stat
+                    continue
+                rows.append((os.path.join(root, name), st.st_size, st.st_mtime_ns))
+    return tuple(rows)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--cmd", action="append", required=True, help="a shell command (repeatable)")
     p.add_argument("--save", action="append", default=[], help="a path to bring back")
     p.add_argument("--exclude", action="append", default=[], help="a path component to skip")
-    p.add_argument("--every", type=float, default=45.0, help="seconds between packs")
+    p.add_argument("--every", type=float, default=5.0, help="least seconds between packs")
     p.add_argument("--out", default=os.environ.get("OUT", "out"))
+    p.add_argument(
+        "--grace",
+        type=float,
+        default=20.0,
+        help="seconds the jobs get to stop after a signal before they are killed",
+    )
     args = p.parse_args(argv)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -47,14 +74,36 @@ def main(argv: list[str] | None = None) -> int:
         with (out / f"job{i}.log").open("w") as log:  # the child keeps its own descriptor
             jobs.append(subprocess.Popen(cmd, shell=True, stdout=log, stderr=subprocess.STDOUT))
         print(f"job{i} started: {cmd}", flush=True)
-    last = time.time()
-    while any(j.poll() is None for j in jobs):
+    caught: list[int] = []
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda signum, _frame: caught.append(signum))
+    exclude = tuple(args.exclude)
+    last, seen = 0.0, signature(args.save, exclude)
+    while any(j.poll() is None for j in jobs) and not caught:
         time.sleep(1.0)
-        if args.save and time.time() - last > args.every:
-            pack(args.save, out / "save.tar", tuple(args.exclude))
-            last = time.time()
+        if not args.save or time.time() - last < args.every:
+            continue
+        now = signature(args.save, exclude)
+        if now != seen:
+            pack(args.save, out / "save.tar", exclude)
+            last, seen = time.time(), now
+    if caught:
+        if args.save:  # first what is there, in case the rest of the time runs out
+            pack(args.save, out / "save.tar", exclude)
+        for j in jobs:
+            if j.poll() is None:
+                j.send_signal(caught[0])
+        for j in jobs:
+            try:
+                j.wait(timeout=args.grace)
+            except subprocess.TimeoutExpired:
+                j.kill()
+                j.wait()
     if args.save:
-        pack(args.save, out / "save.tar", tuple(args.exclude))
+        pack(args.save, out / "save.tar", exclude)
+    if caught:
+        print(f"{signal.Signals(caught[0]).name}: jobs stopped, files packed", flush=True)
+        return 128 + caught[0]
     codes = [j.returncode for j in jobs]
     print(f"exit codes {codes}, wall {time.time() - t0:.1f} s", flush=True)
     return max(codes)

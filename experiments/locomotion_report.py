@@ -1,17 +1,24 @@
 """Results of a MuJoCo/DMC run: normalised returns, Table 2 row, Table 4 correlation, plots.
 
+``python -m experiments.locomotion_report --run results/<task>-<dataset>`` draws the learning
+curve of a run from its ``metrics.jsonl`` alone, also while it is running or after it was cut
+off, and writes ``progress.json`` (the chunks every seed has and the mean of their last 3
+evals); ``experiments.run`` calls ``report`` itself at the end of a run.
+
 ``report`` reads the run's metric rows and final states and writes ``learning_curve.png``
 (eval normalised return per chunk, mean and std over seeds, with the dataset's Demo(avg) and
 Demo(best) as in Figure 9) and ``preference_weights.png`` (oracle return against preference
 return and against weight, initial and augmented demonstrations, as in Figure 4).
 """
 
+import argparse
 import json
 import pathlib
+import sys
 
 import numpy as np
 
-from experiments.demos import DATA_DIR
+from experiments.demos import DATA_DIR, dataset_path
 from pail_jax.metrics import mean_std
 
 LAST_EVALS = 3  # the final number is the mean of the last 3 evaluations (per seed)
@@ -25,11 +32,12 @@ def normalisation(task: str) -> tuple[float, float]:
 
 
 def curves(rows: list[dict], method: str, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(env_steps [C], normalised eval return [S, C])`` of one method."""
+    """``(env_steps [C], normalised eval return [S, C])`` of one method, over the C chunks that
+    every seed has."""
     mine = [r for r in rows if r["method"] == method]
     seeds = sorted({r["seed"] for r in mine})
-    chunks = sorted({r["chunk"] for r in mine})
     by = {(r["seed"], r["chunk"]): r for r in mine}
+    chunks = sorted(c for c in {r["chunk"] for r in mine} if all((s, c) in by for s in seeds))
     ret = np.array([[by[(s, c)]["eval/return"] for c in chunks] for s in seeds])
     steps = np.array([by[(seeds[0], c)]["env_steps"] for c in chunks])
     return steps, (ret - lo) / (hi - lo)
@@ -52,7 +60,11 @@ def demo_returns(trainer, state) -> dict[str, np.ndarray]:
     }
 
 
-def report(out: pathlib.Path, task, dataset, card, rows, trainers, final_states) -> dict:
+def plot_curves(out: pathlib.Path, task: str, dataset: str, card: dict, rows, methods) -> dict:
+    """Write ``learning_curve.png``; return, per method, the final normalised return (mean of
+    the last ``LAST_EVALS`` evals per seed, then mean ± std over seeds), the per-seed values and
+    the chunks it covers. Takes the chunks that every seed has, so it also draws a run that is
+    still going or was cut off."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -62,26 +74,48 @@ def report(out: pathlib.Path, task, dataset, card, rows, trainers, final_states)
     demo_avg, demo_best = card["demo_avg_first10"], card["demo_best_first10"]
     result: dict = {"normalisation": [lo, hi], "demo_avg": demo_avg, "demo_best": demo_best}
     fig, ax = plt.subplots(figsize=(5, 3.5))
-    lines = []
-    for method in trainers:
+    for method in methods:
         steps, norm = curves(rows, method, lo, hi)
         final = norm[:, -LAST_EVALS:].mean(axis=1)
-        m, s = mean_std(final)
-        result[method] = {"final_normalised_return": [m, s], "per_seed": final.tolist()}
-        lines.append(
-            f"| {task}, {dataset} | {demo_avg:.2f} | {demo_best:.2f} | {method} | "
-            f"{m:.2f} ± {s:.2f} |"
-        )
+        result[method] = {
+            "final_normalised_return": list(mean_std(final)),
+            "per_seed": final.tolist(),
+            "env_steps": [int(steps[0]), int(steps[-1])],
+        }
         mu, sd = norm.mean(axis=0), norm.std(axis=0)
         ax.plot(steps, mu, label=method)
         ax.fill_between(steps, mu - sd, mu + sd, alpha=0.2)
     ax.axhline(demo_avg, ls="--", c="grey", label="Demo (avg)")
     ax.axhline(demo_best, ls=":", c="k", label="Demo (best)")
     ax.set(xlabel="env steps", ylabel="normalised return", title=f"{task}, {dataset}")
+    ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "learning_curve.png", dpi=120)
     plt.close(fig)
+    return result
+
+
+def _row(task: str, dataset: str, card: dict, method: str, final: list[float], note="") -> str:
+    return (
+        f"| {task}, {dataset} | {card['demo_avg_first10']:.2f} | {card['demo_best_first10']:.2f} "
+        f"| {method} | {final[0]:.2f} ± {final[1]:.2f}{note} |"
+    )
+
+
+TABLE_HEADER = "| Task & Dataset | Demo (avg) | Demo (best) | Method | Normalised return |"
+
+
+def report(out: pathlib.Path, task, dataset, card, rows, trainers, final_states) -> dict:
+    """The finished run's report: ``plot_curves``, the Pearson correlation of preference and
+    oracle return on seed 0's demonstrations with ``preference_weights.png``, ``table.md``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    result = plot_curves(out, task, dataset, card, rows, list(trainers))
+    lines = [_row(task, dataset, card, m, result[m]["final_normalised_return"]) for m in trainers]
     if "pail" in final_states:
         trainer, state = final_states["pail"]
         d = demo_returns(trainer, state)
@@ -101,8 +135,47 @@ def report(out: pathlib.Path, task, dataset, card, rows, trainers, final_states)
         fig.tight_layout()
         fig.savefig(out / "preference_weights.png", dpi=120)
         plt.close(fig)
-    header = "| Task & Dataset | Demo (avg) | Demo (best) | Method | Normalised return |"
-    table = "\n".join([header, "|---|---|---|---|---|", *lines])
+    table = "\n".join([TABLE_HEADER, "|---|---|---|---|---|", *lines])
     (out / "table.md").write_text(table + "\n")
     print(table)
     return {"table": table, "results": result}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description="learning curve and progress of a locomotion run")
+    p.add_argument("--run", required=True, help="an experiments.run output directory")
+    args = p.parse_args(argv)
+    out = pathlib.Path(args.run)
+    try:
+        run = json.loads((out / "run_config.json").read_text())
+        lines = (out / "metrics.jsonl").read_text().splitlines()
+    except FileNotFoundError as e:
+        print(
+            f"error: {e.filename} not found: --run must be an experiments.run output",
+            file=sys.stderr,
+        )
+        return 2
+    rows = [json.loads(x) for x in lines if x.strip()]
+    methods = [m for m in run["methods"] if any(r["method"] == m for r in rows)]
+    if run["task"] == "gridworld" or not methods:
+        why = "is a GridWorld run" if run["task"] == "gridworld" else "has no metric rows yet"
+        print(f"error: {out} {why}", file=sys.stderr)
+        return 2
+    card = json.loads(dataset_path(run["task"], run["dataset"]).with_suffix(".json").read_text())
+    result = plot_curves(out, run["task"], run["dataset"], card, rows, methods)
+    table = [TABLE_HEADER, "|---|---|---|---|---|"]
+    for m in methods:
+        total = run["methods"][m]["config"]["total_env_steps"]
+        result[m]["total_env_steps"] = total
+        result[m]["complete"] = result[m]["env_steps"][1] >= total
+        end = result[m]["env_steps"][1]
+        note = "" if result[m]["complete"] else f" (up to {end} of {total} steps)"
+        final = result[m]["final_normalised_return"]
+        table.append(_row(run["task"], run["dataset"], card, m, final, note))
+    (out / "progress.json").write_text(json.dumps(result, indent=2) + "\n")
+    print("\n".join(table))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

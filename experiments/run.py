@@ -12,7 +12,13 @@ lists every invocation.
 
 Exit status: 0 done; 2 bad input (one sentence on stderr, nothing compiled); 3 a non-finite
 loss or parameter (the last good checkpoint is kept); 128 + signal number after SIGINT/SIGTERM
-(a checkpoint was written at the chunk boundary; rerun with ``--resume``).
+(a checkpoint was written at the chunk boundary; rerun with ``--resume``); 75 stopped by
+``--max-wall`` (likewise checkpointed; rerun with ``--resume``).
+
+``--max-wall S`` is for calls with a hard time limit (one device call): after each chunk the run
+stops, checkpointed, if the elapsed time plus that chunk's duration would pass ``S`` seconds,
+so that the chunk in flight is never the one cut off. The last chunk is always followed by the
+summary, which needs some seconds more: leave a margin below the hard limit.
 """
 
 import argparse
@@ -69,6 +75,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--checkpoint-every", type=int, default=1, help="chunks between checkpoints")
     p.add_argument("--keep", type=int, default=3, help="checkpoints kept per method")
     p.add_argument(
+        "--max-wall",
+        type=float,
+        default=None,
+        metavar="S",
+        help="stop (checkpointed, exit 75) after the chunk whose successor would end past S s",
+    )
+    p.add_argument(
         "--save-actors",
         action="store_true",
         help="after every chunk save all seeds' actors to <out>/actors/<method>/<env_steps>/ "
@@ -109,6 +122,8 @@ def build(args) -> tuple[dict, dict]:
         raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
     if args.checkpoint_every < 1 or args.keep < 1:
         raise ValueError("--checkpoint-every and --keep must be at least 1")
+    if args.max_wall is not None and args.max_wall < 0:
+        raise ValueError(f"--max-wall must be at least 0 seconds, got {args.max_wall}")
     env = envs.make(args.task, args.solver)
     trainers, record = {}, {}
     for method in methods:
@@ -256,6 +271,7 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
     }
     timings, final_states = {}, {}
     t_start = time.perf_counter()
+    out_of_time = _WallBudget(args.max_wall, t_start)
     for method, trainer in trainers.items():
         cfg = trainer.config
         ckpt = Checkpointer(out / "checkpoints" / method, keep=args.keep)
@@ -278,7 +294,9 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
             writer.write_chunk(c, host, seeds, method=method)
             if args.save_actors:  # one checkpoint per chunk, leading axis = seed
                 save_actor(out / "actors" / method, int(host["env_steps"][0]), s.sac.actor)
-            if (c + 1) % args.checkpoint_every == 0 or c + 1 == cfg.n_chunks or interrupt:
+            last = c + 1 == cfg.n_chunks
+            out_of_time.check(last)
+            if (c + 1) % args.checkpoint_every == 0 or last or interrupt or out_of_time:
                 ckpt.save(c + 1, s)
             line = {
                 "method": method,
@@ -300,7 +318,7 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
                 desc=f"{args.task}/{method} x{len(seeds)} seeds",
                 state=state,
                 start_chunk=start,
-                stop=lambda: bool(interrupt),
+                stop=lambda: bool(interrupt) or bool(out_of_time),
             )
         except NumericalFault as e:
             last = ckpt.steps()
@@ -317,11 +335,38 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
                 file=sys.stderr,
             )
             return 128 + interrupt.signum
+        if out_of_time:
+            print(
+                f"--max-wall {args.max_wall:g} s: {method} checkpointed at chunk "
+                f"{ckpt.steps()[-1]} of {cfg.n_chunks}; continue with the same command plus "
+                "--resume",
+                file=sys.stderr,
+            )
+            return 75
         timings[method] = timing
         final_states[method] = (trainer, take_seed(state, 0))
     wall = time.perf_counter() - t_start
     write_summary(args, argv, out, trainers, run, final_states, timings, wall)
     return 0
+
+
+class _WallBudget:
+    """``check(last)`` after each chunk: true (and true from then on) once the elapsed time plus
+    that chunk's duration passes ``limit`` seconds, unless it was a method's ``last`` chunk
+    (nothing is left to stop); never with ``limit`` None."""
+
+    def __init__(self, limit: float | None, t_start: float):
+        self.limit, self.t_start, self.previous, self.hit = limit, t_start, t_start, False
+
+    def check(self, last: bool) -> bool:
+        now = time.perf_counter()
+        duration, self.previous = now - self.previous, now
+        over = self.limit is not None and now - self.t_start + duration > self.limit
+        self.hit = self.hit or (over and not last)
+        return self.hit
+
+    def __bool__(self) -> bool:
+        return self.hit
 
 
 def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -> None:
@@ -331,6 +376,12 @@ def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -
         last = [
             r for r in rows if r["method"] == method and r["chunk"] == trainer.config.n_chunks - 1
         ]
+        if not last:
+            raise RuntimeError(
+                f"{out / 'metrics.jsonl'} has no rows of {method}'s last chunk "
+                f"({trainer.config.n_chunks - 1}) although its checkpoint is complete: the file "
+                "was replaced by an older copy; rerun without --resume"
+            )
         last.sort(key=lambda r: r["seed"])
         finals[method] = {
             k: np.array([r[k] for r in last])

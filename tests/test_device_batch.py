@@ -1,9 +1,17 @@
-"""experiments.device_batch: parallel jobs, logs per job, packed save paths, worst exit code."""
+"""experiments.device_batch: parallel jobs, logs per job, packed save paths (on change, at the
+end and on SIGTERM), worst exit code."""
 
+import os
+import pathlib
+import signal
+import subprocess
 import sys
 import tarfile
+import time
 
 from experiments.device_batch import main
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def test_jobs_run_in_parallel_and_save_is_packed(tmp_path, monkeypatch):
@@ -36,3 +44,44 @@ def test_jobs_run_in_parallel_and_save_is_packed(tmp_path, monkeypatch):
         assert "keep/a.txt" in tar.getnames()
         assert not any("checkpoints" in n for n in tar.getnames())
     assert not (out / "save.tmp").exists()
+
+
+def test_a_changed_file_is_packed_while_the_job_runs(tmp_path, monkeypatch):
+    """The job writes a file and waits until that file is in save.tar: only a pack made while
+    it runs can let it finish."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "keep").mkdir()
+    job = (
+        f'{sys.executable} -c "import pathlib, tarfile, time; '
+        "pathlib.Path('keep/m.jsonl').write_text('1'); t = pathlib.Path('out/save.tar'); "
+        "[time.sleep(0.2) for _ in range(300) "
+        "if not (t.exists() and 'keep/m.jsonl' in tarfile.open(t).getnames())]; "
+        'raise SystemExit(0 if t.exists() else 5)"'
+    )
+    assert main(["--cmd", job, "--save", "keep", "--every", "0", "--out", "out"]) == 0
+
+
+def test_sigterm_packs_and_stops_the_jobs(tmp_path):
+    """SIGTERM to device_batch: the job gets it (and writes on its way out), the files are
+    packed, and the exit status is 128 + 15."""
+    (tmp_path / "keep").mkdir()
+    job = (
+        f'{sys.executable} -c "import pathlib, signal, sys, time; '
+        "signal.signal(signal.SIGTERM, lambda *a: (pathlib.Path('keep/bye').write_text('x'), "
+        "sys.exit(0))); pathlib.Path('keep/hello').write_text('x'); time.sleep(60)\""
+    )
+    cli = ["--cmd", f"exec {job}", "--save", "keep", "--out", "out"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "experiments.device_batch", *cli],
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    deadline = time.time() + 30
+    while not (tmp_path / "keep" / "hello").exists():
+        assert time.time() < deadline and proc.poll() is None
+        time.sleep(0.1)
+    time.sleep(1.5)  # the signal handlers are installed once the job has started
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 128 + signal.SIGTERM
+    with tarfile.open(tmp_path / "out" / "save.tar") as tar:
+        assert {"keep/hello", "keep/bye"} <= set(tar.getnames())

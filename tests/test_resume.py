@@ -265,3 +265,16 @@ def test_set_parses_layer_sizes_and_flags():
     cfg, _ = apply_overrides(*expert_preset("ant"), ["target_entropy_per_dim=-0.25"])
     assert cfg.target_entropy_per_dim == -0.25
     assert expert_preset("ant")[0].target_entropy_per_dim == -1.0  # SAC's -A by default
+
+
+def test_max_wall_stops_checkpointed_and_resumes(uninterrupted, tmp_path, capsys):
+    """``--max-wall 0``: every chunk would end past the limit, so the run stops after its first,
+    checkpointed, with status 75; ``--resume`` then finishes it as if it had never stopped."""
+    assert main([*TINY, "--out", str(tmp_path), "--max-wall", "0"]) == 75
+    assert "--resume" in capsys.readouterr().err
+    assert Checkpointer(tmp_path / "checkpoints" / "pail").steps() == [1]
+    assert [r["chunk"] for r in _rows(tmp_path)] == [0, 0]
+    assert not (tmp_path / "summary.json").exists()
+    assert main([*TINY, "--out", str(tmp_path), "--resume"]) == 0
+    assert _rows(tmp_path) == _rows(uninterrupted)
+    assert main([*TINY, "--out", str(tmp_path), "--max-wall", "-1"]) == 2

@@ -1,0 +1,52 @@
+"""``experiments.locomotion_report --run``: the learning curve and progress of a run from its
+``metrics.jsonl`` alone, over the chunks every seed has (no compile)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from experiments.locomotion_report import main, normalisation
+
+
+def _write_run(out, rows, total=300):
+    out.mkdir(exist_ok=True)
+    config = {"total_env_steps": total}
+    run = {"task": "hopper", "dataset": "M", "seeds": 2, "methods": {"pail": {"config": config}}}
+    (out / "run_config.json").write_text(json.dumps(run))
+    (out / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+
+
+def _row(seed, chunk, ret):
+    env_steps = 100 * (chunk + 1)
+    return {
+        "chunk": chunk,
+        "seed": seed,
+        "method": "pail",
+        "env_steps": env_steps,
+        "eval/return": ret,
+    }
+
+
+def test_a_cut_off_run_is_reported_over_the_chunks_all_seeds_have(tmp_path, capsys):
+    returns = {0: [100.0, 500.0, 900.0, 1300.0], 1: [200.0, 600.0, 1000.0]}  # seed 1 lacks chunk 3
+    _write_run(
+        tmp_path, [_row(s, c, r) for s, rs in returns.items() for c, r in enumerate(rs)], 400
+    )
+    assert main(["--run", str(tmp_path)]) == 0
+    lo, hi = normalisation("hopper")
+    progress = json.loads((tmp_path / "progress.json").read_text())["pail"]
+    per_seed = [(np.mean(returns[s][:3]) - lo) / (hi - lo) for s in (0, 1)]
+    assert progress["per_seed"] == pytest.approx(per_seed, rel=1e-6)
+    assert progress["final_normalised_return"][0] == pytest.approx(np.mean(per_seed), rel=1e-6)
+    assert progress["env_steps"] == [100, 300] and progress["complete"] is False
+    assert "(up to 300 of 400 steps)" in capsys.readouterr().out
+    assert (tmp_path / "learning_curve.png").stat().st_size > 0
+
+
+def test_bad_runs_are_refused(tmp_path, capsys):
+    assert main(["--run", str(tmp_path / "none")]) == 2
+    assert "must be an experiments.run output" in capsys.readouterr().err
+    _write_run(tmp_path, [])
+    assert main(["--run", str(tmp_path)]) == 2
+    assert "no metric rows" in capsys.readouterr().err
