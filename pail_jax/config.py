@@ -198,9 +198,11 @@ def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
     discriminator and 5 SAC updates per iteration (2e4 and 5e4 in all; with 1 discriminator
     update the out rate was 6.6-8.7 %, README), discount 0.95 (100-step
     episodes, targets at most ~25 steps away), augmentation every 1e4 env steps (9 rounds inside
-    training), 140 initial + 9 x 40 = 500 queries, 64-unit actor, critic and reward networks
-    (4-d observations), a 2x128 discriminator (Table 8's size; over 10 seeds it left the
-    boundary less than 2x64 at the same arrival rate: 5.65 % out against 7.20 %, README),
+    training), 140 initial + 9 x 40 = 500 queries, 2x128 actor and critic (Table 9's MuJoCo
+    size; over 10 seeds 3.20 % out against 5.65 % with 2x64, at the same arrival rate, README),
+    a 64-unit reward network (4-d observations), a 2x128 discriminator (Table 8's size; over
+    10 seeds it left the boundary less than 2x64 at the same arrival rate: 5.65 % out against
+    7.20 %, README),
     fixed alpha 0.01, discriminator lr 3e-4, reward-model lr 1e-3, and beta = 5 on GridWorld's
     preference returns (``experiments.sweep`` over beta: lower beta arrives more often and
     leaves the boundary more often; README).
@@ -215,8 +217,8 @@ def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
         n_disc_updates=2,
         n_policy_updates=5,
         discount=0.95,
-        actor_hidden=(64, 64),
-        critic_hidden=(64, 64),
+        actor_hidden=(128, 128),
+        critic_hidden=(128, 128),
         sac_batch=256,
         disc_hidden=(128, 128),
         disc_batch=256,
