@@ -152,3 +152,25 @@ def test_mean_action_envs_act_by_the_mean(tiny_env):
     assert (gap[warm:, 2:] > 1e-3).all() and (gap[:warm] > 1e-3).all()
     with pytest.raises(ValueError, match="mean_action_envs=5 must be in"):
         make_train(tiny_config(mean_action_envs=5), tiny_env, None)
+
+
+def test_target_entropy_per_dim_reaches_the_temperature_update(
+    tiny_env, tiny_demos, tiny_hparams, monkeypatch
+):
+    """``target_entropy_per_dim`` times the action size is what ``sac_update`` gets inside
+    ``make_train``'s step (seen while tracing the chunk; nothing is compiled)."""
+    import pail_jax.train as train_module
+
+    seen = []
+    real = train_module.sac_update
+
+    def recording(*args, **kwargs):
+        seen.append((kwargs["target_entropy"], kwargs["auto_alpha"]))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(train_module, "sac_update", recording)
+    cfg = tiny_config(target_entropy_per_dim=-0.5, auto_alpha=True)
+    trainer = train_module.make_train(cfg, tiny_env, tiny_demos, tiny_hparams)
+    state = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
+    jax.eval_shape(trainer.chunk, state, jnp.int32(0))
+    assert seen and set(seen) == {(-0.5 * tiny_env.action_size, True)}
