@@ -13,7 +13,8 @@ lists every invocation.
 Exit status: 0 done; 2 bad input (one sentence on stderr, nothing compiled); 3 a non-finite
 loss or parameter (the last good checkpoint is kept); 128 + signal number after SIGINT/SIGTERM
 (a checkpoint was written at the chunk boundary; rerun with ``--resume``); 75 stopped by
-``--max-wall`` (likewise checkpointed; rerun with ``--resume``).
+``--max-wall`` (likewise checkpointed; rerun with ``--resume``); 4 the run is complete but its
+``metrics.jsonl`` lacks the last chunk's rows, so no summary can be written (rerun it).
 
 ``--max-wall S`` is for calls with a hard time limit (one device call): after each chunk the run
 stops, checkpointed, if the elapsed time plus that chunk's duration would pass ``S`` seconds,
@@ -58,6 +59,10 @@ DATASETS = {
 
 class NumericalFault(RuntimeError):
     """A loss or parameter became non-finite."""
+
+
+class MissingRows(RuntimeError):
+    """``metrics.jsonl`` lacks the last chunk of a method whose checkpoint is complete."""
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -346,24 +351,27 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
         timings[method] = timing
         final_states[method] = (trainer, take_seed(state, 0))
     wall = time.perf_counter() - t_start
-    write_summary(args, argv, out, trainers, run, final_states, timings, wall)
+    try:
+        write_summary(args, argv, out, trainers, run, final_states, timings, wall)
+    except MissingRows as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 4
     return 0
 
 
 class _WallBudget:
-    """``check(last)`` after each chunk: true (and true from then on) once the elapsed time plus
+    """``check(last)`` after each chunk; true (and true from then on) once the elapsed time plus
     that chunk's duration passes ``limit`` seconds, unless it was a method's ``last`` chunk
     (nothing is left to stop); never with ``limit`` None."""
 
     def __init__(self, limit: float | None, t_start: float):
         self.limit, self.t_start, self.previous, self.hit = limit, t_start, t_start, False
 
-    def check(self, last: bool) -> bool:
+    def check(self, last: bool) -> None:
         now = time.perf_counter()
         duration, self.previous = now - self.previous, now
         over = self.limit is not None and now - self.t_start + duration > self.limit
         self.hit = self.hit or (over and not last)
-        return self.hit
 
     def __bool__(self) -> bool:
         return self.hit
@@ -377,10 +385,10 @@ def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -
             r for r in rows if r["method"] == method and r["chunk"] == trainer.config.n_chunks - 1
         ]
         if not last:
-            raise RuntimeError(
+            raise MissingRows(
                 f"{out / 'metrics.jsonl'} has no rows of {method}'s last chunk "
-                f"({trainer.config.n_chunks - 1}) although its checkpoint is complete: the file "
-                "was replaced by an older copy; rerun without --resume"
+                f"({trainer.config.n_chunks - 1}) although its checkpoint is complete (an older "
+                "copy of the file?); no summary written: rerun without --resume"
             )
         last.sort(key=lambda r: r["seed"])
         finals[method] = {

@@ -278,3 +278,17 @@ def test_max_wall_stops_checkpointed_and_resumes(uninterrupted, tmp_path, capsys
     assert main([*TINY, "--out", str(tmp_path), "--resume"]) == 0
     assert _rows(tmp_path) == _rows(uninterrupted)
     assert main([*TINY, "--out", str(tmp_path), "--max-wall", "-1"]) == 2
+
+
+def test_complete_run_without_its_last_rows_says_so(uninterrupted, tmp_path, capsys):
+    """A finished run resumed with a ``metrics.jsonl`` that lacks the last chunk (as happened
+    when a device call carried an older copy): status 4 and one sentence, no traceback."""
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(uninterrupted, out)
+    rows = [r for r in _rows(out) if r["chunk"] < 3]
+    (out / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert main([*TINY, "--out", str(out), "--resume"]) == 4
+    err = capsys.readouterr().err
+    assert "has no rows of pail's last chunk (3)" in err and "Traceback" not in err
