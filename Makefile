@@ -21,7 +21,12 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
+# A task that ships expert snapshots instead of datasets (experiments/data/experts/<task>) has
+# its datasets rebuilt on CPU first.
 experiment: $(STAMP)
+	@if [ ! -f experiments/data/$(TASK)_$(DATASET).npz ] && [ -d experiments/data/experts/$(TASK) ]; then \
+		echo "building experiments/data/$(TASK)_*.npz from experiments/data/experts/$(TASK)"; \
+		$(PYTHON) -m experiments.make_demos --task $(TASK) || exit 1; fi
 	$(PYTHON) -m experiments.run --task $(TASK) --dataset $(DATASET) --seeds $(SEEDS) \
 		$(if $(METHOD),--methods $(METHOD)) $(if $(STEPS),--steps $(STEPS)) $(if $(RESUME),--resume) \
 		$(if $(MAX_WALL),--max-wall $(MAX_WALL))

@@ -1,5 +1,6 @@
 """Loading and checking shipped demonstration datasets (``experiments/data/<task>_<L|M|H>.npz``)."""
 
+import hashlib
 import pathlib
 
 import numpy as np
@@ -7,6 +8,9 @@ import numpy as np
 from pail_jax.buffers.trajectory import TrajectoryBatch
 
 DATA_DIR = pathlib.Path(__file__).parent / "data"
+# Tasks whose datasets are too large to ship keep a subset of their expert's actor snapshots here
+# instead (``make_demos --ship-every``); ``make demos TASK=<task>`` rebuilds the datasets on CPU.
+SHIPPED_EXPERTS = DATA_DIR / "experts"
 FIELDS = {"obs": 3, "action": 3, "oracle_reward": 2, "length": 1}
 
 
@@ -16,6 +20,40 @@ class DemoFileError(ValueError):
 
 def dataset_path(task: str, dataset: str) -> pathlib.Path:
     return DATA_DIR / f"{task}_{dataset}.npz"
+
+
+def shipped_expert_dir(task: str) -> pathlib.Path:
+    """Where the shipped expert snapshots of ``task`` live (they may not exist)."""
+    return SHIPPED_EXPERTS / task
+
+
+def missing_dataset_message(task: str, dataset: str) -> str:
+    """One sentence on how to get ``experiments/data/<task>_<dataset>.npz`` when it is absent."""
+    path = dataset_path(task, dataset)
+    if shipped_expert_dir(task).is_dir():
+        return (
+            f"{path} is not built yet: `make demos TASK={task}` rebuilds it on CPU from the "
+            f"expert snapshots shipped in {shipped_expert_dir(task)} (`make experiment` does "
+            "this by itself)"
+        )
+    return (
+        f"no {dataset} dataset for {task} ({path} does not exist): train an expert with "
+        f"`make experts TASK={task}`, then `make demos TASK={task}`"
+    )
+
+
+def arrays_sha256(arrays: dict[str, np.ndarray]) -> str:
+    """A digest of a dataset's arrays (names, dtypes, shapes and bytes, in sorted name order).
+
+    Written into each dataset's card so that a rebuilt ``.npz`` can be checked against the one
+    the card describes (the ``.npz`` file's own bytes carry zip timestamps).
+    """
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        a = np.ascontiguousarray(arrays[k])
+        h.update(f"{k}:{a.dtype.str}:{a.shape};".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
 def load_env_demos(env, path: str | pathlib.Path, n: int | None = None) -> TrajectoryBatch:

@@ -10,12 +10,13 @@ default ``experts/<task>``), bin by normalised return (Appendix D.2) and write
 import argparse
 import json
 import pathlib
+import shutil
 import sys
 
 import numpy as np
 
 import envs
-from experiments.demos import DATA_DIR
+from experiments.demos import DATA_DIR, arrays_sha256, shipped_expert_dir
 
 NORMALISATION = DATA_DIR / "normalisation.json"
 
@@ -37,11 +38,51 @@ def _gridworld(args) -> int:
     return 0
 
 
+def ship_snapshots(src: pathlib.Path, dst: pathlib.Path, every: int) -> list[int]:
+    """Copy ``src``'s ``summary.json`` and every ``every``-th actor snapshot into ``dst``.
+
+    The snapshots kept are the ``every``-th, ``2 * every``-th, ... in training order (so with
+    one snapshot per 6e4 env steps and ``every=3``, those at 1.8e5, 3.6e5, ...). ``dst`` is
+    replaced. Returns the env steps of the snapshots copied.
+    """
+    from experiments.experts import SNAPSHOTS, list_snapshots
+
+    if every < 1:
+        raise ValueError(f"--ship-every must be at least 1, got {every}")
+    snapshots = list_snapshots(src / SNAPSHOTS)
+    if not (src / "summary.json").exists() or not snapshots:
+        raise ValueError(f"no expert run in {src} (summary.json and snapshots/ are needed)")
+    kept = snapshots[every - 1 :: every]
+    if not kept:
+        raise ValueError(f"{src} holds {len(snapshots)} snapshots, fewer than --ship-every {every}")
+    if dst.exists():
+        shutil.rmtree(dst)
+    (dst / SNAPSHOTS).mkdir(parents=True)
+    shutil.copy2(src / "summary.json", dst / "summary.json")
+    for _, path in kept:
+        shutil.copytree(path, dst / SNAPSHOTS / path.name)
+    return [step for step, _ in kept]
+
+
+def default_expert_dir(task: str) -> pathlib.Path:
+    """The shipped snapshots of ``task`` where there are some, else ``experts/<task>``."""
+    shipped = shipped_expert_dir(task)
+    return shipped if shipped.is_dir() else pathlib.Path(f"experts/{task}")
+
+
 def _locomotion(args) -> int:
     from experiments.experts import SNAPSHOTS, list_snapshots
     from experiments.locomotion_demos import MIN_POOL, build_pools, rollout_snapshots
 
-    expert_dir = pathlib.Path(args.experts or f"experts/{args.task}")
+    expert_dir = pathlib.Path(args.experts) if args.experts else default_expert_dir(args.task)
+    if args.ship_every is not None:
+        try:
+            kept = ship_snapshots(expert_dir, shipped_expert_dir(args.task), args.ship_every)
+        except ValueError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        print(f"shipped {len(kept)} snapshots of {expert_dir} to {shipped_expert_dir(args.task)}")
+        expert_dir = shipped_expert_dir(args.task)
     summary_path = expert_dir / "summary.json"
     snapshots = list_snapshots(expert_dir / SNAPSHOTS)
     if not summary_path.exists() or not snapshots:
@@ -50,6 +91,7 @@ def _locomotion(args) -> int:
             file=sys.stderr,
         )
         return 2
+    shipped = expert_dir.resolve() == shipped_expert_dir(args.task).resolve()
     expert = json.loads(summary_path.read_text())
     if args.task in envs.DMC_TASKS:
         lo, hi, source = 0.0, 1000.0, "DMC (Tassa et al., 2018): 0 and 1000"
@@ -65,6 +107,10 @@ def _locomotion(args) -> int:
     )
     pools, cards = build_pools(arrays, args.task, lo, hi, seed=args.seed, pool_size=args.pool)
     command = " ".join(["python -m experiments.make_demos", *sys.argv[1:]])
+    if shipped:  # what rebuilds these files from the shipped snapshots
+        command = f"python -m experiments.make_demos --task {args.task} --seed {args.seed}"
+        command += f" --episodes {args.episodes} --pool {args.pool}"
+        command += f" --solver {args.solver}" if args.solver else ""
     DATA_DIR.mkdir(parents=True, exist_ok=True)
     for name, card in cards.items():
         card.update(
@@ -75,6 +121,10 @@ def _locomotion(args) -> int:
                 "seed": args.seed,
                 "episodes_per_snapshot": args.episodes,
                 "normalisation": [lo, hi],
+                "expert_dir": (
+                    f"experiments/data/experts/{args.task}" if shipped else str(expert_dir)
+                ),
+                "npz_shipped": not shipped,
                 "expert": {
                     k: expert.get(k)
                     for k in (
@@ -90,6 +140,7 @@ def _locomotion(args) -> int:
         )
         stem = DATA_DIR / f"{args.task}_{name}"
         if name in pools:
+            card["arrays_sha256"] = arrays_sha256(pools[name])
             np.savez_compressed(stem.with_suffix(".npz"), **pools[name])
         stem.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
         print(json.dumps(card))
@@ -115,6 +166,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=16, help="episodes per snapshot")
     parser.add_argument("--pool", type=int, default=30, help="trajectories kept per dataset")
     parser.add_argument("--solver", default=None, help="MJX solver caps ITER:LS, or 'model'")
+    parser.add_argument(
+        "--ship-every",
+        type=int,
+        default=None,
+        help="copy every K-th snapshot of --experts into experiments/data/experts/<task> and build "
+        "from there (for tasks whose datasets are too large to ship; their .npz stay unshipped)",
+    )
     args = parser.parse_args(argv)
     if args.task == "gridworld":
         return _gridworld(args)

@@ -35,7 +35,12 @@ import jax
 import numpy as np
 
 import envs
-from experiments.demos import DemoFileError, dataset_path, load_env_demos
+from experiments.demos import (
+    DemoFileError,
+    dataset_path,
+    load_env_demos,
+    missing_dataset_message,
+)
 from experiments.experts import save_actor
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import METHODS, apply_overrides, gridworld_preset, locomotion_preset
@@ -138,6 +143,8 @@ def build(args) -> tuple[dict, dict]:
         cfg, hp = apply_overrides(cfg, hp, args.set)
         demos = None
         if method != "sac":
+            if args.demos is None and not dataset_path(args.task, args.dataset).exists():
+                raise DemoFileError(missing_dataset_message(args.task, args.dataset))
             demos = load_env_demos(
                 env, args.demos or dataset_path(args.task, args.dataset), cfg.n_demos
             )

@@ -1,6 +1,7 @@
 """The shipped GridWorld dataset 'M' and the loader's checks."""
 
 import json
+import pathlib
 
 import numpy as np
 import pytest
@@ -60,3 +61,47 @@ def test_loader_rejects_bad_files(tmp_path):
         _load(path, n=5)
     with pytest.raises(DemoFileError, match="does not exist"):
         _load(tmp_path / "absent.npz")
+
+
+def test_ship_snapshots_keeps_every_kth_and_the_default_source_follows(tmp_path, monkeypatch):
+    """``make_demos --ship-every``: the snapshot subset, the summary, the default source dir."""
+    from experiments import demos, make_demos
+
+    src = tmp_path / "experts" / "humanoid"
+    for step in range(60_000, 660_000, 60_000):  # 10 fake snapshots
+        (src / "snapshots" / f"{step:09d}").mkdir(parents=True)
+        (src / "snapshots" / f"{step:09d}" / "params").write_text(str(step))
+    (src / "summary.json").write_text('{"best_eval_return": 1.0}')
+    monkeypatch.setattr(demos, "SHIPPED_EXPERTS", tmp_path / "data" / "experts")
+    monkeypatch.chdir(tmp_path)
+    assert make_demos.default_expert_dir("humanoid") == pathlib.Path("experts/humanoid")
+    kept = make_demos.ship_snapshots(src, demos.shipped_expert_dir("humanoid"), 3)
+    assert kept == [180_000, 360_000, 540_000]
+    dst = tmp_path / "data" / "experts" / "humanoid"
+    assert sorted(p.name for p in (dst / "snapshots").iterdir()) == [f"{s:09d}" for s in kept]
+    assert (dst / "snapshots" / "000360000" / "params").read_text() == "360000"
+    assert json.loads((dst / "summary.json").read_text()) == {"best_eval_return": 1.0}
+    # Once shipped, the shipped subset is what `make demos` rebuilds from.
+    assert make_demos.default_expert_dir("humanoid") == dst
+    # Shipping again replaces the subset; bad K are refused with one sentence.
+    assert make_demos.ship_snapshots(src, dst, 5) == [300_000, 600_000]
+    assert len(list((dst / "snapshots").iterdir())) == 2
+    for every, words in ((0, "at least 1"), (11, "fewer than")):
+        with pytest.raises(ValueError, match=words):
+            make_demos.ship_snapshots(src, dst, every)
+    # The missing-dataset message names the rebuild, or the expert run where nothing is shipped.
+    monkeypatch.setattr(demos, "DATA_DIR", tmp_path / "data")
+    assert "make demos TASK=humanoid" in demos.missing_dataset_message("humanoid", "M")
+    assert "make experts TASK=ant" in demos.missing_dataset_message("ant", "M")
+
+
+def test_arrays_sha256_sees_values_dtypes_and_names():
+    from experiments.demos import arrays_sha256
+
+    a = {"obs": np.arange(6, dtype=np.float32).reshape(2, 3), "length": np.array([1, 2])}
+    base = arrays_sha256(a)
+    assert base == arrays_sha256({k: v.copy() for k, v in reversed(a.items())})
+    assert base != arrays_sha256({**a, "obs": a["obs"] + 1e-3})
+    assert base != arrays_sha256({**a, "obs": a["obs"].astype(np.float64)})
+    assert base != arrays_sha256({**a, "obs": a["obs"].reshape(3, 2)})
+    assert base != arrays_sha256({"observation": a["obs"], "length": a["length"]})
