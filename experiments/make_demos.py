@@ -2,9 +2,12 @@
 
 GridWorld: ``experiments/data/gridworld_M.npz`` from its own SAC snapshots (about a minute on
 CPU). MuJoCo/DMC tasks: roll out the snapshots of ``experiments.experts`` (``--experts``,
-default ``experts/<task>``), bin by normalised return (Appendix D.2) and write
-``experiments/data/<task>_<L|M|H>.npz`` with a card ``.json`` each, plus the task's row of
-``experiments/data/normalisation.json`` (our Table 5).
+default: the task's shipped snapshots in ``experiments/data/experts/<task>`` where there are
+some, else ``experts/<task>``), bin by normalised return (Appendix D.2) and write
+``experiments/data/<task>_<L|M|H>.npz`` with a card ``.json`` each (with ``arrays_sha256``), plus
+the task's row of ``experiments/data/normalisation.json`` (our Table 5). ``--ship-every K``
+first copies every K-th snapshot of ``--experts`` into the shipped directory, for tasks whose
+datasets are too large to ship (humanoid); their ``.npz`` are git-ignored and rebuilt from it.
 """
 
 import argparse
