@@ -143,11 +143,10 @@ def build(args) -> tuple[dict, dict]:
         cfg, hp = apply_overrides(cfg, hp, args.set)
         demos = None
         if method != "sac":
-            if args.demos is None and not dataset_path(args.task, args.dataset).exists():
+            path = args.demos or dataset_path(args.task, args.dataset)
+            if args.demos is None and not path.exists():
                 raise DemoFileError(missing_dataset_message(args.task, args.dataset))
-            demos = load_env_demos(
-                env, args.demos or dataset_path(args.task, args.dataset), cfg.n_demos
-            )
+            demos = load_env_demos(env, path, cfg.n_demos)
         trainer = make_train(cfg, env, demos, hp)
         trainers[method] = trainer
         record[method] = {

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from envs.mujoco import BraxTask, Solver
+import envs
 from experiments.demos import dataset_path, load_env_demos
 from pail_jax.losses import bc_loss
 from pail_jax.metrics import hardware
@@ -61,7 +61,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="bench/solver_check.jsonl")
     args = p.parse_args(argv)
     t0 = time.time()
-    ref_env = BraxTask(args.task, solver=Solver())
+    ref_env = envs.make(args.task, "model")
     if args.snapshot:
         from experiments.experts import load_actor
         from pail_jax.config import expert_preset
@@ -81,8 +81,7 @@ def main(argv=None) -> int:
     policy = lambda obs, k: policy_action(actor, params, obs, k, stochastic=False)
     rows = []
     for spec in args.solvers.split(","):
-        solver = Solver() if spec == "default" else Solver(*map(int, spec.split(":")))
-        env = BraxTask(args.task, solver=solver)
+        env = envs.make(args.task, "model" if spec == "default" else spec)
         trajs, _ = jax.jit(lambda k, env=env: rollout(env, policy, k, args.episodes))(
             jax.random.PRNGKey(7)
         )
