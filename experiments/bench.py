@@ -42,7 +42,7 @@ import envs
 from experiments.demos import dataset_path, load_env_demos
 from experiments.run import PRESETS
 from pail_jax.config import TrainConfig
-from pail_jax.metrics import hardware
+from pail_jax.metrics import command_line, hardware
 from pail_jax.runner import compile_fns, seed_keys
 from pail_jax.train import make_train
 
@@ -260,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
         "dataset": args.dataset,
         "hardware": hardware(),
         "date": datetime.date.today().isoformat(),
-        "command": "python -m experiments.bench " + " ".join(argv or sys.argv[1:]),
+        "command": command_line("experiments.bench", argv),
         "n_envs": preset.n_envs,
         "iterations_per_chunk": iterations,
         "updates_per_iteration": {"disc": preset.n_disc_updates, "sac": preset.n_policy_updates},

@@ -25,7 +25,7 @@ import orbax.checkpoint as ocp
 
 import envs
 from pail_jax.config import apply_overrides, expert_preset
-from pail_jax.metrics import JsonlWriter, hardware
+from pail_jax.metrics import JsonlWriter, command_line, hardware
 from pail_jax.runner import Interrupt, run_seeds
 from pail_jax.train import make_train
 
@@ -141,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     best_step, best = max(evals, key=lambda x: x[1])
     summary = {
         "task": args.task,
-        "command": "python -m experiments.experts " + " ".join(argv or sys.argv[1:]),
+        "command": command_line("experiments.experts", argv),
         "date": time.strftime("%Y-%m-%d"),
         "hardware": hardware(),
         "seed": args.seed,

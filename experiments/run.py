@@ -44,7 +44,7 @@ from experiments.demos import (
 from experiments.experts import save_actor
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import METHODS, apply_overrides, gridworld_preset, locomotion_preset
-from pail_jax.metrics import JsonlWriter, hardware
+from pail_jax.metrics import JsonlWriter, command_line, hardware
 from pail_jax.runner import Interrupt, compile_fns, run_seeds, seed_keys, take_seed
 from pail_jax.train import make_train
 
@@ -200,10 +200,6 @@ def _read_rows(path: pathlib.Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
-def _command(argv: list[str] | None) -> str:
-    return "python -m experiments.run " + " ".join(argv if argv is not None else sys.argv[1:])
-
-
 def _invocations(rows: list[dict]) -> list[dict]:
     """``timing.jsonl`` rows grouped by invocation: its command, hardware, date, the chunks it
     ran per method and its wall seconds at its last chunk."""
@@ -276,7 +272,7 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
     timing_log = JsonlWriter(timing_path, append=True)
     stamp = {
         "invocation": invocation,
-        "command": _command(argv),
+        "command": command_line("experiments.run", argv),
         "hardware": hardware(),
         "date": datetime.date.today().isoformat(),
     }
@@ -407,7 +403,7 @@ def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -
         "task": args.task,
         "dataset": args.dataset,
         "seeds": list(range(args.seeds)),
-        "command": _command(argv),
+        "command": command_line("experiments.run", argv),
         "hardware": hardware(),
         "date": datetime.date.today().isoformat(),
         "wall_s": wall,

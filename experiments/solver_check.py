@@ -22,7 +22,7 @@ import optax
 import envs
 from experiments.demos import dataset_path, load_env_demos
 from pail_jax.losses import bc_loss
-from pail_jax.metrics import hardware
+from pail_jax.metrics import command_line, hardware
 from pail_jax.networks import make_actor, policy_action
 from pail_jax.rollout import rollout
 
@@ -105,7 +105,7 @@ def main(argv=None) -> int:
         "hardware": hardware(),
         "date": time.strftime("%Y-%m-%d"),
         "wall_s": time.time() - t0,
-        "command": "python -m experiments.solver_check " + " ".join(argv or []),
+        "command": command_line("experiments.solver_check", argv),
     }
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

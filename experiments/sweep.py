@@ -18,8 +18,9 @@ import numpy as np
 
 import envs
 from experiments.demos import dataset_path, load_env_demos
-from experiments.run import PRESETS, hardware
+from experiments.run import PRESETS
 from pail_jax.config import apply_overrides
+from pail_jax.metrics import command_line, hardware
 from pail_jax.runner import seed_keys
 from pail_jax.train import make_train
 
@@ -59,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     out = pathlib.Path("results/sweeps") / f"{args.task}-{args.method}-{args.field}.jsonl"
     out.parent.mkdir(parents=True, exist_ok=True)
     meta = {
-        "command": "python -m experiments.sweep " + " ".join(argv or sys.argv[1:]),
+        "command": command_line("experiments.sweep", argv),
         "hardware": hardware(),
         "date": datetime.date.today().isoformat(),
     }

@@ -3,6 +3,7 @@
 import json
 import os
 import pathlib
+import sys
 from typing import Any
 
 import numpy as np
@@ -14,6 +15,11 @@ def hardware() -> str:
 
     dev = jax.devices()[0]
     return f"{dev.platform}:{dev.device_kind}, {os.cpu_count()} cpus, jax {jax.__version__}"
+
+
+def command_line(module: str, argv: list[str] | None) -> str:
+    """``python -m <module> <args>`` as run: ``argv`` where a caller passed one, else the CLI's."""
+    return " ".join(["python -m " + module, *(argv if argv is not None else sys.argv[1:])])
 
 
 class JsonlWriter:
