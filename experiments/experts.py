@@ -7,14 +7,22 @@ Writes ``experts/<task>/`` (or ``--out``):
   - ``summary.json``: best eval return, min/max training-episode return (the normalisation of
     Appendix D.3), schedule, timing, hardware, the command and why it stopped early, if it did.
 
-SIGINT/SIGTERM (and ``--max-wall``) stop it after the chunk in flight; the summary is still
-written (exit status 128 + signal number after a signal).
+  - ``checkpoints/``: the whole train state (networks, optimizers, replay buffer, env state,
+    keys) every ``--checkpoint-every`` chunks and whenever the run stops early, the newest only;
+  - ``expert_config.json``: the configuration, which ``--resume`` must match.
+
+SIGINT/SIGTERM (and ``--max-wall``) stop it after the chunk in flight, checkpointed; the summary
+is still written (exit status 128 + signal number after a signal). ``--resume`` with the same
+arguments continues from the checkpoint: rows of later chunks are dropped from the two JSONL
+files and the chunks are run again, so a run cut off mid-chunk (a device machine taken back)
+loses that chunk only. A run that is not resumed starts afresh in ``--out``.
 """
 
 import argparse
 import dataclasses
 import json
 import pathlib
+import shutil
 import signal
 import sys
 import time
@@ -24,12 +32,15 @@ import numpy as np
 import orbax.checkpoint as ocp
 
 import envs
+from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import apply_overrides, expert_preset
-from pail_jax.metrics import JsonlWriter, command_line, hardware
-from pail_jax.runner import Interrupt, run_seeds
+from pail_jax.metrics import JsonlWriter, command_line, config_diff, hardware, read_jsonl
+from pail_jax.runner import Interrupt, compile_fns, run_seeds, seed_keys
 from pail_jax.train import make_train
 
 SNAPSHOTS = "snapshots"
+CHECKPOINTS = "checkpoints"
+CONFIG = "expert_config.json"
 
 
 def save_actor(directory: pathlib.Path, env_steps: int, actor_params) -> None:
@@ -74,8 +85,22 @@ def main(argv: list[str] | None = None) -> int:
         help="override a config or hyperparameter field of the expert preset, "
         "e.g. --set target_entropy_per_dim=-0.5 (as in experiments.run)",
     )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out from its checkpoint (same arguments otherwise)",
+    )
+    p.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=1,
+        help="chunks between whole-state checkpoints (one is also written on an early stop)",
+    )
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
+    if args.checkpoint_every < 1:
+        print("error: --checkpoint-every must be at least 1", file=sys.stderr)
+        return 2
     if args.task not in envs.names() or args.task == "gridworld":
         print(f"error: no expert for task {args.task!r}", file=sys.stderr)
         return 2
@@ -93,18 +118,66 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     out = pathlib.Path(args.out or f"experts/{args.task}")
-    out.mkdir(parents=True, exist_ok=True)
     try:
         env = envs.make(args.task, args.solver)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     trainer = make_train(cfg, env, None, hp)
-    metrics = JsonlWriter(out / "metrics.jsonl")
-    episodes_path = out / "episodes.jsonl"
-    episodes_path.write_text("")
-    returns: list[float] = []
-    evals: list[tuple[int, float]] = []
+    record = json.loads(
+        json.dumps(
+            {
+                "task": args.task,
+                "seed": args.seed,
+                "config": dataclasses.asdict(cfg),
+                "hparams": {
+                    k: float(v) for k, v in dataclasses.asdict(hp).items() if k != "teacher"
+                },
+                "solver": dataclasses.asdict(env.solver) if hasattr(env, "solver") else None,
+            }
+        )
+    )
+    metrics_path, episodes_path = out / "metrics.jsonl", out / "episodes.jsonl"
+    state, start, previous = None, 0, []
+    if args.resume:
+        if not (out / CONFIG).exists():
+            print(f"error: --resume: no expert run in {out} (no {CONFIG})", file=sys.stderr)
+            return 2
+        diff = config_diff(json.loads((out / CONFIG).read_text()), record)
+        if diff:
+            print(
+                f"error: --resume: {out} was started with another configuration: "
+                + "; ".join(diff),
+                file=sys.stderr,
+            )
+            return 2
+        init, _ = compile_fns(trainer)
+        like = jax.eval_shape(init, seed_keys([args.seed]), trainer.default_hparams)
+        ckpt = Checkpointer(out / CHECKPOINTS, keep=1)
+        restored = ckpt.restore_latest(like)
+        if restored is None:
+            print(f"error: --resume: no checkpoint in {out / CHECKPOINTS}", file=sys.stderr)
+            return 2
+        start, state = restored
+        done_steps = start * cfg.iterations_per_chunk * cfg.n_envs
+        kept = [r for r in read_jsonl(metrics_path) if r["chunk"] < start]
+        metrics_path.write_text("".join(json.dumps(r) + "\n" for r in kept))
+        eps = [r for r in read_jsonl(episodes_path) if r["env_steps"] <= done_steps]
+        episodes_path.write_text("".join(json.dumps(r) + "\n" for r in eps))
+        if (out / "summary.json").exists():
+            previous = json.loads((out / "summary.json").read_text()).get("invocations", [])
+    else:
+        for stale in (CHECKPOINTS, SNAPSHOTS):  # an older run's files would mix with this one's
+            shutil.rmtree(out / stale, ignore_errors=True)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / CONFIG).write_text(json.dumps(record, indent=2) + "\n")
+        metrics_path.write_text("")
+        episodes_path.write_text("")
+        ckpt = Checkpointer(out / CHECKPOINTS, keep=1)
+    metrics = JsonlWriter(metrics_path, append=True)
+    returns = [r["return"] for r in read_jsonl(episodes_path)]
+    evals = [(r["env_steps"], r["eval/return"]) for r in read_jsonl(metrics_path)]
+    stopping = {"now": False}
 
     def on_chunk(c, state, host):
         ret, done = host.pop("episodes/return")[0], host.pop("episodes/done")[0]  # [ipc, n]
@@ -119,6 +192,10 @@ def main(argv: list[str] | None = None) -> int:
         evals.append((steps, float(host["eval/return"][0])))
         actor = jax.tree_util.tree_map(lambda x: x[0], state.sac.actor)
         save_actor(out / SNAPSHOTS, steps, actor)
+        stopping["now"] = over() or bool(interrupt)
+        last = c + 1 == cfg.n_chunks
+        if not last and ((c + 1) % args.checkpoint_every == 0 or stopping["now"]):
+            ckpt.save(c + 1, state)
         if args.no_progress:  # one line per chunk, so a log cut short still shows the curve
             print(json.dumps({"env_steps": steps, "eval_return": evals[-1][1]}), flush=True)
 
@@ -132,22 +209,32 @@ def main(argv: list[str] | None = None) -> int:
             on_chunk=on_chunk,
             progress=not args.no_progress,
             desc=f"expert {args.task}",
-            stop=lambda: over() or bool(interrupt),
+            state=state,
+            start_chunk=start,
+            stop=lambda: stopping["now"],
         )
+    ckpt.close()
     if interrupt:
         stopped_by = signal.Signals(interrupt.signum).name
     else:
         stopped_by = "max_wall" if evals[-1][0] < cfg.total_env_steps else None
     best_step, best = max(evals, key=lambda x: x[1])
-    summary = {
-        "task": args.task,
+    invocation = {
         "command": command_line("experiments.experts", argv),
         "date": time.strftime("%Y-%m-%d"),
         "hardware": hardware(),
+        "chunks": [start, len(evals)],
+        "wall_s": time.time() - t0,
+    }
+    summary = {
+        "task": args.task,
+        "command": invocation["command"],
+        "date": invocation["date"],
+        "hardware": invocation["hardware"],
         "seed": args.seed,
-        "config": dataclasses.asdict(cfg),
-        "hparams": {k: float(v) for k, v in dataclasses.asdict(hp).items() if k != "teacher"},
-        "solver": dataclasses.asdict(env.solver) if hasattr(env, "solver") else None,
+        "config": record["config"],
+        "hparams": record["hparams"],
+        "solver": record["solver"],
         "best_eval_return": best,
         "best_eval_env_steps": best_step,
         "final_eval_return": evals[-1][1],
@@ -157,7 +244,9 @@ def main(argv: list[str] | None = None) -> int:
         "env_steps_done": evals[-1][0],
         "completed": evals[-1][0] >= cfg.total_env_steps,
         "stopped_by": stopped_by,
-        "timing": {**timing, "wall_s": time.time() - t0},
+        "timing": {**timing, "wall_s": invocation["wall_s"]},
+        # Every invocation that wrote a summary (a resumed run's earlier calls included).
+        "invocations": [*previous, invocation],
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps({k: v for k, v in summary.items() if k not in ("config", "hparams")}))

@@ -44,7 +44,7 @@ from experiments.demos import (
 from experiments.experts import save_actor
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import METHODS, apply_overrides, gridworld_preset, locomotion_preset
-from pail_jax.metrics import JsonlWriter, command_line, hardware
+from pail_jax.metrics import JsonlWriter, command_line, config_diff, hardware, read_jsonl
 from pail_jax.runner import Interrupt, compile_fns, run_seeds, seed_keys, take_seed
 from pail_jax.train import make_train
 
@@ -185,21 +185,6 @@ def run_env(run: dict):
     )
 
 
-def _diff(stored, given, prefix="") -> list[str]:
-    if isinstance(stored, dict) and isinstance(given, dict):
-        out = []
-        for k in sorted(set(stored) | set(given)):
-            out += _diff(stored.get(k), given.get(k), f"{prefix}{k}.")
-        return out
-    return [] if stored == given else [f"{prefix[:-1]} (stored {stored}, given {given})"]
-
-
-def _read_rows(path: pathlib.Path) -> list[dict]:
-    if not path.exists():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-
-
 def _invocations(rows: list[dict]) -> list[dict]:
     """``timing.jsonl`` rows grouped by invocation: its command, hardware, date, the chunks it
     ran per method and its wall seconds at its last chunk."""
@@ -244,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"error: --resume: no run to resume in {out} (no run_config.json)", file=sys.stderr
             )
             return 2
-        diff = _diff(json.loads(run_path.read_text()), run)
+        diff = config_diff(json.loads(run_path.read_text()), run)
         if diff:
             print(
                 f"error: --resume: {out} was started with another configuration: "
@@ -268,7 +253,7 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
     seeds = list(range(args.seeds))
     writer = JsonlWriter(metrics_path, append=True)
     timing_path = out / "timing.jsonl"
-    invocation = 1 + max((r["invocation"] for r in _read_rows(timing_path)), default=0)
+    invocation = 1 + max((r["invocation"] for r in read_jsonl(timing_path)), default=0)
     timing_log = JsonlWriter(timing_path, append=True)
     stamp = {
         "invocation": invocation,
@@ -291,7 +276,7 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
                 start, state = restored
             rows = [
                 r
-                for r in _read_rows(metrics_path)
+                for r in read_jsonl(metrics_path)
                 if r.get("method") != method or r["chunk"] < start
             ]
             metrics_path.write_text("".join(json.dumps(r) + "\n" for r in rows))
@@ -380,7 +365,7 @@ class _WallBudget:
 
 
 def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -> None:
-    rows = _read_rows(out / "metrics.jsonl")
+    rows = read_jsonl(out / "metrics.jsonl")
     finals = {}
     for method, trainer in trainers.items():
         last = [
@@ -408,7 +393,7 @@ def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -
         "date": datetime.date.today().isoformat(),
         "wall_s": wall,
         "timing": timings,
-        "invocations": _invocations(_read_rows(out / "timing.jsonl")),
+        "invocations": _invocations(read_jsonl(out / "timing.jsonl")),
         "final": {m: {k: v.tolist() for k, v in f.items()} for m, f in finals.items()},
         "run": run,
     }

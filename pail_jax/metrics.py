@@ -22,6 +22,24 @@ def command_line(module: str, argv: list[str] | None) -> str:
     return " ".join(["python -m " + module, *(argv if argv is not None else sys.argv[1:])])
 
 
+def config_diff(stored: Any, given: Any, prefix: str = "") -> list[str]:
+    """Every leaf where two JSON-like configs differ, as ``"a.b (stored x, given y)"``."""
+    if isinstance(stored, dict) and isinstance(given, dict):
+        out = []
+        for k in sorted(set(stored) | set(given)):
+            out += config_diff(stored.get(k), given.get(k), f"{prefix}{k}.")
+        return out
+    return [] if stored == given else [f"{prefix[:-1]} (stored {stored}, given {given})"]
+
+
+def read_jsonl(path: str | pathlib.Path) -> list[dict]:
+    """The rows of a JSONL file (none if it does not exist; blank lines skipped)."""
+    path = pathlib.Path(path)
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
 class JsonlWriter:
     """Appends ``{"chunk": c, "seed": s, "method": m, name: value, ...}`` lines to a file."""
 

@@ -292,3 +292,49 @@ def test_complete_run_without_its_last_rows_says_so(uninterrupted, tmp_path, cap
     assert main([*TINY, "--out", str(out), "--resume"]) == 4
     err = capsys.readouterr().err
     assert "has no rows of pail's last chunk (3)" in err and "Traceback" not in err
+
+
+EXPERT = [
+    "--task", "hopper", "--steps", "96", "--chunk", "4", "--set", "n_envs=8",
+    "--set", "warmup_env_steps=32", "--set", "n_policy_updates=1", "--set", "actor_hidden=16,16",
+    "--set", "critic_hidden=16,16", "--set", "sac_batch=16", "--set", "disc_batch=16",
+    "--set", "replay_capacity=256",
+    "--set", "n_eval_envs=2", "--no-progress",
+]  # fmt: skip
+
+
+def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypatch):
+    """An expert run stopped after its first of 3 chunks (``--max-wall 0``) and continued with
+    ``--resume`` writes the same metrics, episodes and snapshots as one run straight through
+    (CPU, bitwise), compiling its chunk once (a restored MJX state has uncommitted stand-ins
+    for zero-size arrays, which made the resumed first chunk compile a second program);
+    ``--resume`` refuses a changed configuration or a folder without a run."""
+    from pail_jax import runner
+
+    full, cut = tmp_path / "full", tmp_path / "cut"
+    assert experts.main([*EXPERT, "--out", str(full)]) == 0
+    assert experts.main([*EXPERT, "--out", str(cut), "--max-wall", "0"]) == 0
+    first = json.loads((cut / "summary.json").read_text())
+    assert first["stopped_by"] == "max_wall" and first["env_steps_done"] == 32
+    assert Checkpointer(cut / experts.CHECKPOINTS).steps() == [1]
+    compiled = []
+    original = runner.compile_fns
+    monkeypatch.setattr(
+        runner, "compile_fns", lambda *a: compiled.append(original(*a)) or compiled[-1]
+    )
+    assert experts.main([*EXPERT, "--out", str(cut), "--resume"]) == 0
+    assert compiled[-1][1]._cache_size() == 1
+    summary = json.loads((cut / "summary.json").read_text())
+    assert summary["completed"] and summary["stopped_by"] is None
+    assert [i["chunks"] for i in summary["invocations"]] == [[0, 1], [1, 3]]
+    for name in ("metrics.jsonl", "episodes.jsonl"):
+        assert (cut / name).read_text() == (full / name).read_text(), name
+    like = experts.load_actor(full / experts.SNAPSHOTS / "000000096", None)
+    again = experts.load_actor(cut / experts.SNAPSHOTS / "000000096", None)
+    assert jax.tree_util.tree_all(jax.tree_util.tree_map(np.array_equal, like, again))
+    capsys.readouterr()
+    changed = [*EXPERT, "--set", "sac_batch=32", "--out", str(cut), "--resume"]
+    assert experts.main(changed) == 2
+    assert "config.sac_batch (stored 16, given 32)" in capsys.readouterr().err
+    assert experts.main([*EXPERT, "--out", str(tmp_path / "none"), "--resume"]) == 2
+    assert "no expert run" in capsys.readouterr().err
