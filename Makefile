@@ -32,7 +32,8 @@ experiment: $(STAMP)
 		$(if $(MAX_WALL),--max-wall $(MAX_WALL))
 
 experts: $(STAMP)
-	$(PYTHON) -m experiments.experts --task $(TASK) $(if $(STEPS),--steps $(STEPS))
+	$(PYTHON) -m experiments.experts --task $(TASK) $(if $(STEPS),--steps $(STEPS)) \
+		$(if $(RESUME),--resume) $(if $(MAX_WALL),--max-wall $(MAX_WALL))
 
 demos: $(STAMP)
 	$(PYTHON) -m experiments.make_demos --task $(TASK)
