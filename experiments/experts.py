@@ -170,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
         for stale in (CHECKPOINTS, SNAPSHOTS):  # an older run's files would mix with this one's
             shutil.rmtree(out / stale, ignore_errors=True)
         out.mkdir(parents=True, exist_ok=True)
+        (out / "summary.json").unlink(missing_ok=True)
         (out / CONFIG).write_text(json.dumps(record, indent=2) + "\n")
         metrics_path.write_text("")
         episodes_path.write_text("")
