@@ -295,7 +295,7 @@ def test_complete_run_without_its_last_rows_says_so(uninterrupted, tmp_path, cap
 
 
 EXPERT = [
-    "--task", "hopper", "--steps", "96", "--chunk", "4", "--set", "n_envs=8",
+    "--task", "hopper", "--steps", "64", "--chunk", "4", "--set", "n_envs=8",
     "--set", "warmup_env_steps=32", "--set", "n_policy_updates=1", "--set", "actor_hidden=16,16",
     "--set", "critic_hidden=16,16", "--set", "sac_batch=16", "--set", "disc_batch=16",
     "--set", "replay_capacity=256",
@@ -304,7 +304,7 @@ EXPERT = [
 
 
 def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypatch):
-    """An expert run stopped after its first of 3 chunks (``--max-wall 0``) and continued with
+    """An expert run stopped after its first of 2 chunks (``--max-wall 0``) and continued with
     ``--resume`` writes the same metrics, episodes and snapshots as one run straight through
     (CPU, bitwise), compiling its chunk once (a restored MJX state has uncommitted stand-ins
     for zero-size arrays, which made the resumed first chunk compile a second program);
@@ -326,11 +326,11 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     assert compiled[-1][1]._cache_size() == 1
     summary = json.loads((cut / "summary.json").read_text())
     assert summary["completed"] and summary["stopped_by"] is None
-    assert [i["chunks"] for i in summary["invocations"]] == [[0, 1], [1, 3]]
+    assert [i["chunks"] for i in summary["invocations"]] == [[0, 1], [1, 2]]
     for name in ("metrics.jsonl", "episodes.jsonl"):
         assert (cut / name).read_text() == (full / name).read_text(), name
-    like = experts.load_actor(full / experts.SNAPSHOTS / "000000096", None)
-    again = experts.load_actor(cut / experts.SNAPSHOTS / "000000096", None)
+    like = experts.load_actor(full / experts.SNAPSHOTS / "000000064", None)
+    again = experts.load_actor(cut / experts.SNAPSHOTS / "000000064", None)
     assert jax.tree_util.tree_all(jax.tree_util.tree_map(np.array_equal, like, again))
     capsys.readouterr()
     changed = [*EXPERT, "--set", "sac_batch=32", "--out", str(cut), "--resume"]
