@@ -5,8 +5,7 @@ Writes ``experts/<task>/`` (or ``--out``):
   - ``episodes.jsonl``: the oracle return and length of every finished training episode;
   - ``metrics.jsonl``: chunk metrics (deterministic eval return, SAC losses, temperature);
   - ``summary.json``: best eval return, min/max training-episode return (the normalisation of
-    Appendix D.3), schedule, timing, hardware, the command and why it stopped early, if it did.
-
+    Appendix D.3), schedule, timing, hardware, the command and why it stopped early, if it did;
   - ``checkpoints/``: the whole train state (networks, optimizers, replay buffer, env state,
     keys) every ``--checkpoint-every`` chunks and whenever the run stops early, the newest only;
   - ``expert_config.json``: the configuration, which ``--resume`` must match.
