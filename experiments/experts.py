@@ -117,6 +117,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     out = pathlib.Path(args.out or f"experts/{args.task}")
+    if args.resume and not (out / CONFIG).exists():
+        print(f"error: --resume: no expert run in {out} (no {CONFIG})", file=sys.stderr)
+        return 2
     try:
         env = envs.make(args.task, args.solver)
     except ValueError as e:
@@ -139,9 +142,6 @@ def main(argv: list[str] | None = None) -> int:
     metrics_path, episodes_path = out / "metrics.jsonl", out / "episodes.jsonl"
     state, start, previous = None, 0, []
     if args.resume:
-        if not (out / CONFIG).exists():
-            print(f"error: --resume: no expert run in {out} (no {CONFIG})", file=sys.stderr)
-            return 2
         diff = config_diff(json.loads((out / CONFIG).read_text()), record)
         if diff:
             print(
