@@ -33,8 +33,8 @@ import orbax.checkpoint as ocp
 import envs
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import apply_overrides, expert_preset
-from pail_jax.metrics import JsonlWriter, command_line, config_diff, hardware, read_jsonl
-from pail_jax.runner import Interrupt, compile_fns, run_seeds, seed_keys
+from pail_jax.metrics import JsonlWriter, command_line, hardware, read_jsonl, resume_conflict
+from pail_jax.runner import Interrupt, restore_latest, run_seeds
 from pail_jax.train import make_train
 
 SNAPSHOTS = "snapshots"
@@ -142,18 +142,12 @@ def main(argv: list[str] | None = None) -> int:
     metrics_path, episodes_path = out / "metrics.jsonl", out / "episodes.jsonl"
     state, start, previous = None, 0, []
     if args.resume:
-        diff = config_diff(json.loads((out / CONFIG).read_text()), record)
-        if diff:
-            print(
-                f"error: --resume: {out} was started with another configuration: "
-                + "; ".join(diff),
-                file=sys.stderr,
-            )
+        conflict = resume_conflict(out, json.loads((out / CONFIG).read_text()), record)
+        if conflict:
+            print(f"error: {conflict}", file=sys.stderr)
             return 2
-        init, _ = compile_fns(trainer)
-        like = jax.eval_shape(init, seed_keys([args.seed]), trainer.default_hparams)
         ckpt = Checkpointer(out / CHECKPOINTS, keep=1)
-        restored = ckpt.restore_latest(like)
+        restored = restore_latest(trainer, [args.seed], ckpt)
         if restored is None:
             print(f"error: --resume: no checkpoint in {out / CHECKPOINTS}", file=sys.stderr)
             return 2

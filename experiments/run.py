@@ -44,8 +44,8 @@ from experiments.demos import (
 from experiments.experts import save_actor
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import METHODS, apply_overrides, gridworld_preset, locomotion_preset
-from pail_jax.metrics import JsonlWriter, command_line, config_diff, hardware, read_jsonl
-from pail_jax.runner import Interrupt, compile_fns, run_seeds, seed_keys, take_seed
+from pail_jax.metrics import JsonlWriter, command_line, hardware, read_jsonl, resume_conflict
+from pail_jax.runner import Interrupt, restore_latest, run_seeds, take_seed
 from pail_jax.train import make_train
 
 PRESETS = {
@@ -229,13 +229,9 @@ def main(argv: list[str] | None = None) -> int:
                 f"error: --resume: no run to resume in {out} (no run_config.json)", file=sys.stderr
             )
             return 2
-        diff = config_diff(json.loads(run_path.read_text()), run)
-        if diff:
-            print(
-                f"error: --resume: {out} was started with another configuration: "
-                + "; ".join(diff),
-                file=sys.stderr,
-            )
+        conflict = resume_conflict(out, json.loads(run_path.read_text()), run)
+        if conflict:
+            print(f"error: {conflict}", file=sys.stderr)
             return 2
     else:
         out.mkdir(parents=True, exist_ok=True)
@@ -269,9 +265,7 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
         ckpt = Checkpointer(out / "checkpoints" / method, keep=args.keep)
         state, start = None, 0
         if args.resume:
-            init, _ = compile_fns(trainer)
-            like = jax.eval_shape(init, seed_keys(seeds), trainer.default_hparams)
-            restored = ckpt.restore_latest(like)
+            restored = restore_latest(trainer, seeds, ckpt)
             if restored is not None:
                 start, state = restored
             rows = [

@@ -32,6 +32,15 @@ def config_diff(stored: Any, given: Any, prefix: str = "") -> list[str]:
     return [] if stored == given else [f"{prefix[:-1]} (stored {stored}, given {given})"]
 
 
+def resume_conflict(out: str | pathlib.Path, stored: Any, given: Any) -> str | None:
+    """The error for ``--resume`` into ``out`` whose stored config differs from the given one
+    (naming every differing field), or ``None`` when they agree."""
+    diff = config_diff(stored, given)
+    if not diff:
+        return None
+    return f"--resume: {out} was started with another configuration: " + "; ".join(diff)
+
+
 def read_jsonl(path: str | pathlib.Path) -> list[dict]:
     """The rows of a JSONL file (none if it does not exist; blank lines skipped)."""
     path = pathlib.Path(path)

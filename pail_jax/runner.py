@@ -48,6 +48,14 @@ def compile_fns(trainer: Trainer, sharding=None):
     return init, chunk
 
 
+def restore_latest(trainer: Trainer, seeds: list[int], ckpt) -> tuple[int, TrainState] | None:
+    """``(chunks done, state)`` from the newest readable checkpoint of ``ckpt`` (a
+    ``pail_jax.checkpoint.Checkpointer``) of ``trainer`` run with ``seeds``; ``None`` if none.
+    The state's shapes come from ``jax.eval_shape`` of the init: nothing is compiled."""
+    init, _ = compile_fns(trainer)
+    return ckpt.restore_latest(jax.eval_shape(init, seed_keys(seeds), trainer.default_hparams))
+
+
 class Interrupt:
     """A context in which SIGINT/SIGTERM only set a flag (``bool(interrupt)``, ``.signum``), so
     that a ``run_seeds(..., stop=...)`` loop ends at the next chunk boundary and its caller can
