@@ -111,10 +111,10 @@ def run_seeds(
     if state is None:
         keys = seed_keys(seeds)
         state = init(keys if sharding is None else jax.device_put(keys, sharding), hp)
-    else:
-        # A restored state can hold uncommitted leaves (the stand-ins for zero-size arrays):
-        # committed like a chunk's outputs, the chunk compiles once instead of twice.
-        state = jax.device_put(state, sharding or jax.local_devices()[0])
+    # Committed to the device(s), a fresh state, a restored one (which can hold uncommitted
+    # leaves: the stand-ins for zero-size arrays) and a chunk's outputs all call one compiled
+    # chunk; a restored state otherwise compiled it twice.
+    state = jax.device_put(state, sharding or jax.local_devices()[0])
     history: list[dict[str, np.ndarray]] = []
     steps_per_chunk = cfg.iterations_per_chunk * cfg.n_envs * len(seeds)
     bar = tqdm(

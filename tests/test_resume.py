@@ -311,19 +311,35 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     ``--resume`` refuses a changed configuration or a folder without a run."""
     from pail_jax import runner
 
+    # The three runs share one trainer and its jitted functions (CI time: tracing and loading
+    # the program took ~40 s a run); the chunk's compile cache then holds one program only if
+    # the restored state is laid out like a fresh one.
+    trainers, jitted = {}, {}
+    make_train, compile_fns = experts.make_train, runner.compile_fns
+
+    def shared_train(cfg, env, demos, hp):
+        key = (cfg, repr(hp))
+        if key not in trainers:
+            trainers[key] = make_train(cfg, env, demos, hp)
+        return trainers[key]
+
+    def shared_fns(trainer, sharding=None):
+        key = (id(trainer), sharding)
+        if key not in jitted:
+            jitted[key] = compile_fns(trainer, sharding)
+        return jitted[key]
+
+    monkeypatch.setattr(experts, "make_train", shared_train)
+    monkeypatch.setattr(runner, "compile_fns", shared_fns)
     full, cut = tmp_path / "full", tmp_path / "cut"
     assert experts.main([*EXPERT, "--out", str(full)]) == 0
     assert experts.main([*EXPERT, "--out", str(cut), "--max-wall", "0"]) == 0
     first = json.loads((cut / "summary.json").read_text())
     assert first["stopped_by"] == "max_wall" and first["env_steps_done"] == 32
     assert Checkpointer(cut / experts.CHECKPOINTS).steps() == [1]
-    compiled = []
-    original = runner.compile_fns
-    monkeypatch.setattr(
-        runner, "compile_fns", lambda *a: compiled.append(original(*a)) or compiled[-1]
-    )
     assert experts.main([*EXPERT, "--out", str(cut), "--resume"]) == 0
-    assert compiled[-1][1]._cache_size() == 1
+    assert len(trainers) == 1 and len(jitted) == 1
+    assert next(iter(jitted.values()))[1]._cache_size() == 1
     summary = json.loads((cut / "summary.json").read_text())
     assert summary["completed"] and summary["stopped_by"] is None
     assert [i["chunks"] for i in summary["invocations"]] == [[0, 1], [1, 2]]
