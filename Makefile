@@ -10,6 +10,7 @@ METHOD  ?=
 STEPS   ?=
 RESUME  ?=
 MAX_WALL ?=
+TEST_WORKERS ?= 2
 
 .PHONY: setup experiment experts demos test lint format bench bench-envs clean
 
@@ -38,8 +39,10 @@ experts: $(STAMP)
 demos: $(STAMP)
 	$(PYTHON) -m experiments.make_demos --task $(TASK)
 
+# pytest-xdist workers, one test file each at a time: XLA's CPU compiles (most of the suite's
+# time) use about one core each, so two workers halve the wall time on the 2-core CI machine.
 test: $(STAMP)
-	$(PYTHON) -m pytest tests
+	$(PYTHON) -m pytest tests -n $(TEST_WORKERS) --dist loadfile
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
