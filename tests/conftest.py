@@ -8,10 +8,11 @@ import tempfile
 # One persistent XLA compilation cache for the whole test run, shared by the pytest-xdist
 # workers (one id per run) and inherited by the subprocess tests (test_resume, test_sharding),
 # which compile the same GridWorld programs again.
-_run = os.environ.get("PYTEST_XDIST_TESTRUNUID")
-_cache = os.path.join(tempfile.gettempdir(), f"pail-jax-xla-{_run}") if _run else None
 os.environ.setdefault(
-    "JAX_COMPILATION_CACHE_DIR", _cache or tempfile.mkdtemp(prefix="pail-jax-xla-")
+    "JAX_COMPILATION_CACHE_DIR",
+    os.path.join(tempfile.gettempdir(), "pail-jax-xla-" + os.environ["PYTEST_XDIST_TESTRUNUID"])
+    if "PYTEST_XDIST_TESTRUNUID" in os.environ
+    else tempfile.mkdtemp(prefix="pail-jax-xla-"),
 )
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
