@@ -22,6 +22,7 @@ import envs
 from experiments.demos import DATA_DIR, arrays_sha256, shipped_expert_dir
 
 NORMALISATION = DATA_DIR / "normalisation.json"
+DEFAULT_EPISODES = 16
 
 
 def read_normalisation() -> dict:
@@ -67,6 +68,19 @@ def ship_snapshots(src: pathlib.Path, dst: pathlib.Path, every: int) -> list[int
     return [step for step, _ in kept]
 
 
+def card_episodes(task: str) -> int | None:
+    """Episodes per snapshot of the task's dataset cards (``episodes_per_snapshot``), if every
+    card there gives the same count; ``None`` without cards. ``make demos`` rebuilds a task
+    that ships snapshots with it, so the rebuild matches the cards (ant's used 32, not 16)."""
+    counts = {
+        json.loads(p.read_text()).get("episodes_per_snapshot")
+        for p in DATA_DIR.glob(f"{task}_*.json")
+    }
+    if len(counts) > 1:
+        raise ValueError(f"the {task} cards in {DATA_DIR} disagree on episodes_per_snapshot")
+    return counts.pop() if counts else None
+
+
 def default_expert_dir(task: str) -> pathlib.Path:
     """The shipped snapshots of ``task`` where there are some, else ``experts/<task>``."""
     shipped = shipped_expert_dir(task)
@@ -95,6 +109,15 @@ def _locomotion(args) -> int:
         )
         return 2
     shipped = expert_dir.resolve() == shipped_expert_dir(args.task).resolve()
+    if args.episodes is None:  # a rebuild from shipped snapshots repeats the cards' build
+        try:
+            args.episodes = (card_episodes(args.task) if shipped else None) or DEFAULT_EPISODES
+        except ValueError as e:
+            print(f"error: {e}; pass --episodes", file=sys.stderr)
+            return 2
+    if args.episodes < 1:
+        print(f"error: --episodes must be at least 1, got {args.episodes}", file=sys.stderr)
+        return 2
     expert = json.loads(summary_path.read_text())
     if args.task in envs.DMC_TASKS:
         lo, hi, source = 0.0, 1000.0, "DMC (Tassa et al., 2018): 0 and 1000"
@@ -166,7 +189,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--task", required=True)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--experts", default=None, help="expert run directory")
-    parser.add_argument("--episodes", type=int, default=16, help="episodes per snapshot")
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        help="episodes per snapshot (default 16; from shipped snapshots, the cards' count)",
+    )
     parser.add_argument("--pool", type=int, default=30, help="trajectories kept per dataset")
     parser.add_argument("--solver", default=None, help="MJX solver caps ITER:LS, or 'model'")
     parser.add_argument(

@@ -95,6 +95,22 @@ def test_ship_snapshots_keeps_every_kth_and_the_default_source_follows(tmp_path,
     assert "make experts TASK=ant" in demos.missing_dataset_message("ant", "M")
 
 
+def test_card_episodes_repeat_the_cards_build(tmp_path, monkeypatch):
+    """A rebuild from shipped snapshots takes its episodes per snapshot from the task's cards
+    (all of them must agree); without cards there is no count to take."""
+    from experiments import make_demos
+
+    monkeypatch.setattr(make_demos, "DATA_DIR", tmp_path)
+    assert make_demos.card_episodes("ant") is None
+    for name in ("L", "M", "H"):
+        (tmp_path / f"ant_{name}.json").write_text('{"episodes_per_snapshot": 32}')
+    (tmp_path / "hopper_M.json").write_text('{"episodes_per_snapshot": 16}')
+    assert make_demos.card_episodes("ant") == 32
+    (tmp_path / "ant_H.json").write_text('{"episodes_per_snapshot": 16}')
+    with pytest.raises(ValueError, match="disagree"):
+        make_demos.card_episodes("ant")
+
+
 def test_arrays_sha256_sees_values_dtypes_and_names():
     from experiments.demos import arrays_sha256
 
