@@ -7,14 +7,18 @@ Writes ``experts/<task>/`` (or ``--out``):
   - ``summary.json``: best eval return, min/max training-episode return (the normalisation of
     Appendix D.3), schedule, timing, hardware, the command and why it stopped early, if it did;
   - ``checkpoints/``: the whole train state (networks, optimizers, replay buffer, env state,
-    keys) every ``--checkpoint-every`` chunks and whenever the run stops early, the newest only;
-  - ``expert_config.json``: the configuration, which ``--resume`` must match.
+    keys) every ``--checkpoint-every`` chunks, after the last and whenever the run stops early,
+    the newest only;
+  - ``expert_config.json``: the configuration, which ``--resume`` must match (but for a larger
+    ``--steps``).
 
 SIGINT/SIGTERM (and ``--max-wall``) stop it after the chunk in flight, checkpointed; the summary
 is still written (exit status 128 + signal number after a signal). ``--resume`` with the same
 arguments continues from the checkpoint: rows of later chunks are dropped from the two JSONL
 files and the chunks are run again, so a run cut off mid-chunk (a device machine taken back)
-loses that chunk only. A run that is not resumed starts afresh in ``--out``.
+loses that chunk only. ``--resume`` with a larger ``--steps`` (other arguments the same) runs a
+stopped or finished expert on to the new total, as if it had been started with it (the last
+chunk is checkpointed too). A run that is not resumed starts afresh in ``--out``.
 """
 
 import argparse
@@ -60,6 +64,21 @@ def list_snapshots(directory: pathlib.Path) -> list[tuple[int, pathlib.Path]]:
     if not directory.exists():
         return []
     return sorted((int(p.name), p) for p in directory.iterdir() if p.name.isdigit())
+
+
+def extended(stored: dict, given: dict) -> dict:
+    """``stored`` (an ``expert_config.json`` record) with ``given``'s step count where
+    ``given`` only runs the same expert longer (``--resume --steps`` larger than before).
+
+    The ``sac`` chunk does not depend on the total: chunks beyond the stored end continue the
+    run exactly as a longer run from the start would have. A shorter count is left as stored, so
+    that ``resume_conflict`` names it.
+    """
+    fields = ("total_env_steps", "aug_every_env_steps")
+    old, new = stored["config"], given["config"]
+    if new["total_env_steps"] < old["total_env_steps"] or old["method"] != "sac":
+        return stored
+    return {**stored, "config": {**old, **{k: new[k] for k in fields}}}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -142,10 +161,12 @@ def main(argv: list[str] | None = None) -> int:
     metrics_path, episodes_path = out / "metrics.jsonl", out / "episodes.jsonl"
     state, start, previous = None, 0, []
     if args.resume:
-        conflict = resume_conflict(out, json.loads((out / CONFIG).read_text()), record)
+        stored = json.loads((out / CONFIG).read_text())
+        conflict = resume_conflict(out, extended(stored, record), record)
         if conflict:
             print(f"error: {conflict}", file=sys.stderr)
             return 2
+        (out / CONFIG).write_text(json.dumps(record, indent=2) + "\n")  # a longer run's --steps
         ckpt = Checkpointer(out / CHECKPOINTS, keep=1)
         restored = restore_latest(trainer, [args.seed], ckpt)
         if restored is None:
@@ -187,8 +208,8 @@ def main(argv: list[str] | None = None) -> int:
         actor = jax.tree_util.tree_map(lambda x: x[0], state.sac.actor)
         save_actor(out / SNAPSHOTS, steps, actor)
         stopping["now"] = over() or bool(interrupt)
-        last = c + 1 == cfg.n_chunks
-        if not last and ((c + 1) % args.checkpoint_every == 0 or stopping["now"]):
+        last = c + 1 == cfg.n_chunks  # checkpointed too: ``--resume --steps`` can extend it
+        if last or (c + 1) % args.checkpoint_every == 0 or stopping["now"]:
             ckpt.save(c + 1, state)
         if args.no_progress:  # one line per chunk, so a log cut short still shows the curve
             print(json.dumps({"env_steps": steps, "eval_return": evals[-1][1]}), flush=True)

@@ -308,7 +308,8 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     ``--resume`` writes the same metrics, episodes and snapshots as one run straight through
     (CPU, bitwise), compiling its chunk once (a restored MJX state has uncommitted stand-ins
     for zero-size arrays, which made the resumed first chunk compile a second program);
-    ``--resume`` refuses a changed configuration or a folder without a run."""
+    ``--resume`` refuses a changed configuration or a folder without a run, and runs a finished
+    expert on to a larger ``--steps`` exactly as a run started with it."""
     from pail_jax import runner
 
     # The three runs share one trainer and its jitted functions (CI time: tracing and loading
@@ -354,3 +355,15 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     assert "config.sac_batch (stored 16, given 32)" in capsys.readouterr().err
     assert experts.main([*EXPERT, "--out", str(tmp_path / "none"), "--resume"]) == 2
     assert "no expert run" in capsys.readouterr().err
+    # A finished expert run on to 3 chunks by ``--resume --steps 96`` = 3 chunks from the start.
+    longer, straight = [*EXPERT, "--steps", "96"], tmp_path / "straight"
+    assert experts.main([*longer, "--out", str(straight)]) == 0
+    assert experts.main([*longer, "--out", str(full), "--resume"]) == 0
+    summary = json.loads((full / "summary.json").read_text())
+    assert summary["completed"] and summary["env_steps_done"] == 96
+    assert [i["chunks"] for i in summary["invocations"]] == [[0, 2], [2, 3]]
+    for name in ("metrics.jsonl", "episodes.jsonl"):
+        assert (full / name).read_text() == (straight / name).read_text(), name
+    capsys.readouterr()
+    assert experts.main([*EXPERT, "--out", str(full), "--resume"]) == 2
+    assert "config.total_env_steps (stored 96, given 64)" in capsys.readouterr().err
