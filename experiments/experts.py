@@ -174,6 +174,14 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         start, state = restored
         done_steps = start * cfg.iterations_per_chunk * cfg.n_envs
+        if start >= cfg.n_chunks:  # leave the finished run's files and summary as they are
+            print(
+                f"{out} already holds all {done_steps} env steps: nothing to train "
+                "(a larger --steps extends it)",
+                file=sys.stderr,
+            )
+            ckpt.close()
+            return 0
         kept = [r for r in read_jsonl(metrics_path) if r["chunk"] < start]
         metrics_path.write_text("".join(json.dumps(r) + "\n" for r in kept))
         eps = [r for r in read_jsonl(episodes_path) if r["env_steps"] <= done_steps]

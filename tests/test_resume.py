@@ -308,8 +308,9 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     ``--resume`` writes the same metrics, episodes and snapshots as one run straight through
     (CPU, bitwise), compiling its chunk once (a restored MJX state has uncommitted stand-ins
     for zero-size arrays, which made the resumed first chunk compile a second program);
-    ``--resume`` refuses a changed configuration or a folder without a run, and runs a finished
-    expert on to a larger ``--steps`` exactly as a run started with it."""
+    ``--resume`` refuses a changed configuration or a folder without a run, runs a finished
+    expert on to a larger ``--steps`` exactly as a run started with it, and leaves a finished
+    run as it is when there is nothing left to train."""
     from pail_jax import runner
 
     # The three runs share one trainer and its jitted functions (CI time: tracing and loading
@@ -365,5 +366,9 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     for name in ("metrics.jsonl", "episodes.jsonl"):
         assert (full / name).read_text() == (straight / name).read_text(), name
     capsys.readouterr()
+    before = {p.name: p.read_bytes() for p in full.iterdir() if p.is_file()}
+    assert experts.main([*longer, "--out", str(full), "--resume"]) == 0  # finished: a no-op
+    assert "nothing to train" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in full.iterdir() if p.is_file()} == before
     assert experts.main([*EXPERT, "--out", str(full), "--resume"]) == 2
     assert "config.total_env_steps (stored 96, given 64)" in capsys.readouterr().err
