@@ -19,6 +19,14 @@ files and the chunks are run again, so a run cut off mid-chunk (a device machine
 loses that chunk only. ``--resume`` with a larger ``--steps`` (other arguments the same) runs a
 stopped or finished expert on to the new total, as if it had been started with it (the last
 chunk is checkpointed too). A run that is not resumed starts afresh in ``--out``.
+
+``--seeds N`` trains seeds ``--seed`` ... ``--seed + N - 1`` together, vmapped in one compiled
+program (on one GPU, N seeds cost little more than one: the SAC updates are launch-bound), so
+that a task whose expert depends on its seed (quadruped_walk) gets several tries in one run.
+Each seed's snapshots, ``episodes.jsonl``, ``metrics.jsonl`` and ``summary.json`` then go to
+``<out>/seed<s>/`` (a directory ``experiments.make_demos --experts`` takes as it is), the shared
+checkpoint and configuration stay in ``<out>``, and ``<out>/summary.json`` lists every seed's
+best eval return and names the best seed.
 """
 
 import argparse
@@ -44,6 +52,7 @@ from pail_jax.train import make_train
 SNAPSHOTS = "snapshots"
 CHECKPOINTS = "checkpoints"
 CONFIG = "expert_config.json"
+METRICS, EPISODES = "metrics.jsonl", "episodes.jsonl"
 
 
 def save_actor(directory: pathlib.Path, env_steps: int, actor_params) -> None:
@@ -86,6 +95,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--task", required=True)
     p.add_argument("--steps", type=int, default=None, help="env steps (preset: 1.5e6)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=1,
+        help="train seeds --seed .. --seed+N-1 together (vmapped); each in <out>/seed<s>/",
+    )
     p.add_argument("--out", default=None)
     p.add_argument("--chunk", type=int, default=None, help="iterations per chunk (snapshot)")
     p.add_argument("--solver", default=None, help="MJX solver caps ITER:LS, or 'model'")
@@ -119,6 +134,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.checkpoint_every < 1:
         print("error: --checkpoint-every must be at least 1", file=sys.stderr)
         return 2
+    if args.seeds < 1:
+        print(f"error: --seeds must be at least 1, got {args.seeds}", file=sys.stderr)
+        return 2
+    seeds = [args.seed + i for i in range(args.seeds)]
     if args.task not in envs.names() or args.task == "gridworld":
         print(f"error: no expert for task {args.task!r}", file=sys.stderr)
         return 2
@@ -149,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
         json.dumps(
             {
                 "task": args.task,
-                "seed": args.seed,
+                "seed": args.seed if len(seeds) == 1 else seeds,
                 "config": dataclasses.asdict(cfg),
                 "hparams": {
                     k: float(v) for k, v in dataclasses.asdict(hp).items() if k != "teacher"
@@ -158,8 +177,10 @@ def main(argv: list[str] | None = None) -> int:
             }
         )
     )
-    metrics_path, episodes_path = out / "metrics.jsonl", out / "episodes.jsonl"
-    state, start, previous = None, 0, []
+    # One directory per seed: ``out`` itself for a single seed (the layout of every expert run
+    # so far), ``out/seed<s>`` for several.
+    dirs = [out] if len(seeds) == 1 else [out / f"seed{s}" for s in seeds]
+    state, start, previous = None, 0, [[] for _ in seeds]
     if args.resume:
         stored = json.loads((out / CONFIG).read_text())
         conflict = resume_conflict(out, extended(stored, record), record)
@@ -168,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         (out / CONFIG).write_text(json.dumps(record, indent=2) + "\n")  # a longer run's --steps
         ckpt = Checkpointer(out / CHECKPOINTS, keep=1)
-        restored = restore_latest(trainer, [args.seed], ckpt)
+        restored = restore_latest(trainer, seeds, ckpt)
         if restored is None:
             print(f"error: --resume: no checkpoint in {out / CHECKPOINTS}", file=sys.stderr)
             return 2
@@ -182,52 +203,63 @@ def main(argv: list[str] | None = None) -> int:
             )
             ckpt.close()
             return 0
-        kept = [r for r in read_jsonl(metrics_path) if r["chunk"] < start]
-        metrics_path.write_text("".join(json.dumps(r) + "\n" for r in kept))
-        eps = [r for r in read_jsonl(episodes_path) if r["env_steps"] <= done_steps]
-        episodes_path.write_text("".join(json.dumps(r) + "\n" for r in eps))
-        if (out / "summary.json").exists():
-            previous = json.loads((out / "summary.json").read_text()).get("invocations", [])
+        for k, d in enumerate(dirs):
+            kept = [r for r in read_jsonl(d / METRICS) if r["chunk"] < start]
+            (d / METRICS).write_text("".join(json.dumps(r) + "\n" for r in kept))
+            eps = [r for r in read_jsonl(d / EPISODES) if r["env_steps"] <= done_steps]
+            (d / EPISODES).write_text("".join(json.dumps(r) + "\n" for r in eps))
+            if (d / "summary.json").exists():
+                previous[k] = json.loads((d / "summary.json").read_text()).get("invocations", [])
     else:
-        for stale in (CHECKPOINTS, SNAPSHOTS):  # an older run's files would mix with this one's
-            shutil.rmtree(out / stale, ignore_errors=True)
+        # An older run's files would mix with this one's.
+        for stale in [out / CHECKPOINTS, *(d / SNAPSHOTS for d in dirs)]:
+            shutil.rmtree(stale, ignore_errors=True)
         out.mkdir(parents=True, exist_ok=True)
         (out / "summary.json").unlink(missing_ok=True)
         (out / CONFIG).write_text(json.dumps(record, indent=2) + "\n")
-        metrics_path.write_text("")
-        episodes_path.write_text("")
+        for d in dirs:
+            d.mkdir(parents=True, exist_ok=True)
+            (d / "summary.json").unlink(missing_ok=True)
+            (d / METRICS).write_text("")
+            (d / EPISODES).write_text("")
         ckpt = Checkpointer(out / CHECKPOINTS, keep=1)
-    metrics = JsonlWriter(metrics_path, append=True)
-    returns = [r["return"] for r in read_jsonl(episodes_path)]
-    evals = [(r["env_steps"], r["eval/return"]) for r in read_jsonl(metrics_path)]
+    writers = [JsonlWriter(d / METRICS, append=True) for d in dirs]
+    returns = [[r["return"] for r in read_jsonl(d / EPISODES)] for d in dirs]
+    evals = [[(r["env_steps"], r["eval/return"]) for r in read_jsonl(d / METRICS)] for d in dirs]
     stopping = {"now": False}
 
     def on_chunk(c, state, host):
-        ret, done = host.pop("episodes/return")[0], host.pop("episodes/done")[0]  # [ipc, n]
+        ret, done = host.pop("episodes/return"), host.pop("episodes/done")  # [S, ipc, n]
         base = (c * cfg.iterations_per_chunk) * cfg.n_envs
-        with episodes_path.open("a") as f:
-            for it, e in zip(*np.nonzero(done), strict=False):
-                step = base + (int(it) + 1) * cfg.n_envs
-                f.write(json.dumps({"env_steps": step, "return": float(ret[it, e])}) + "\n")
-                returns.append(float(ret[it, e]))
-        metrics.write_chunk(c, host, [args.seed])
-        steps = int(host["env_steps"][0])
-        evals.append((steps, float(host["eval/return"][0])))
-        actor = jax.tree_util.tree_map(lambda x: x[0], state.sac.actor)
-        save_actor(out / SNAPSHOTS, steps, actor)
+        for k, (seed, d) in enumerate(zip(seeds, dirs, strict=True)):
+            with (d / EPISODES).open("a") as f:
+                for it, e in zip(*np.nonzero(done[k]), strict=False):
+                    step = base + (int(it) + 1) * cfg.n_envs
+                    f.write(json.dumps({"env_steps": step, "return": float(ret[k, it, e])}) + "\n")
+                    returns[k].append(float(ret[k, it, e]))
+            writers[k].write_chunk(c, {n: v[k : k + 1] for n, v in host.items()}, [seed])
+            steps = int(host["env_steps"][k])
+            evals[k].append((steps, float(host["eval/return"][k])))
+            actor = jax.tree_util.tree_map(lambda x, k=k: x[k], state.sac.actor)
+            save_actor(d / SNAPSHOTS, steps, actor)
         stopping["now"] = over() or bool(interrupt)
         last = c + 1 == cfg.n_chunks  # checkpointed too: ``--resume --steps`` can extend it
         if last or (c + 1) % args.checkpoint_every == 0 or stopping["now"]:
             ckpt.save(c + 1, state)
         if args.no_progress:  # one line per chunk, so a log cut short still shows the curve
-            print(json.dumps({"env_steps": steps, "eval_return": evals[-1][1]}), flush=True)
+            latest = [e[-1][1] for e in evals]
+            line = {
+                "env_steps": evals[0][-1][0],
+                "eval_return": latest[0] if len(seeds) == 1 else latest,
+            }
+            print(json.dumps(line), flush=True)
 
     t0 = time.time()
     over = lambda: args.max_wall is not None and time.time() - t0 > args.max_wall
     with Interrupt() as interrupt:
         _, _, timing = run_seeds(
             trainer,
-            [args.seed],
+            seeds,
             hp,
             on_chunk=on_chunk,
             progress=not args.no_progress,
@@ -240,39 +272,68 @@ def main(argv: list[str] | None = None) -> int:
     if interrupt:
         stopped_by = signal.Signals(interrupt.signum).name
     else:
-        stopped_by = "max_wall" if evals[-1][0] < cfg.total_env_steps else None
-    best_step, best = max(evals, key=lambda x: x[1])
+        stopped_by = "max_wall" if evals[0][-1][0] < cfg.total_env_steps else None
     invocation = {
         "command": command_line("experiments.experts", argv),
         "date": time.strftime("%Y-%m-%d"),
         "hardware": hardware(),
-        "chunks": [start, len(evals)],
+        "chunks": [start, len(evals[0])],
         "wall_s": time.time() - t0,
     }
-    summary = {
-        "task": args.task,
-        "command": invocation["command"],
-        "date": invocation["date"],
-        "hardware": invocation["hardware"],
-        "seed": args.seed,
-        "config": record["config"],
-        "hparams": record["hparams"],
-        "solver": record["solver"],
-        "best_eval_return": best,
-        "best_eval_env_steps": best_step,
-        "final_eval_return": evals[-1][1],
-        "train_episode_return_min": min(returns) if returns else None,
-        "train_episode_return_max": max(returns) if returns else None,
-        "train_episodes": len(returns),
-        "env_steps_done": evals[-1][0],
-        "completed": evals[-1][0] >= cfg.total_env_steps,
-        "stopped_by": stopped_by,
-        "timing": {**timing, "wall_s": invocation["wall_s"]},
-        # Every invocation that wrote a summary (a resumed run's earlier calls included).
-        "invocations": [*previous, invocation],
-    }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    print(json.dumps({k: v for k, v in summary.items() if k not in ("config", "hparams")}))
+    summaries = []
+    for k, (seed, d) in enumerate(zip(seeds, dirs, strict=True)):
+        best_step, best = max(evals[k], key=lambda x: x[1])
+        summary = {
+            "task": args.task,
+            "command": invocation["command"],
+            "date": invocation["date"],
+            "hardware": invocation["hardware"],
+            "seed": seed,
+            "config": record["config"],
+            "hparams": record["hparams"],
+            "solver": record["solver"],
+            "best_eval_return": best,
+            "best_eval_env_steps": best_step,
+            "final_eval_return": evals[k][-1][1],
+            "train_episode_return_min": min(returns[k]) if returns[k] else None,
+            "train_episode_return_max": max(returns[k]) if returns[k] else None,
+            "train_episodes": len(returns[k]),
+            "env_steps_done": evals[k][-1][0],
+            "completed": evals[k][-1][0] >= cfg.total_env_steps,
+            "stopped_by": stopped_by,
+            # Over all seeds: they ran as one program.
+            "timing": {**timing, "wall_s": invocation["wall_s"]},
+            # Every invocation that wrote a summary (a resumed run's earlier calls included).
+            "invocations": [*previous[k], invocation],
+        }
+        (d / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        summaries.append(summary)
+        print(json.dumps({k: v for k, v in summary.items() if k not in ("config", "hparams")}))
+    if len(seeds) > 1:
+        rows = [
+            {
+                k: s[k]
+                for k in ("seed", "best_eval_return", "best_eval_env_steps", "final_eval_return")
+            }
+            | {"dir": str(d)}
+            for s, d in zip(summaries, dirs, strict=True)
+        ]
+        best_row = max(rows, key=lambda r: r["best_eval_return"])
+        overview = {
+            "task": args.task,
+            "command": invocation["command"],
+            "date": invocation["date"],
+            "hardware": invocation["hardware"],
+            "seeds": rows,
+            "best_seed": best_row["seed"],
+            "best_dir": best_row["dir"],
+            "env_steps_done": summaries[0]["env_steps_done"],
+            "completed": summaries[0]["completed"],
+            "stopped_by": stopped_by,
+            "timing": summaries[0]["timing"],
+        }
+        (out / "summary.json").write_text(json.dumps(overview, indent=2) + "\n")
+        print(json.dumps(overview))
     return 128 + interrupt.signum if interrupt else 0
 
 

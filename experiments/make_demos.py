@@ -42,6 +42,18 @@ def _gridworld(args) -> int:
     return 0
 
 
+def several_seeds_hint(directory: pathlib.Path) -> str:
+    """For the top folder of an ``experiments.experts --seeds N`` run (its ``summary.json``
+    names ``best_dir``), the hint to pass one seed's folder; else an empty string."""
+    path = directory / "summary.json"
+    best = json.loads(path.read_text()).get("best_dir") if path.exists() else None
+    return (
+        f"; it is a run of several seeds: pass one seed's folder, e.g. --experts {best} (the best)"
+        if best
+        else ""
+    )
+
+
 def ship_snapshots(src: pathlib.Path, dst: pathlib.Path, every: int) -> list[int]:
     """Copy ``src``'s ``summary.json`` and every ``every``-th actor snapshot into ``dst``.
 
@@ -55,7 +67,10 @@ def ship_snapshots(src: pathlib.Path, dst: pathlib.Path, every: int) -> list[int
         raise ValueError(f"--ship-every must be at least 1, got {every}")
     snapshots = list_snapshots(src / SNAPSHOTS)
     if not (src / "summary.json").exists() or not snapshots:
-        raise ValueError(f"no expert run in {src} (summary.json and snapshots/ are needed)")
+        raise ValueError(
+            f"no expert run in {src} (summary.json and snapshots/ are needed)"
+            + several_seeds_hint(src)
+        )
     kept = snapshots[every - 1 :: every]
     if not kept:
         raise ValueError(f"{src} holds {len(snapshots)} snapshots, fewer than --ship-every {every}")
@@ -104,7 +119,8 @@ def _locomotion(args) -> int:
     snapshots = list_snapshots(expert_dir / SNAPSHOTS)
     if not summary_path.exists() or not snapshots:
         print(
-            f"error: no expert run in {expert_dir}; run `make experts TASK={args.task}` first",
+            f"error: no expert run in {expert_dir}; run `make experts TASK={args.task}` first"
+            + several_seeds_hint(expert_dir),
             file=sys.stderr,
         )
         return 2

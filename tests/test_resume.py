@@ -17,9 +17,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from experiments import experts
+from experiments import experts, make_demos
 from experiments.run import main
 from pail_jax.checkpoint import Checkpointer
+from pail_jax.metrics import read_jsonl
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 TINY = [
@@ -350,6 +351,31 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     like = experts.load_actor(full / experts.SNAPSHOTS / "000000064", None)
     again = experts.load_actor(cut / experts.SNAPSHOTS / "000000064", None)
     assert jax.tree_util.tree_all(jax.tree_util.tree_map(np.array_equal, like, again))
+    # ``--seeds 2``, stopped after its first chunk and resumed: seed 0 in ``two/seed0`` is the
+    # one-seed run (snapshots, episodes and evaluations bitwise; the vmapped program sums the
+    # chunk's losses in another order), seed 1 is another run, the top summary names the best.
+    two = tmp_path / "two"
+    assert experts.main([*EXPERT, "--seeds", "2", "--out", str(two), "--max-wall", "0"]) == 0
+    assert experts.main([*EXPERT, "--seeds", "2", "--out", str(two), "--resume"]) == 0
+    assert sorted(p.name for p in two.iterdir()) == [
+        experts.CHECKPOINTS, experts.CONFIG, "seed0", "seed1", "summary.json"
+    ]  # fmt: skip
+    assert (two / "seed0" / "episodes.jsonl").read_text() == (full / "episodes.jsonl").read_text()
+    rows = [read_jsonl(d / "metrics.jsonl") for d in (full, two / "seed0", two / "seed1")]
+    for one_seed, seed0, seed1 in zip(*rows, strict=True):
+        assert seed0["eval/return"] == one_seed["eval/return"] != seed1["eval/return"]
+        assert seed1["seed"] == 1
+        for k, v in one_seed.items():
+            assert np.isclose(seed0[k], v, rtol=1e-5, equal_nan=True), k
+    again = experts.load_actor(two / "seed0" / experts.SNAPSHOTS / "000000064", None)
+    assert jax.tree_util.tree_all(jax.tree_util.tree_map(np.array_equal, like, again))
+    top = json.loads((two / "summary.json").read_text())
+    best = max(top["seeds"], key=lambda r: r["best_eval_return"])
+    assert top["best_seed"] == best["seed"] and top["best_dir"] == str(two / f"seed{best['seed']}")
+    seed1 = json.loads((two / "seed1" / "summary.json").read_text())
+    assert seed1["seed"] == 1 and [i["chunks"] for i in seed1["invocations"]] == [[0, 1], [1, 2]]
+    assert f"--experts {top['best_dir']}" in make_demos.several_seeds_hint(two)
+    assert make_demos.several_seeds_hint(full) == ""
     capsys.readouterr()
     changed = [*EXPERT, "--set", "sac_batch=32", "--out", str(cut), "--resume"]
     assert experts.main(changed) == 2
