@@ -211,15 +211,15 @@ def main(argv: list[str] | None = None) -> int:
             if (d / "summary.json").exists():
                 previous[k] = json.loads((d / "summary.json").read_text()).get("invocations", [])
     else:
-        # An older run's files would mix with this one's.
-        for stale in [out / CHECKPOINTS, *(d / SNAPSHOTS for d in dirs)]:
+        # An older run's files would mix with this one's (one of another seed count too).
+        for stale in [out / CHECKPOINTS, out / SNAPSHOTS, *out.glob("seed[0-9]*")]:
             shutil.rmtree(stale, ignore_errors=True)
+        for name in ("summary.json", METRICS, EPISODES):
+            (out / name).unlink(missing_ok=True)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "summary.json").unlink(missing_ok=True)
         (out / CONFIG).write_text(json.dumps(record, indent=2) + "\n")
         for d in dirs:
             d.mkdir(parents=True, exist_ok=True)
-            (d / "summary.json").unlink(missing_ok=True)
             (d / METRICS).write_text("")
             (d / EPISODES).write_text("")
         ckpt = Checkpointer(out / CHECKPOINTS, keep=1)

@@ -376,6 +376,9 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     assert seed1["seed"] == 1 and [i["chunks"] for i in seed1["invocations"]] == [[0, 1], [1, 2]]
     assert f"--experts {top['best_dir']}" in make_demos.several_seeds_hint(two)
     assert make_demos.several_seeds_hint(full) == ""
+    assert experts.main([*EXPERT, "--out", str(two)]) == 0  # afresh: no seed folder is left
+    assert not list(two.glob("seed*")) and make_demos.several_seeds_hint(two) == ""
+    assert (two / "metrics.jsonl").read_text() == (full / "metrics.jsonl").read_text()
     capsys.readouterr()
     changed = [*EXPERT, "--set", "sac_batch=32", "--out", str(cut), "--resume"]
     assert experts.main(changed) == 2
