@@ -95,3 +95,19 @@ def test_tolerance_matches_dm_control(sigmoid):
         )
         got = tolerance(x, bounds=bounds, margin=margin, sigmoid=sigmoid, value_at_margin=vam)
         np.testing.assert_allclose(np.asarray(got), ref, atol=1e-6)
+
+
+def test_settle_upright_is_mujocos_torso_zz():
+    """``dmc_settle.upright`` (from the root quaternion) is MuJoCo's ``xmat[2, 2]``."""
+    import mujoco
+
+    from experiments.dmc_settle import upright
+
+    rng = np.random.default_rng(0)
+    qpos = np.zeros((5, 7))
+    q = rng.standard_normal((5, 4))
+    qpos[:, 3:7] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    for row in qpos:
+        mat = np.zeros(9)
+        mujoco.mju_quat2Mat(mat, row[3:7])
+        assert abs(upright(row) - mat[8]) < 1e-12
