@@ -22,17 +22,36 @@ import tarfile
 import time
 
 
+def walk(paths: list[str], exclude: tuple[str, ...] = ()):
+    """Yield every folder and file under ``paths`` (sorted, parents first), not entering folders
+    named in ``exclude``; a path that is gone is skipped."""
+    for p in paths:
+        if not os.path.isdir(p):
+            if os.path.exists(p):
+                yield p
+            continue
+        for root, dirs, files in os.walk(p):
+            dirs[:] = sorted(d for d in dirs if d not in exclude)
+            yield root
+            for name in sorted(files):
+                yield os.path.join(root, name)
+
+
 def pack(paths: list[str], dest: pathlib.Path, exclude: tuple[str, ...] = ()) -> None:
     """Tar the existing ``paths`` into ``dest`` atomically (a partial tar never replaces one).
 
-    A member whose path has a component named in ``exclude`` is left out (e.g. ``checkpoints``).
+    Folders named in ``exclude`` are left out (e.g. ``checkpoints``). A file or folder that a
+    job removes while the tar is written (orbax renames its ``*.orbax-checkpoint-tmp``
+    folders when a save commits) is skipped: once, that race stopped ``pack`` with
+    ``FileNotFoundError`` and took the call's packing down with it.
     """
-    skip = lambda info: None if set(pathlib.Path(info.name).parts) & set(exclude) else info
     tmp = dest.with_suffix(".tmp")
     with tarfile.open(tmp, "w") as tar:
-        for p in paths:
-            if pathlib.Path(p).exists():
-                tar.add(p, filter=skip)
+        for path in walk(paths, exclude):
+            try:
+                tar.add(path, recursive=False)
+            except FileNotFoundError:
+                continue
     tmp.replace(dest)
 
 
@@ -40,15 +59,13 @@ def signature(paths: list[str], exclude: tuple[str, ...] = ()) -> tuple:
     """``(path, size, mtime_ns)`` of every file under ``paths``, folders named in ``exclude``
     not entered: it changes when a file that ``pack`` would take is written."""
     rows = []
-    for p in paths:
-        for root, dirs, files in os.walk(p) if os.path.isdir(p) else [("", [], [p])]:
-            dirs[:] = sorted(d for d in dirs if d not in exclude)
-            for name in sorted(files):
-                try:
-                    st = os.stat(os.path.join(root, name))
-                except FileNotFoundError:  # removed between the listing and the stat
-                    continue
-                rows.append((os.path.join(root, name), st.st_size, st.st_mtime_ns))
+    for path in walk(paths, exclude):
+        try:
+            st = os.stat(path)
+        except FileNotFoundError:  # removed between the listing and the stat
+            continue
+        if not os.path.isdir(path):
+            rows.append((path, st.st_size, st.st_mtime_ns))
     return tuple(rows)
 
 

@@ -3,13 +3,15 @@ end and on SIGTERM), worst exit code."""
 
 import os
 import pathlib
+import shutil
 import signal
 import subprocess
 import sys
 import tarfile
 import time
 
-from experiments.device_batch import main
+from experiments import device_batch
+from experiments.device_batch import main, pack
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -44,6 +46,24 @@ def test_jobs_run_in_parallel_and_save_is_packed(tmp_path, monkeypatch):
         assert "keep/a.txt" in tar.getnames()
         assert not any("checkpoints" in n for n in tar.getnames())
     assert not (out / "save.tmp").exists()
+
+
+def test_pack_skips_what_is_removed_while_it_runs(tmp_path, monkeypatch):
+    """A folder listed and then removed before it is added (an orbax tmp folder renamed on
+    commit) is left out; the rest is packed and the tar is complete."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "keep" / "gone.orbax-checkpoint-tmp").mkdir(parents=True)
+    (tmp_path / "keep" / "gone.orbax-checkpoint-tmp" / "b").write_text("y")
+    (tmp_path / "keep" / "a.txt").write_text("x")
+    listed = list(device_batch.walk(["keep"]))
+    assert "keep/gone.orbax-checkpoint-tmp/b" in listed
+    shutil.rmtree("keep/gone.orbax-checkpoint-tmp")
+    monkeypatch.setattr(device_batch, "walk", lambda paths, exclude=(): iter(listed))
+    pack(["keep"], tmp_path / "save.tar")
+    with tarfile.open(tmp_path / "save.tar") as tar:
+        assert sorted(tar.getnames()) == ["keep", "keep/a.txt"]
+        assert tar.extractfile("keep/a.txt").read() == b"x"
+    assert device_batch.signature(["keep"]) == device_batch.signature(["keep", "absent"])
 
 
 def test_a_changed_file_is_packed_while_the_job_runs(tmp_path, monkeypatch):
