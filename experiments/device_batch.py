@@ -20,11 +20,13 @@ import subprocess
 import sys
 import tarfile
 import time
+from collections.abc import Iterator
 
 
-def walk(paths: list[str], exclude: tuple[str, ...] = ()):
-    """Yield every folder and file under ``paths`` (sorted, parents first), not entering folders
-    named in ``exclude``; a path that is gone is skipped."""
+def walk(paths: list[str], exclude: tuple[str, ...] = ()) -> Iterator[str]:
+    """Yield every folder and file under ``paths`` (sorted, parents first), leaving out folders
+    and files named in ``exclude`` (and what is under such a folder); a path that is gone is
+    skipped."""
     for p in paths:
         if not os.path.isdir(p):
             if os.path.exists(p):
@@ -33,17 +35,17 @@ def walk(paths: list[str], exclude: tuple[str, ...] = ()):
         for root, dirs, files in os.walk(p):
             dirs[:] = sorted(d for d in dirs if d not in exclude)
             yield root
-            for name in sorted(files):
+            for name in sorted(f for f in files if f not in exclude):
                 yield os.path.join(root, name)
 
 
 def pack(paths: list[str], dest: pathlib.Path, exclude: tuple[str, ...] = ()) -> None:
     """Tar the existing ``paths`` into ``dest`` atomically (a partial tar never replaces one).
 
-    Folders named in ``exclude`` are left out (e.g. ``checkpoints``). A file or folder that a
-    job removes while the tar is written (orbax renames its ``*.orbax-checkpoint-tmp``
-    folders when a save commits) is skipped: once, that race stopped ``pack`` with
-    ``FileNotFoundError`` and took the call's packing down with it.
+    Folders and files named in ``exclude`` are left out (e.g. ``checkpoints``). A file or
+    folder that a job removes while the tar is written (orbax renames its
+    ``*.orbax-checkpoint-tmp`` folders when a save commits) is skipped: once, that race
+    stopped ``pack`` with ``FileNotFoundError`` and took the call's packing down with it.
     """
     tmp = dest.with_suffix(".tmp")
     with tarfile.open(tmp, "w") as tar:
