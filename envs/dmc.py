@@ -267,6 +267,13 @@ SPECS = {
     ),
 }
 
+
+def suite_task(name: str) -> tuple[str, str]:
+    """dm_control's ``(domain, task)`` for our task ``name``, e.g. ``("quadruped", "walk")``."""
+    domain = SPECS[name].domain
+    return domain, name.removeprefix(domain + "_")
+
+
 # Solver caps (None: the suite's own Newton settings, 100 iterations / 50 line search).
 FAST_SOLVER = {name: Solver() for name in SPECS}
 

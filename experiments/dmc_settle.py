@@ -23,13 +23,8 @@ import jax
 import numpy as np
 
 import envs
+from envs.dmc import SPECS, suite_task
 from pail_jax.metrics import command_line, hardware
-
-SUITE = {
-    "cheetah_run": ("cheetah", "run"),
-    "walker_walk": ("walker", "walk"),
-    "quadruped_walk": ("quadruped", "walk"),
-}
 
 
 def ours(name: str, n: int, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -59,7 +54,7 @@ def dm_control_rollout(name: str, qpos0: np.ndarray, qvel0: np.ndarray, steps: i
     """The same starts in dm_control's own task; ``qpos [steps, n, nq]``."""
     from dm_control import suite
 
-    env = suite.load(*SUITE[name], task_kwargs={"random": 0})
+    env = suite.load(*suite_task(name), task_kwargs={"random": 0})
     physics = env.physics
     out = np.zeros((steps, *qpos0.shape))
     for i in range(len(qpos0)):
@@ -81,7 +76,7 @@ def upright(qpos: np.ndarray) -> np.ndarray:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--task", default="quadruped_walk", choices=list(SUITE))
+    p.add_argument("--task", default="quadruped_walk", choices=list(SPECS))
     p.add_argument("--n", type=int, default=32, help="reset states")
     p.add_argument("--steps", type=int, default=150, help="control steps")
     p.add_argument("--seed", type=int, default=1)

@@ -9,13 +9,8 @@ from dm_control import suite
 from dm_control.utils import rewards as dm_rewards
 from mujoco import mjx
 
-from envs.dmc import DMCTask, tolerance
+from envs.dmc import SPECS, DMCTask, suite_task, tolerance
 
-SUITE = {
-    "cheetah_run": ("cheetah", "run"),
-    "walker_walk": ("walker", "walk"),
-    "quadruped_walk": ("quadruped", "walk"),
-}
 # Sensors computed by the constraint solver (quadruped's accelerometer/gyro "imu" and toe
 # force/torque) agree to float32 solver precision, relative to the reading's scale.
 SOLVER_KEYS = {"imu", "force_torque"}
@@ -44,10 +39,10 @@ def random_states(physics, rng, n):
         yield qpos, rng.standard_normal(m.nv), rng.uniform(-1, 1, m.na), rng.uniform(-1, 1, m.nu)
 
 
-@pytest.mark.parametrize("name", list(SUITE))
+@pytest.mark.parametrize("name", list(SPECS))
 def test_reward_and_observation_match_dm_control(name):
     ours, observe = task(name)
-    env = suite.load(*SUITE[name], task_kwargs={"random": 0})
+    env = suite.load(*suite_task(name), task_kwargs={"random": 0})
     env.reset()
     physics = env.physics
     rng = np.random.default_rng(1)
