@@ -8,8 +8,12 @@ second, at most one pack per ``--every`` seconds), once more when the jobs end, 
 or SIGINT (then the jobs get the signal too), so a call that is cut off or times out still
 brings back what the jobs had written. A cheetah_run run once lost its last chunk's metrics:
 they were written 14 s before the limit, after the last of the packs that then came every 30 s.
-``$OUT`` returns flat files only, hence the tar. Exits with the largest job exit status, or
-128 + the signal number.
+``$OUT`` returns flat files only, hence the tar. A file over the device tool's 16 MiB comes
+back not at all, so the tar is kept under ``--max-mib`` (default 16): when the saved files do
+not fit, the smallest go in first (metrics, summaries, logs) and the rest are named on stdout as
+left out. (A quadruped expert with 1024-unit networks lost its whole record that way on
+2026-12-16: its policy snapshots made a tar over the limit.) Exits with the largest job exit
+status, or 128 + the signal number.
 """
 
 import argparse
@@ -39,22 +43,65 @@ def walk(paths: list[str], exclude: tuple[str, ...] = ()) -> Iterator[str]:
                 yield os.path.join(root, name)
 
 
-def pack(paths: list[str], dest: pathlib.Path, exclude: tuple[str, ...] = ()) -> None:
-    """Tar the existing ``paths`` into ``dest`` atomically (a partial tar never replaces one).
+TAR_BLOCK = 512
+MIB = 1 << 20
+
+
+def tar_bytes(size: int) -> int:
+    """An upper bound on what one member of ``size`` bytes adds to a tar: its header, room for a
+    pax header (long names, sub-second times) and its data padded to whole blocks."""
+    return (3 + -(-size // TAR_BLOCK)) * TAR_BLOCK
+
+
+def fitting(entries: list[tuple[str, int]], budget: int) -> set[str]:
+    """The files of ``entries`` (``(path, size)``, ``size`` -1 for a folder) that go into a tar
+    of at most ``budget`` bytes: every folder, then files from the smallest up while they fit."""
+    # the end-of-archive blocks and the padding to tarfile's last whole record
+    used = sum(tar_bytes(0) for _, size in entries if size < 0) + 2 * TAR_BLOCK + tarfile.RECORDSIZE
+    taken = set()
+    for path, size in sorted((e for e in entries if e[1] >= 0), key=lambda e: (e[1], e[0])):
+        cost = tar_bytes(size)
+        if used + cost > budget:
+            break
+        used += cost
+        taken.add(path)
+    return taken
+
+
+def pack(
+    paths: list[str],
+    dest: pathlib.Path,
+    exclude: tuple[str, ...] = (),
+    max_bytes: int | None = None,
+) -> list[str]:
+    """Tar the existing ``paths`` into ``dest`` atomically (a partial tar never replaces one);
+    return the files left out because the tar would be over ``max_bytes`` (smallest files are
+    kept first; ``None``: no limit).
 
     Folders and files named in ``exclude`` are left out (e.g. ``checkpoints``). A file or
     folder that a job removes while the tar is written (orbax renames its
     ``*.orbax-checkpoint-tmp`` folders when a save commits) is skipped: once, that race
     stopped ``pack`` with ``FileNotFoundError`` and took the call's packing down with it.
     """
+    entries = []
+    for path in walk(paths, exclude):
+        try:
+            entries.append((path, -1 if os.path.isdir(path) else os.path.getsize(path)))
+        except FileNotFoundError:
+            continue
+    files = {p for p, size in entries if size >= 0}
+    taken = files if max_bytes is None else fitting(entries, max_bytes)
     tmp = dest.with_suffix(".tmp")
     with tarfile.open(tmp, "w") as tar:
-        for path in walk(paths, exclude):
+        for path, size in entries:
+            if size >= 0 and path not in taken:
+                continue
             try:
                 tar.add(path, recursive=False)
             except FileNotFoundError:
                 continue
     tmp.replace(dest)
+    return sorted(files - taken)
 
 
 def signature(paths: list[str], exclude: tuple[str, ...] = ()) -> tuple:
@@ -79,6 +126,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--every", type=float, default=5.0, help="least seconds between packs")
     p.add_argument("--out", default=os.environ.get("OUT", "out"))
     p.add_argument(
+        "--max-mib",
+        type=float,
+        default=16.0,
+        help="largest save.tar (the device tool returns no file over 16 MiB)",
+    )
+    p.add_argument(
         "--grace",
         type=float,
         default=20.0,
@@ -97,6 +150,18 @@ def main(argv: list[str] | None = None) -> int:
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda signum, _frame: caught.append(signum))
     exclude = tuple(args.exclude)
+    reported: list[str] = []
+
+    def save() -> None:
+        left = pack(args.save, out / "save.tar", exclude, int(args.max_mib * MIB))
+        if left != reported:
+            print(
+                f"save.tar over {args.max_mib:g} MiB: left out {len(left)} files: "
+                + " ".join(left),
+                flush=True,
+            )
+            reported[:] = left
+
     last, seen = 0.0, signature(args.save, exclude)
     while any(j.poll() is None for j in jobs) and not caught:
         time.sleep(1.0)
@@ -104,11 +169,11 @@ def main(argv: list[str] | None = None) -> int:
             continue
         now = signature(args.save, exclude)
         if now != seen:
-            pack(args.save, out / "save.tar", exclude)
+            save()
             last, seen = time.time(), now
     if caught:
         if args.save:  # first what is there, in case the rest of the time runs out
-            pack(args.save, out / "save.tar", exclude)
+            save()
         for j in jobs:
             if j.poll() is None:
                 j.send_signal(caught[0])
@@ -119,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
                 j.kill()
                 j.wait()
     if args.save:
-        pack(args.save, out / "save.tar", exclude)
+        save()
     if caught:
         print(f"{signal.Signals(caught[0]).name}: jobs stopped, files packed", flush=True)
         return 128 + caught[0]

@@ -105,3 +105,23 @@ def test_sigterm_packs_and_stops_the_jobs(tmp_path):
     assert proc.wait(timeout=30) == 128 + signal.SIGTERM
     with tarfile.open(tmp_path / "out" / "save.tar") as tar:
         assert {"keep/hello", "keep/bye"} <= set(tar.getnames())
+
+
+def test_pack_keeps_under_the_limit_smallest_first(tmp_path, monkeypatch):
+    """Over ``max_bytes`` the small records still come back and the big files are named as left
+    out (a tar over the device tool's 16 MiB comes back not at all)."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "keep" / "snapshots").mkdir(parents=True)
+    (tmp_path / "keep" / "metrics.jsonl").write_text("m" * 700)
+    (tmp_path / "keep" / "summary.json").write_text("s" * 30)
+    (tmp_path / "keep" / "snapshots" / "big").write_bytes(b"b" * 40_000)
+    (tmp_path / "keep" / "snapshots" / "bigger").write_bytes(b"c" * 90_000)
+    limit = 60 * 1024
+    left = pack(["keep"], tmp_path / "save.tar", max_bytes=limit)
+    assert left == ["keep/snapshots/bigger"]
+    assert (tmp_path / "save.tar").stat().st_size <= limit
+    with tarfile.open(tmp_path / "save.tar") as tar:
+        names = set(tar.getnames())
+    assert {"keep/metrics.jsonl", "keep/summary.json", "keep/snapshots/big"} <= names
+    assert "keep/snapshots/bigger" not in names
+    assert pack(["keep"], tmp_path / "all.tar") == []
