@@ -12,13 +12,14 @@ Writes ``experts/<task>/`` (or ``--out``):
   - ``expert_config.json``: the configuration, which ``--resume`` must match (but for a larger
     ``--steps``).
 
-SIGINT/SIGTERM (and ``--max-wall``) stop it after the chunk in flight, checkpointed; the summary
-is still written (exit status 128 + signal number after a signal). ``--resume`` with the same
-arguments continues from the checkpoint: rows of later chunks are dropped from the two JSONL
-files and the chunks are run again, so a run cut off mid-chunk (a device machine taken back)
-loses that chunk only. ``--resume`` with a larger ``--steps`` (other arguments the same) runs a
-stopped or finished expert on to the new total, as if it had been started with it (the last
-chunk is checkpointed too). A run that is not resumed starts afresh in ``--out``.
+SIGINT/SIGTERM stop it after the chunk in flight, checkpointed, and ``--max-wall S`` after the
+chunk whose duration, once more, would carry it past S seconds (``experiments.run``'s rule);
+the summary is still written (exit status 128 + signal number after a signal). ``--resume``
+with the same arguments continues from the checkpoint: rows of later chunks are dropped from
+the two JSONL files and the chunks are run again, so a run cut off mid-chunk (a device machine
+taken back) loses that chunk only. ``--resume`` with a larger ``--steps`` (other arguments the
+same) runs a stopped or finished expert on to the new total, as if it had been started with it
+(the last chunk is checkpointed too). A run that is not resumed starts afresh in ``--out``.
 
 ``--seeds N`` trains seeds ``--seed`` ... ``--seed + N - 1`` together, vmapped in one compiled
 program (on one GPU, N seeds cost little more than one: the SAC updates are launch-bound), so
@@ -46,7 +47,7 @@ import envs
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import apply_overrides, expert_preset
 from pail_jax.metrics import JsonlWriter, command_line, hardware, read_jsonl, resume_conflict
-from pail_jax.runner import Interrupt, restore_latest, run_seeds
+from pail_jax.runner import Interrupt, WallBudget, restore_latest, run_seeds
 from pail_jax.train import make_train
 
 SNAPSHOTS = "snapshots"
@@ -108,7 +109,8 @@ def main(argv: list[str] | None = None) -> int:
         "--max-wall",
         type=float,
         default=None,
-        help="seconds: stop after the chunk in flight once exceeded (summary says how far it got)",
+        help="seconds: stop after a chunk, checkpointed, if the next would end past this "
+        "(as experiments.run does; the summary says how far it got)",
     )
     p.add_argument(
         "--set",
@@ -242,8 +244,9 @@ def main(argv: list[str] | None = None) -> int:
             evals[k].append((steps, float(host["eval/return"][k])))
             actor = jax.tree_util.tree_map(lambda x, k=k: x[k], state.sac.actor)
             save_actor(d / SNAPSHOTS, steps, actor)
-        stopping["now"] = over() or bool(interrupt)
         last = c + 1 == cfg.n_chunks  # checkpointed too: ``--resume --steps`` can extend it
+        budget.check(last)
+        stopping["now"] = bool(budget) or bool(interrupt)
         if last or (c + 1) % args.checkpoint_every == 0 or stopping["now"]:
             ckpt.save(c + 1, state)
         if args.no_progress:  # one line per chunk, so a log cut short still shows the curve
@@ -255,7 +258,7 @@ def main(argv: list[str] | None = None) -> int:
             print(json.dumps(line), flush=True)
 
     t0 = time.time()
-    over = lambda: args.max_wall is not None and time.time() - t0 > args.max_wall
+    budget = WallBudget(args.max_wall, time.perf_counter())
     with Interrupt() as interrupt:
         _, _, timing = run_seeds(
             trainer,

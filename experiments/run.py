@@ -45,7 +45,7 @@ from experiments.experts import save_actor
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import METHODS, apply_overrides, gridworld_preset, locomotion_preset
 from pail_jax.metrics import JsonlWriter, command_line, hardware, read_jsonl, resume_conflict
-from pail_jax.runner import Interrupt, restore_latest, run_seeds, take_seed
+from pail_jax.runner import Interrupt, WallBudget, restore_latest, run_seeds, take_seed
 from pail_jax.train import make_train
 
 PRESETS = {
@@ -259,7 +259,7 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
     }
     timings, final_states = {}, {}
     t_start = time.perf_counter()
-    out_of_time = _WallBudget(args.max_wall, t_start)
+    out_of_time = WallBudget(args.max_wall, t_start)
     for method, trainer in trainers.items():
         cfg = trainer.config
         ckpt = Checkpointer(out / "checkpoints" / method, keep=args.keep)
@@ -338,24 +338,6 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 4
     return 0
-
-
-class _WallBudget:
-    """``check(last)`` after each chunk; true (and true from then on) once the elapsed time plus
-    that chunk's duration passes ``limit`` seconds, unless it was a method's ``last`` chunk
-    (nothing is left to stop); never with ``limit`` None."""
-
-    def __init__(self, limit: float | None, t_start: float):
-        self.limit, self.t_start, self.previous, self.hit = limit, t_start, t_start, False
-
-    def check(self, last: bool) -> None:
-        now = time.perf_counter()
-        duration, self.previous = now - self.previous, now
-        over = self.limit is not None and now - self.t_start + duration > self.limit
-        self.hit = self.hit or (over and not last)
-
-    def __bool__(self) -> bool:
-        return self.hit
 
 
 def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -> None:

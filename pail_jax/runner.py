@@ -156,3 +156,23 @@ def run_seeds(
 def take_seed(tree: Any, i: int) -> Any:
     """Seed ``i`` of a vmapped pytree."""
     return jax.tree_util.tree_map(lambda x: x[i], tree)
+
+
+class WallBudget:
+    """The ``--max-wall`` rule of ``experiments.run`` and ``experiments.experts``: ``check(last)``
+    after each chunk; true (and true from then on) once the elapsed time plus
+    that chunk's duration passes ``limit`` seconds, unless it was a method's ``last`` chunk
+    (nothing is left to stop); never with ``limit`` None. So the chunk in flight is never the
+    one a hard time limit cuts off (``t_start`` from ``time.perf_counter()``)."""
+
+    def __init__(self, limit: float | None, t_start: float):
+        self.limit, self.t_start, self.previous, self.hit = limit, t_start, t_start, False
+
+    def check(self, last: bool) -> None:
+        now = time.perf_counter()
+        duration, self.previous = now - self.previous, now
+        over = self.limit is not None and now - self.t_start + duration > self.limit
+        self.hit = self.hit or (over and not last)
+
+    def __bool__(self) -> bool:
+        return self.hit
