@@ -154,13 +154,13 @@ def main(argv: list[str] | None = None) -> int:
 
     def save() -> None:
         left = pack(args.save, out / "save.tar", exclude, int(args.max_mib * MIB))
-        if left != reported:
+        if left and left != reported:  # each new set once, not at every pack
             print(
                 f"save.tar over {args.max_mib:g} MiB: left out {len(left)} files: "
                 + " ".join(left),
                 flush=True,
             )
-            reported[:] = left
+        reported[:] = left
 
     last, seen = 0.0, signature(args.save, exclude)
     while any(j.poll() is None for j in jobs) and not caught:

@@ -15,9 +15,8 @@ import sys
 
 import numpy as np
 
+from experiments.experts import METRICS
 from pail_jax.metrics import read_jsonl
-
-METRICS = "metrics.jsonl"
 
 
 def expert_runs(directory: pathlib.Path) -> list[tuple[str, pathlib.Path]]:
