@@ -40,9 +40,9 @@ import numpy as np
 
 import envs
 from experiments.demos import dataset_path, load_env_demos
-from experiments.run import PRESETS
 from pail_jax.config import TrainConfig
 from pail_jax.metrics import command_line, hardware
+from pail_jax.presets import PRESETS
 from pail_jax.runner import compile_fns, seed_keys
 from pail_jax.train import make_train
 

@@ -45,8 +45,9 @@ import orbax.checkpoint as ocp
 
 import envs
 from pail_jax.checkpoint import Checkpointer
-from pail_jax.config import apply_overrides, expert_preset
+from pail_jax.config import apply_overrides
 from pail_jax.metrics import JsonlWriter, command_line, hardware, read_jsonl, resume_conflict
+from pail_jax.presets import expert_preset
 from pail_jax.runner import Interrupt, WallBudget, restore_latest, run_seeds
 from pail_jax.train import make_train
 

@@ -18,8 +18,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs.gridworld import GridWorld
-from pail_jax.config import gridworld_preset
 from pail_jax.networks import policy_action
+from pail_jax.presets import gridworld_preset
 from pail_jax.rollout import rollout
 from pail_jax.runner import run_seeds, take_seed
 from pail_jax.train import make_train

@@ -47,9 +47,9 @@ def restore_run(run_dir: pathlib.Path, method: str):
 def demo_rows(trainer, state) -> list[dict]:
     """Per seed, the initial and augmented parts of D^d (see the module docstring)."""
     env, n0 = trainer.env, trainer.config.n_demos
-    trajs = state.demos.trajs
-    valid = np.asarray(state.demos.valid)
-    weights, pref = np.asarray(state.demo_weights), np.asarray(state.demo_pref_return)
+    trajs = state.demos.store.trajs
+    valid = np.asarray(state.demos.store.valid)
+    weights, pref = np.asarray(state.demos.weights), np.asarray(state.demos.pref_return)
     ret = np.asarray(trajs.oracle_reward).sum(-1)
     out = None
     if hasattr(env, "outside"):  # GridWorld. obs[t] is the position before step t, so the

@@ -18,8 +18,8 @@ import jax
 import numpy as np
 
 import envs
-from pail_jax.config import expert_preset
 from pail_jax.networks import policy_action
+from pail_jax.presets import expert_preset
 from pail_jax.rollout import rollout
 from pail_jax.train import make_train
 

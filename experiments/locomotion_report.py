@@ -47,10 +47,10 @@ def demo_returns(trainer, state) -> dict[str, np.ndarray]:
     """Oracle and preference return and weight of every valid demonstration (one seed)."""
     import jax
 
-    weights, pref = trainer.demo_weights(state.reward_params, state.demos, state.hparams)
-    t = state.demos.trajs
+    weights, pref = trainer.demo_weights(state.pref.params, state.demos.store, state.hparams)
+    t = state.demos.store.trajs
     oracle = np.asarray(jax.device_get((t.oracle_reward * t.step_mask()).sum(axis=1)))
-    valid = np.asarray(state.demos.valid)
+    valid = np.asarray(state.demos.store.valid)
     initial = np.arange(valid.size) < trainer.config.n_demos
     return {
         "oracle": oracle[valid],

@@ -43,23 +43,11 @@ from experiments.demos import (
 )
 from experiments.experts import save_actor
 from pail_jax.checkpoint import Checkpointer
-from pail_jax.config import METHODS, apply_overrides, gridworld_preset, locomotion_preset
+from pail_jax.config import METHODS, apply_overrides
 from pail_jax.metrics import JsonlWriter, command_line, hardware, read_jsonl, resume_conflict
+from pail_jax.presets import DATASETS, PRESETS
 from pail_jax.runner import Interrupt, WallBudget, restore_latest, run_seeds, take_seed
 from pail_jax.train import make_train
-
-PRESETS = {
-    "gridworld": lambda method, dataset: gridworld_preset(method),
-    **{
-        t: (lambda method, dataset, t=t: locomotion_preset(t, method, dataset))
-        for t in (*envs.MUJOCO_TASKS, *envs.DMC_TASKS)
-    },
-}
-DATASETS = {
-    "gridworld": ("M",),
-    **{t: ("L", "M", "H") for t in envs.MUJOCO_TASKS},
-    **{t: ("M",) for t in envs.DMC_TASKS},
-}
 
 
 class NumericalFault(RuntimeError):
@@ -387,7 +375,7 @@ def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -
             out / "reward_maps.png",
             trainers[next(iter(trainers))].env,
             {
-                m: (t.networks.actor.apply, s.sac.actor, t.networks.disc.apply, s.disc_params)
+                m: (t.networks.actor.apply, s.sac.actor, t.networks.disc.apply, s.disc.params)
                 for m, (t, s) in final_states.items()
                 if m != "sac"
             },

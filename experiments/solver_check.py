@@ -64,7 +64,7 @@ def main(argv=None) -> int:
     ref_env = envs.make(args.task, "model")
     if args.snapshot:
         from experiments.experts import load_actor
-        from pail_jax.config import expert_preset
+        from pail_jax.presets import expert_preset
 
         cfg, _ = expert_preset(args.task)
         actor = make_actor(ref_env.obs_size, ref_env.action_size, cfg.actor_hidden)

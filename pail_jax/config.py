@@ -1,21 +1,19 @@
 """Typed, frozen configuration: static sizes and loop counts apart from traced hyperparameters.
 
 ``TrainConfig`` fields fix shapes and loop counts (changing one recompiles). ``Hyperparams``
-fields are traced arrays inside ``train``, so ``jax.vmap`` sweeps them like seeds.
-Presets follow the paper's Tables 6-9 where the paper gives a value; GridWorld values are ours
-(the paper gives none) and are documented beside each field.
+fields are traced arrays inside ``train``, so ``jax.vmap`` sweeps them like seeds. The per-task
+values (the paper's Tables 6-9, and ours where it gives none) are in ``pail_jax.presets``.
 """
 
 import dataclasses
-import math
 
 import flax.struct
 import jax.numpy as jnp
 
-from envs import DMC_TASKS
+from pail_jax.algorithms.methods import METHOD_SPECS, method_spec
 from pail_jax.teacher import TeacherParams
 
-METHODS = ("pail", "mce_irl", "sac")
+METHODS = tuple(METHOD_SPECS)
 QUERY_SAMPLERS = ("uniform", "disagreement", "entropy")
 QUERY_POOLS = ("all", "augmented")
 
@@ -93,13 +91,13 @@ class TrainConfig:
     @property
     def n_aug_rounds(self) -> int:
         """Augmentation rounds strictly inside training (none after the last iteration)."""
-        if self.method != "pail":
+        if not method_spec(self.method).augmentation:
             return 0
         return (self.n_iterations - 1) // self.aug_every_iterations
 
     @property
     def total_queries(self) -> int:
-        if self.method != "pail":
+        if not method_spec(self.method).preferences:
             return 0
         return self.queries_initial + self.n_aug_rounds * self.queries_per_round
 
@@ -109,8 +107,7 @@ class TrainConfig:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the field and the expected value; called before compiling."""
-        if self.method not in METHODS:
-            raise ValueError(f"unknown method {self.method!r}; valid methods: {', '.join(METHODS)}")
+        method = method_spec(self.method)  # raises for an unknown method
         if self.query_pool not in QUERY_POOLS:
             raise ValueError(
                 f"unknown query_pool {self.query_pool!r}; valid pools: {', '.join(QUERY_POOLS)}"
@@ -146,7 +143,7 @@ class TrainConfig:
                 f"warmup_env_steps={self.warmup_env_steps} must be >= the SAC and discriminator "
                 f"batch sizes ({self.sac_batch}, {self.disc_batch})"
             )
-        if self.method == "pail" and self.aug_recent < self.aug_m:
+        if method.augmentation and self.aug_recent < self.aug_m:
             raise ValueError(f"aug_recent={self.aug_recent} must be >= aug_m={self.aug_m}")
 
 
@@ -182,177 +179,6 @@ class Hyperparams:
         import jax
 
         return jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float32), self)
-
-
-def method_hyperparams(method: str, hparams: Hyperparams) -> Hyperparams:
-    """MCE-IRL is PAIL with ``beta = inf`` (uniform rho), no queries and no augmentation."""
-    if method == "mce_irl":
-        return hparams.replace(beta=math.inf)
-    return hparams
-
-
-def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
-    """GridWorld (Appendix D.1): 1e5 env steps, 500 queries, state-only discriminator.
-
-    Our choices, where the paper is silent (GridWorld has no table): 10 envs per seed, 2
-    discriminator and 5 SAC updates per iteration (2e4 and 5e4 in all; with 1 discriminator
-    update the out rate was 6.6-8.7 %, README), discount 0.95 (100-step
-    episodes, targets at most ~25 steps away), augmentation every 1e4 env steps (9 rounds inside
-    training), 140 initial + 9 x 40 = 500 queries, 2x128 actor and critic (Table 9's MuJoCo
-    size; over 10 seeds 3.20 % out against 5.65 % with 2x64, at the same arrival rate, README),
-    a 64-unit reward network (4-d observations), a 2x128 discriminator (Table 8's size; over
-    10 seeds it left the boundary less than 2x64 at the same arrival rate: 5.65 % out against
-    7.20 %, README),
-    fixed alpha 0.01, discriminator lr 3e-4, reward-model lr 1e-3, and beta = 5 on GridWorld's
-    preference returns (``experiments.sweep`` over beta: lower beta arrives more often and
-    leaves the boundary more often; README).
-    """
-    cfg = TrainConfig(
-        task="gridworld",
-        method=method,
-        total_env_steps=100_000,
-        n_envs=10,
-        iterations_per_chunk=500,
-        warmup_env_steps=2_000,
-        n_disc_updates=2,
-        n_policy_updates=5,
-        discount=0.95,
-        actor_hidden=(128, 128),
-        critic_hidden=(128, 128),
-        sac_batch=256,
-        disc_hidden=(128, 128),
-        disc_batch=256,
-        disc_state_only=True,
-        reward_bound=1.0,
-        reward_hidden=(64, 64),
-        bt_batch=64,
-        bt_max_epochs=25,
-        segment_length=100,
-        queries_initial=140,
-        queries_per_round=40,
-        aug_every_env_steps=10_000,
-        aug_m=3,
-        aug_recent=50,
-        n_demos=600,
-        n_eval_envs=200,
-    )
-    hp = method_hyperparams(method, Hyperparams(beta=5.0, alpha=0.01, lr_disc=3e-4, lr_reward=1e-3))
-    return cfg, hp
-
-
-def expert_preset(task: str) -> tuple[TrainConfig, Hyperparams]:
-    """SAC on the oracle reward, for the experts whose snapshots make the L/M/H datasets.
-
-    Ours (the paper's experts come from its codebases): 2x256 networks, lr 3e-4, batch 256,
-    automatic temperature from alpha 1, 32 envs with 16 updates per vectorised step (0.5 updates
-    per env step), 1.5e6 env steps in 25 chunks (one policy snapshot per chunk), 1e6 replay.
-    """
-    cfg = TrainConfig(
-        task=task,
-        method="sac",
-        total_env_steps=1_500_000,
-        n_envs=32,
-        iterations_per_chunk=1875,
-        warmup_env_steps=10_000,
-        n_policy_updates=16,
-        scan_updates=True,
-        actor_hidden=(256, 256),
-        critic_hidden=(256, 256),
-        sac_batch=256,
-        auto_alpha=True,
-        discount=0.99,
-        replay_capacity=1_000_000,
-        disc_batch=256,
-        aug_every_env_steps=1_500_000,
-        n_demos=0,
-        n_eval_envs=10,
-        log_episodes=True,
-    )
-    hp = Hyperparams(alpha=1.0, lr_actor=3e-4, lr_critic=3e-4, lr_alpha=3e-4)
-    return cfg, hp
-
-
-# Table 6: entropy coefficient beta per task and dataset.
-BETA = {
-    ("ant", "L"): 50, ("ant", "M"): 50, ("ant", "H"): 50,
-    ("halfcheetah", "L"): 50, ("halfcheetah", "M"): 20, ("halfcheetah", "H"): 15,
-    ("hopper", "L"): 50, ("hopper", "M"): 50, ("hopper", "H"): 45,
-    ("humanoid", "L"): 50, ("humanoid", "M"): 50, ("humanoid", "H"): 50,
-    ("walker2d", "L"): 45, ("walker2d", "M"): 7, ("walker2d", "H"): 50,
-    ("cheetah_run", "M"): 50, ("quadruped_walk", "M"): 25, ("walker_walk", "M"): 50,
-}  # fmt: skip
-
-
-HALF_DISC = {("halfcheetah", "M"), ("halfcheetah", "H")}
-
-
-def locomotion_preset(
-    task: str, method: str = "pail", dataset: str = "M"
-) -> tuple[TrainConfig, Hyperparams]:
-    """MuJoCo and DMC tasks: the paper's protocol (Section 5.3, Appendix D.5, Tables 6-9).
-
-    10 initial demonstrations, 60 queries (15 uniform from D^d, then 5 by disagreement after
-    each of the 9 augmentations), the 3 best ring trajectories by r^p every 1e5 env steps,
-    1e6 env steps, segments of 100 (MuJoCo) / 50 (DMC), beta of Table 6; discriminator 2x128
-    (2x256 DMC), weight decay 1e-3, batch 5000, lr 1e-4 (Table 8); reward model 3 x 3x256 tanh,
-    batch 128, lr 3e-4 (Table 7); SAC 2x128 (2x1024 DMC), batch 256, lr 1e-3 (Table 9).
-
-    Ours, where the paper is silent or where GPU speed asks: 32 envs per seed with 16
-    discriminator and 16 SAC updates per vectorised step (the paper's n_disr = n_policy = 1 at
-    0.5 updates per env step), automatic SAC temperature (the paper's fixed alpha has no value),
-    and r_d + 1 as the SAC reward (r_d in (-1, 1); Eq. 7 is shift-invariant, and a positive
-    reward keeps the policy from learning to end episodes early). The preference return of Eq. 5
-    is undiscounted (gamma = 1; the paper gives no value): at 0.99 every trajectory longer than
-    ~300 steps has nearly the same r^p(tau), so a demonstration that falls at step 450 weighs as
-    much as one that runs 1000 steps (measured on hopper M, 2026-12-13: weight entropy ln(37),
-    i.e. uniform rho, and Pearson(r^p, oracle return) = -0.09 over the 37 demonstrations).
-    HalfCheetah M and H keep the paper's 1 : 2 ratio of discriminator to SAC updates
-    (Appendix D.5): 8 discriminator updates per 16 SAC updates (``HALF_DISC``).
-    """
-    dmc = task in DMC_TASKS
-    cfg = TrainConfig(
-        task=task,
-        method=method,
-        total_env_steps=1_000_000,
-        n_envs=32,
-        iterations_per_chunk=3125,  # 1e5 env steps: one eval per augmentation round
-        warmup_env_steps=10_000,
-        # The paper's n_disr = 1, n_policy = 2 for HalfCheetah M and H (Appendix D.5).
-        n_disc_updates=8 if (task, dataset) in HALF_DISC else 16,
-        n_policy_updates=16,
-        scan_updates=True,
-        actor_hidden=(1024, 1024) if dmc else (128, 128),
-        critic_hidden=(1024, 1024) if dmc else (128, 128),
-        sac_batch=256,
-        auto_alpha=True,
-        discount=0.99,
-        replay_capacity=1_000_000,
-        disc_hidden=(256, 256) if dmc else (128, 128),
-        disc_batch=5000,
-        reward_bound=1.0,
-        reward_offset=1.0,
-        reward_hidden=(256, 256, 256),
-        n_reward_members=3,
-        bt_batch=128,
-        segment_length=50 if dmc else 100,
-        queries_initial=15,
-        queries_per_round=5,
-        aug_every_env_steps=100_000,
-        aug_m=3,
-        aug_recent=50,
-        n_demos=10,
-        n_eval_envs=10,
-    )
-    hp = Hyperparams(
-        beta=float(BETA.get((task, dataset), 50)),
-        pref_discount=1.0,
-        alpha=0.2,
-        lr_actor=1e-3,
-        lr_critic=1e-3,
-        lr_disc=1e-4,
-        lr_reward=3e-4,
-    )
-    return cfg, method_hyperparams(method, hp)
 
 
 def _cast(item: str, value: str, cast, kind: str):

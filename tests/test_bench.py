@@ -3,7 +3,7 @@
 import pytest
 
 from experiments.bench import phase_split, variant_config, warm_chunks
-from pail_jax.config import locomotion_preset
+from pail_jax.presets import locomotion_preset
 
 
 @pytest.mark.parametrize("variant", ["env", "sac", "disc", "full"])

@@ -8,7 +8,7 @@ import pytest
 
 import envs
 from experiments.demos import dataset_path, load_env_demos
-from pail_jax.config import locomotion_preset
+from pail_jax.presets import locomotion_preset
 from pail_jax.runner import run_seeds
 from pail_jax.train import make_train
 
@@ -50,12 +50,12 @@ def test_every_phase_runs_on_hopper(hopper_run):
     trainer, state, metrics, _ = hopper_run
     cfg = trainer.config
     assert cfg.n_aug_rounds == 2 and cfg.total_queries == 15 + 2 * 5
-    np.testing.assert_array_equal(state.prefs.ptr, cfg.total_queries)  # every query answered
-    np.testing.assert_array_equal(state.demos.count, cfg.n_demos + 2 * cfg.aug_m)  # augmented
-    np.testing.assert_allclose(np.asarray(state.demo_weights).sum(-1), 1.0, rtol=1e-5)
+    np.testing.assert_array_equal(state.pref.buffer.ptr, cfg.total_queries)  # every query answered
+    np.testing.assert_array_equal(state.demos.store.count, cfg.n_demos + 2 * cfg.aug_m)  # augmented
+    np.testing.assert_allclose(np.asarray(state.demos.weights).sum(-1), 1.0, rtol=1e-5)
     assert np.all(metrics["pref/bt_epochs"] >= 1)  # the ensemble was (re)fitted
     assert np.all(metrics["pref/weight_entropy"] > 0)  # reweighting gave non-degenerate rho
-    np.testing.assert_array_equal(state.env_steps, cfg.total_env_steps)
+    np.testing.assert_array_equal(state.collect.env_steps, cfg.total_env_steps)
     assert np.all(metrics["train/episodes"].sum(axis=0) > 0)
     for k, v in metrics.items():
         assert np.all(np.isfinite(v)), k

@@ -8,7 +8,7 @@ import numpy as np
 
 import envs
 from experiments.demos import dataset_path, load_demos
-from pail_jax.config import gridworld_preset
+from pail_jax.presets import gridworld_preset
 from pail_jax.rollout import rollout
 from pail_jax.runner import run_seeds
 from pail_jax.train import make_train

@@ -2,7 +2,7 @@
 
 import pytest
 
-from pail_jax.config import BETA, locomotion_preset
+from pail_jax.presets import BETA, locomotion_preset
 
 
 @pytest.mark.parametrize(

@@ -258,7 +258,8 @@ def test_interrupt_flags_signals_and_restores_handlers():
 
 
 def test_set_parses_layer_sizes_and_flags():
-    from pail_jax.config import apply_overrides, expert_preset, gridworld_preset
+    from pail_jax.config import apply_overrides
+    from pail_jax.presets import expert_preset, gridworld_preset
 
     sets = ["disc_hidden=128,32", "scan_updates=false", "beta=7"]
     cfg, hp = apply_overrides(*gridworld_preset("pail"), sets)

@@ -70,7 +70,7 @@ def test_augmentation_sampling_follows_eq10():
 def test_locomotion_preference_return_tells_long_runs_from_falls():
     """At gamma 0.99 a run that falls at step 450 and a 1000-step run get nearly the same
     r^p(tau) and so the same weight; the locomotion preset's gamma = 1 separates them."""
-    from pail_jax.config import locomotion_preset
+    from pail_jax.presets import locomotion_preset
 
     _, hp = locomotion_preset("hopper", "pail", "M")
     assert float(hp.pref_discount) == 1.0

@@ -21,12 +21,12 @@ def test_every_phase_runs(tiny_trainer, tiny_two_seed_run):
     state, metrics = tiny_two_seed_run
     cfg = tiny_trainer.config
     assert cfg.n_aug_rounds == 2 and cfg.total_queries == 6 + 2 * 4
-    np.testing.assert_array_equal(state.prefs.ptr, cfg.total_queries)  # all queries asked
-    np.testing.assert_array_equal(state.demos.count, cfg.n_demos + 2 * cfg.aug_m)  # augmented
-    np.testing.assert_allclose(np.asarray(state.demo_weights).sum(-1), 1.0, rtol=1e-5)
+    np.testing.assert_array_equal(state.pref.buffer.ptr, cfg.total_queries)  # all queries asked
+    np.testing.assert_array_equal(state.demos.store.count, cfg.n_demos + 2 * cfg.aug_m)  # augmented
+    np.testing.assert_allclose(np.asarray(state.demos.weights).sum(-1), 1.0, rtol=1e-5)
     assert np.all(np.asarray(metrics["pref/bt_epochs"]) >= 1)
     assert np.all(np.asarray(metrics["pref/augmented_weight"][-1]) > 0)
-    np.testing.assert_array_equal(state.env_steps, cfg.total_env_steps)
+    np.testing.assert_array_equal(state.collect.env_steps, cfg.total_env_steps)
     for k, v in metrics.items():
         assert np.all(np.isfinite(np.asarray(v))), k
     assert np.all(np.asarray(metrics["train/critic_loss"][-1]) > 0)
@@ -64,8 +64,8 @@ def test_vmapped_seeds_equal_sequential_train(tiny_trainer, tiny_two_seed_run):
         s_i, m_i = train(jax.random.PRNGKey(i), tiny_trainer.default_hparams)
         for k in ("eval/return", "train/critic_loss", "train/disc_loss", "pref/bt_loss"):
             np.testing.assert_allclose(m_i[k], metrics[k][:, i], rtol=2e-3, atol=1e-4, err_msg=k)
-        np.testing.assert_array_equal(s_i.prefs.ptr, state.prefs.ptr[i])
-        np.testing.assert_allclose(s_i.demo_weights, state.demo_weights[i], rtol=5e-3, atol=1e-5)
+        np.testing.assert_array_equal(s_i.pref.buffer.ptr, state.pref.buffer.ptr[i])
+        np.testing.assert_allclose(s_i.demos.weights, state.demos.weights[i], rtol=5e-3, atol=1e-5)
 
 
 def test_step_is_traced_once(tiny_trainer, tiny_vmapped, tiny_two_seed_run):
@@ -92,7 +92,7 @@ def test_hyperparameters_vmap_like_seeds(tiny_trainer):
             beta=jnp.array([0.1, jnp.inf])
         ),
     )
-    w_sharp, w_uniform = np.asarray(sweep.demo_weights)
+    w_sharp, w_uniform = np.asarray(sweep.demos.weights)
     n = tiny_trainer.config.n_demos
     np.testing.assert_allclose(w_uniform[:n], 1.0 / n, rtol=1e-5)
     assert w_sharp.max() > 2.0 / n
@@ -105,7 +105,7 @@ def test_mce_irl_and_sac_methods_build(tiny_env, tiny_demos, tiny_hparams):
     assert mce.config.total_queries == 0 and mce.config.n_aug_rounds == 0
     assert float(mce.default_hparams.beta) == np.inf
     s = jax.jit(mce.init)(jax.random.PRNGKey(0))
-    np.testing.assert_allclose(s.demo_weights, 1.0 / 8, rtol=1e-6)
+    np.testing.assert_allclose(s.demos.weights, 1.0 / 8, rtol=1e-6)
 
 
 @pytest.mark.parametrize(
@@ -143,8 +143,8 @@ def test_mean_action_envs_act_by_the_mean(tiny_env):
     trainer = make_train(cfg, tiny_env, None, Hyperparams(alpha=0.05, lr_actor=1e-30))
     state = jax.jit(trainer.init)(jax.random.PRNGKey(0), trainer.default_hparams)
     state, _ = jax.jit(trainer.chunk)(state, jnp.int32(0))
-    obs = state.replay.data.obs[:80].reshape(20, 4, -1)
-    action = state.replay.data.action[:80].reshape(20, 4, -1)
+    obs = state.collect.replay.data.obs[:80].reshape(20, 4, -1)
+    action = state.collect.replay.data.action[:80].reshape(20, 4, -1)
     mean, _ = trainer.networks.actor.apply(state.sac.actor, obs)
     gap = np.abs(action - np.tanh(mean)).max(axis=-1)  # [iteration, env]
     warm = cfg.warmup_env_steps // cfg.n_envs
@@ -158,17 +158,18 @@ def test_target_entropy_per_dim_reaches_the_temperature_update(
     tiny_env, tiny_demos, tiny_hparams, monkeypatch
 ):
     """``target_entropy_per_dim`` times the action size is what ``sac_update`` gets inside
-    ``make_train``'s step (seen while tracing the chunk; nothing is compiled)."""
+    the policy phase (seen while tracing the chunk; nothing is compiled)."""
+    import pail_jax.algorithms.phases as phases_module
     import pail_jax.train as train_module
 
     seen = []
-    real = train_module.sac_update
+    real = phases_module.sac_update
 
     def recording(*args, **kwargs):
         seen.append((kwargs["target_entropy"], kwargs["auto_alpha"]))
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(train_module, "sac_update", recording)
+    monkeypatch.setattr(phases_module, "sac_update", recording)
     cfg = tiny_config(target_entropy_per_dim=-0.5, auto_alpha=True)
     trainer = train_module.make_train(cfg, tiny_env, tiny_demos, tiny_hparams)
     state = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))

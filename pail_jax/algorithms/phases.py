@@ -1,0 +1,335 @@
+"""The phases of the one train step (Algorithm 1), each a top-level pure function.
+
+Every phase takes ``parts`` (``Parts``: what ``make_train`` builds once and never changes: the
+config, the envs, the networks, the buffers and the method), the sub-states it reads, and a
+key; it returns the sub-states it changes, and metrics where it has them. Nothing here is
+method-specific beyond what ``parts.method`` (a ``MethodSpec``) says, so a method is a choice of
+these phases, wired in ``pail_jax.train``:
+
+=====================  ==========================================================================
+``collect``            act on ``n_envs`` envs, write the replay buffer, the ring of recent
+                       trajectories and the episodes in progress
+``preference_round``   query segment pairs, label them by the teacher, refit the Bradley-Terry
+                       ensemble (Eq. 3-4), reweight the demonstrations (Eq. 5-6)
+``augment``            add the ring's best trajectories to D^d (Eq. 10)
+``discriminator_updates``  ``n_disc_updates`` steps of Eq. 7, agent batch from the replay and
+                       demonstration batch drawn by rho
+``policy_updates``     ``n_policy_updates`` SAC steps on the method's reward, relabelled at
+                       sample time
+``evaluate``           deterministic policy on fresh episodes
+=====================  ==========================================================================
+"""
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+
+from envs.base import Env, VecEnv, VecEnvState
+from pail_jax.algorithms.methods import MethodSpec
+from pail_jax.algorithms.updates import Networks, SACParams, bt_fit, disc_update, sac_update
+from pail_jax.buffers import (
+    PreferenceBuffer,
+    PreferenceState,
+    ReplayBuffer,
+    ReplayState,
+    TrajectoryBatch,
+    TrajectoryStore,
+    TrajectoryStoreState,
+    Transition,
+)
+from pail_jax.config import Hyperparams, TrainConfig
+from pail_jax.networks import policy_action
+from pail_jax.queries import select_queries
+from pail_jax.reweighting import augmentation_draw, discounted_return, softmax_weights
+from pail_jax.rollout import rollout
+from pail_jax.teacher import teacher_labels
+
+Metrics = dict[str, jax.Array]
+
+
+class Parts(NamedTuple):
+    """The static pieces of a run, built once by ``make_train`` (Python objects, not traced)."""
+
+    cfg: TrainConfig
+    method: MethodSpec
+    env: Env
+    vec: VecEnv
+    nets: Networks
+    replay: ReplayBuffer
+    demo_store: TrajectoryStore
+    ring_store: TrajectoryStore
+    pref_buf: PreferenceBuffer
+    target_entropy: float
+    traces: dict[str, int]  # how often each traced function was traced (tests read it)
+
+
+@flax.struct.dataclass
+class CollectState:
+    """What acting changes: the envs, the replay buffer, the ring of the latest finished
+    trajectories, the ``[n_envs, L]`` episodes in progress and their oracle returns."""
+
+    env: VecEnvState
+    replay: ReplayState
+    ring: TrajectoryStoreState
+    current: TrajectoryBatch
+    episode_return: jax.Array  # [n_envs] oracle return so far (logging, expert normalisation)
+    env_steps: jax.Array
+
+
+@flax.struct.dataclass
+class DiscState:
+    params: Any
+    opt: Any
+
+
+@flax.struct.dataclass
+class PreferenceModel:
+    """The Bradley-Terry ensemble, its optimiser, the answered queries and the last fit's stats."""
+
+    params: Any
+    opt: Any
+    buffer: PreferenceState
+    stats: Metrics
+
+
+@flax.struct.dataclass
+class DemoState:
+    """D^d (initial and augmented demonstrations), rho of Eq. 6 and r^p(tau) of Eq. 5, ``[C]``."""
+
+    store: TrajectoryStoreState
+    weights: jax.Array
+    pref_return: jax.Array
+
+
+def collect(
+    parts: Parts, cs: CollectState, actor_params, key: jax.Array, random_phase: jax.Array
+) -> tuple[CollectState, tuple[jax.Array, jax.Array]]:
+    """One vectorised env step: uniform random actions while ``random_phase``, else the policy
+    (sampled; tanh of the mean on the first ``mean_action_envs`` envs). Also returns
+    ``(return [n], finished [n])`` of the training episodes that ended on this step (oracle
+    reward: logging and expert normalisation only)."""
+    cfg, n = parts.cfg, parts.cfg.n_envs
+    k_pi, k_rand = jax.random.split(key)
+    obs = cs.env.env.obs
+    sampled = jnp.arange(n) >= cfg.mean_action_envs if cfg.mean_action_envs else True
+    a_pi = policy_action(parts.nets.actor, actor_params, obs, k_pi, stochastic=sampled)
+    a_rand = jax.random.uniform(k_rand, a_pi.shape, minval=-1.0, maxval=1.0)
+    action = jnp.where(random_phase, a_rand, a_pi)
+    t = cs.env.env.t
+    env_state, out = parts.vec.step(cs.env, action)
+    replay = parts.replay.add(
+        cs.replay, Transition(obs, action, out.reward, out.next_obs, out.terminated)
+    )
+    rows = jnp.arange(n)
+    cur = cs.current
+    cur = TrajectoryBatch(
+        obs=cur.obs.at[rows, t].set(obs),
+        action=cur.action.at[rows, t].set(action),
+        oracle_reward=cur.oracle_reward.at[rows, t].set(out.reward),
+        length=t + 1,
+    )
+    done = (out.terminated + out.truncated) > 0
+    ring = parts.ring_store.add(cs.ring, cur, done) if parts.method.keeps_ring else cs.ring
+    ep_return = cs.episode_return + out.reward
+    cs = cs.replace(
+        env=env_state,
+        replay=replay,
+        current=cur,
+        ring=ring,
+        env_steps=cs.env_steps + n,
+        episode_return=jnp.where(done, 0.0, ep_return),
+    )
+    return cs, (ep_return, done)
+
+
+def preference_returns(parts: Parts, reward_params, trajs: TrajectoryBatch, hp: Hyperparams):
+    """r^p(tau) of Eq. 5 under the ensemble-mean reward, ``[N]`` for ``trajs [N, L]``."""
+    r = jnp.mean(parts.nets.reward.apply(reward_params, trajs.obs, trajs.action), axis=0)
+    return discounted_return(r, trajs.step_mask(), discount=hp.pref_discount)
+
+
+def demo_weights(
+    parts: Parts, reward_params, store: TrajectoryStoreState, hp: Hyperparams
+) -> tuple[jax.Array, jax.Array]:
+    """``(rho [C], r^p(tau) [C])`` of the demonstration store (Eq. 5-6)."""
+    ret = preference_returns(parts, reward_params, store.trajs, hp)
+    return softmax_weights(ret, store.valid, hp.beta), ret
+
+
+def preference_round(
+    parts: Parts,
+    pref: PreferenceModel,
+    demos: DemoState,
+    hp: Hyperparams,
+    key: jax.Array,
+    *,
+    n_queries: int,
+    sampler: str,
+    first_pool: jax.Array | None = None,
+) -> tuple[PreferenceModel, DemoState]:
+    """Query ``n_queries`` segment pairs of D^d by ``sampler``, label them with the scripted
+    teacher, refit the ensemble (Eq. 3-4) and reweight D^d (Eq. 6). ``first_pool [C]``
+    (optional): the demo slots each pair's first segment comes from."""
+    cfg = parts.cfg
+    k_sel, k_teach, k_fit = jax.random.split(key, 3)
+    pairs, r0, r1 = select_queries(
+        demos.store,
+        k_sel,
+        n=n_queries,
+        segment_length=cfg.segment_length,
+        sampler=sampler,
+        ensemble_fn=parts.nets.reward.apply,
+        params=pref.params,
+        n_candidates=n_queries * cfg.query_candidates,
+        first_pool=first_pool,
+    )
+    label, answered = teacher_labels(k_teach, r0, r1, pairs.mask0, pairs.mask1, hp.teacher)
+    buffer = parts.pref_buf.add(pref.buffer, pairs.replace(label=label), answered)
+    params, opt, stats = bt_fit(
+        parts.nets.reward,
+        pref.params,
+        pref.opt,
+        buffer,
+        k_fit,
+        n_members=cfg.n_reward_members,
+        batch_size=cfg.bt_batch,
+        capacity=parts.pref_buf.capacity,
+        max_epochs=cfg.bt_max_epochs,
+        target_accuracy=cfg.bt_target_accuracy,
+    )
+    weights, ret = demo_weights(parts, params, demos.store, hp)
+    stats = {**stats, "pref/queries": buffer.ptr.astype(jnp.float32)}
+    pref = PreferenceModel(params=params, opt=opt, buffer=buffer, stats=stats)
+    return pref, demos.replace(weights=weights, pref_return=ret)
+
+
+def augment(
+    parts: Parts,
+    reward_params,
+    demos: DemoState,
+    ring: TrajectoryStoreState,
+    hp: Hyperparams,
+    key: jax.Array,
+) -> tuple[DemoState, TrajectoryStoreState]:
+    """Eq. 10: draw ``aug_m`` ring trajectories by their preference return (top-m at
+    ``beta_aug = 0``) into D^d; the drawn ones leave the ring. The weights are left as they
+    were: the query round that follows recomputes them."""
+    ret = preference_returns(parts, reward_params, ring.trajs, hp)
+    idx = augmentation_draw(key, ret, ring.valid, hp.beta_aug, m=parts.cfg.aug_m)
+    picked = jax.tree_util.tree_map(lambda x: x[idx], ring.trajs)
+    store = parts.demo_store.add(demos.store, picked, ring.valid[idx])
+    return demos.replace(store=store), ring.replace(valid=ring.valid.at[idx].set(False))
+
+
+def repeat_updates(step: Callable, carry, n: int, scan: bool) -> tuple[Any, Metrics]:
+    """``n`` applications of ``step(carry, None) -> (carry, metrics)``: one traced step under
+    ``lax.scan`` (``scan``) or unrolled. Returns the last carry and the last step's metrics
+    (``{}`` when ``n == 0``)."""
+    if n == 0:
+        return carry, {}
+    if scan:
+        carry, m = jax.lax.scan(step, carry, None, length=n)
+        return carry, jax.tree_util.tree_map(lambda x: x[-1], m)
+    m: Metrics = {}
+    for _ in range(n):
+        carry, m = step(carry, None)
+    return carry, m
+
+
+def discriminator_updates(
+    parts: Parts,
+    disc: DiscState,
+    replay: ReplayState,
+    demos: DemoState,
+    hp: Hyperparams,
+    key: jax.Array,
+) -> tuple[DiscState, jax.Array, Metrics]:
+    """``n_disc_updates`` steps of Eq. 7 (plus DAC's gradient penalty when its weight is set):
+    agent batch ``[disc_batch]`` uniform from the replay, demonstration batch drawn from D^d by
+    rho (a trajectory by rho, then a uniform valid step).
+
+    Returns the new state, the key the last update handed on (the policy phase continues from
+    it, as the step did before it was split into phases) and the last update's metrics."""
+    cfg = parts.cfg
+
+    def step(carry, _):
+        params, opt, key = carry
+        key, k_agent, k_demo, k_gp = jax.random.split(key, 4)
+        agent = parts.replay.sample(replay, k_agent, cfg.disc_batch)
+        d_obs, d_act = parts.demo_store.sample_steps(
+            demos.store, k_demo, demos.weights, cfg.disc_batch
+        )
+        params, opt, m = disc_update(
+            parts.nets.disc.apply,
+            params,
+            opt,
+            agent.obs,
+            agent.action,
+            d_obs,
+            d_act,
+            k_gp,
+            weight_decay=hp.disc_weight_decay,
+            grad_penalty=cfg.disc_grad_penalty,
+        )
+        return (params, opt, key), m
+
+    (params, opt, key), m = repeat_updates(
+        step, (disc.params, disc.opt, key), cfg.n_disc_updates, cfg.scan_updates
+    )
+    return DiscState(params, opt), key, m
+
+
+def policy_reward(parts: Parts, disc_params, batch: Transition) -> jax.Array:
+    """The ``[B]`` reward SAC maximises on a replay batch, relabelled at sample time."""
+    if parts.method.policy_reward == "discriminator":
+        # Eq. 7 is unchanged by a constant shift of r_d; the offset only sets the sign of the
+        # per-step reward the policy sees (a survival bonus where tasks end).
+        r = parts.nets.disc.apply(disc_params, batch.obs, batch.action)
+        return r + parts.cfg.reward_offset
+    return batch.reward
+
+
+def policy_updates(
+    parts: Parts,
+    sac: SACParams,
+    disc_params,
+    replay: ReplayState,
+    hp: Hyperparams,
+    key: jax.Array,
+) -> tuple[SACParams, Metrics]:
+    """``n_policy_updates`` SAC steps on ``[sac_batch]`` replay batches rewarded by
+    ``policy_reward``. Returns the new parameters and the last step's metrics."""
+    cfg = parts.cfg
+
+    def step(carry, _):
+        sac, key = carry
+        key, k_batch, k_upd = jax.random.split(key, 3)
+        batch = parts.replay.sample(replay, k_batch, cfg.sac_batch)
+        sac, m = sac_update(
+            parts.nets,
+            sac,
+            batch,
+            policy_reward(parts, disc_params, batch),
+            k_upd,
+            discount=cfg.discount,
+            tau=hp.tau,
+            target_entropy=parts.target_entropy,
+            auto_alpha=cfg.auto_alpha,
+        )
+        return (sac, key), m
+
+    (sac, _), m = repeat_updates(step, (sac, key), cfg.n_policy_updates, cfg.scan_updates)
+    return sac, m
+
+
+def evaluate(parts: Parts, actor_params, key: jax.Array) -> Metrics:
+    """Deterministic policy (tanh of the mean) on ``n_eval_envs`` fresh episodes; the env's
+    episode metrics under ``eval/``."""
+    nets = parts.nets
+    policy = lambda obs, k: policy_action(nets.actor, actor_params, obs, k, stochastic=False)
+    trajs, metrics = rollout(parts.env, policy, key, parts.cfg.n_eval_envs)
+    out = parts.env.episode_metrics(metrics, trajs.oracle_reward, trajs.step_mask())
+    return {f"eval/{k}": v for k, v in out.items()}

@@ -1,0 +1,190 @@
+"""Per-task presets: the paper's Tables 6-9 where the paper gives a value, ours elsewhere
+(documented beside each value). ``PRESETS[task](method, dataset) -> (TrainConfig, Hyperparams)``;
+``DATASETS[task]`` lists the task's datasets.
+"""
+
+from collections.abc import Callable
+
+from envs import DMC_TASKS, MUJOCO_TASKS
+from pail_jax.algorithms.methods import method_spec
+from pail_jax.config import Hyperparams, TrainConfig
+
+
+def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
+    """GridWorld (Appendix D.1): 1e5 env steps, 500 queries, state-only discriminator.
+
+    Our choices, where the paper is silent (GridWorld has no table): 10 envs per seed, 2
+    discriminator and 5 SAC updates per iteration (2e4 and 5e4 in all; with 1 discriminator
+    update the out rate was 6.6-8.7 %, README), discount 0.95 (100-step
+    episodes, targets at most ~25 steps away), augmentation every 1e4 env steps (9 rounds inside
+    training), 140 initial + 9 x 40 = 500 queries, 2x128 actor and critic (Table 9's MuJoCo
+    size; over 10 seeds 3.20 % out against 5.65 % with 2x64, at the same arrival rate, README),
+    a 64-unit reward network (4-d observations), a 2x128 discriminator (Table 8's size; over
+    10 seeds it left the boundary less than 2x64 at the same arrival rate: 5.65 % out against
+    7.20 %, README),
+    fixed alpha 0.01, discriminator lr 3e-4, reward-model lr 1e-3, and beta = 5 on GridWorld's
+    preference returns (``experiments.sweep`` over beta: lower beta arrives more often and
+    leaves the boundary more often; README).
+    """
+    cfg = TrainConfig(
+        task="gridworld",
+        method=method,
+        total_env_steps=100_000,
+        n_envs=10,
+        iterations_per_chunk=500,
+        warmup_env_steps=2_000,
+        n_disc_updates=2,
+        n_policy_updates=5,
+        discount=0.95,
+        actor_hidden=(128, 128),
+        critic_hidden=(128, 128),
+        sac_batch=256,
+        disc_hidden=(128, 128),
+        disc_batch=256,
+        disc_state_only=True,
+        reward_bound=1.0,
+        reward_hidden=(64, 64),
+        bt_batch=64,
+        bt_max_epochs=25,
+        segment_length=100,
+        queries_initial=140,
+        queries_per_round=40,
+        aug_every_env_steps=10_000,
+        aug_m=3,
+        aug_recent=50,
+        n_demos=600,
+        n_eval_envs=200,
+    )
+    hp = method_spec(method).hyperparams(
+        Hyperparams(beta=5.0, alpha=0.01, lr_disc=3e-4, lr_reward=1e-3)
+    )
+    return cfg, hp
+
+
+def expert_preset(task: str) -> tuple[TrainConfig, Hyperparams]:
+    """SAC on the oracle reward, for the experts whose snapshots make the L/M/H datasets.
+
+    Ours (the paper's experts come from its codebases): 2x256 networks, lr 3e-4, batch 256,
+    automatic temperature from alpha 1, 32 envs with 16 updates per vectorised step (0.5 updates
+    per env step), 1.5e6 env steps in 25 chunks (one policy snapshot per chunk), 1e6 replay.
+    """
+    cfg = TrainConfig(
+        task=task,
+        method="sac",
+        total_env_steps=1_500_000,
+        n_envs=32,
+        iterations_per_chunk=1875,
+        warmup_env_steps=10_000,
+        n_policy_updates=16,
+        scan_updates=True,
+        actor_hidden=(256, 256),
+        critic_hidden=(256, 256),
+        sac_batch=256,
+        auto_alpha=True,
+        discount=0.99,
+        replay_capacity=1_000_000,
+        disc_batch=256,
+        aug_every_env_steps=1_500_000,
+        n_demos=0,
+        n_eval_envs=10,
+        log_episodes=True,
+    )
+    hp = Hyperparams(alpha=1.0, lr_actor=3e-4, lr_critic=3e-4, lr_alpha=3e-4)
+    return cfg, hp
+
+
+# Table 6: entropy coefficient beta per task and dataset.
+BETA = {
+    ("ant", "L"): 50, ("ant", "M"): 50, ("ant", "H"): 50,
+    ("halfcheetah", "L"): 50, ("halfcheetah", "M"): 20, ("halfcheetah", "H"): 15,
+    ("hopper", "L"): 50, ("hopper", "M"): 50, ("hopper", "H"): 45,
+    ("humanoid", "L"): 50, ("humanoid", "M"): 50, ("humanoid", "H"): 50,
+    ("walker2d", "L"): 45, ("walker2d", "M"): 7, ("walker2d", "H"): 50,
+    ("cheetah_run", "M"): 50, ("quadruped_walk", "M"): 25, ("walker_walk", "M"): 50,
+}  # fmt: skip
+
+
+HALF_DISC = {("halfcheetah", "M"), ("halfcheetah", "H")}
+
+
+def locomotion_preset(
+    task: str, method: str = "pail", dataset: str = "M"
+) -> tuple[TrainConfig, Hyperparams]:
+    """MuJoCo and DMC tasks: the paper's protocol (Section 5.3, Appendix D.5, Tables 6-9).
+
+    10 initial demonstrations, 60 queries (15 uniform from D^d, then 5 by disagreement after
+    each of the 9 augmentations), the 3 best ring trajectories by r^p every 1e5 env steps,
+    1e6 env steps, segments of 100 (MuJoCo) / 50 (DMC), beta of Table 6; discriminator 2x128
+    (2x256 DMC), weight decay 1e-3, batch 5000, lr 1e-4 (Table 8); reward model 3 x 3x256 tanh,
+    batch 128, lr 3e-4 (Table 7); SAC 2x128 (2x1024 DMC), batch 256, lr 1e-3 (Table 9).
+
+    Ours, where the paper is silent or where GPU speed asks: 32 envs per seed with 16
+    discriminator and 16 SAC updates per vectorised step (the paper's n_disr = n_policy = 1 at
+    0.5 updates per env step), automatic SAC temperature (the paper's fixed alpha has no value),
+    and r_d + 1 as the SAC reward (r_d in (-1, 1); Eq. 7 is shift-invariant, and a positive
+    reward keeps the policy from learning to end episodes early). The preference return of Eq. 5
+    is undiscounted (gamma = 1; the paper gives no value): at 0.99 every trajectory longer than
+    ~300 steps has nearly the same r^p(tau), so a demonstration that falls at step 450 weighs as
+    much as one that runs 1000 steps (measured on hopper M, 2026-12-13: weight entropy ln(37),
+    i.e. uniform rho, and Pearson(r^p, oracle return) = -0.09 over the 37 demonstrations).
+    HalfCheetah M and H keep the paper's 1 : 2 ratio of discriminator to SAC updates
+    (Appendix D.5): 8 discriminator updates per 16 SAC updates (``HALF_DISC``).
+    """
+    dmc = task in DMC_TASKS
+    cfg = TrainConfig(
+        task=task,
+        method=method,
+        total_env_steps=1_000_000,
+        n_envs=32,
+        iterations_per_chunk=3125,  # 1e5 env steps: one eval per augmentation round
+        warmup_env_steps=10_000,
+        # The paper's n_disr = 1, n_policy = 2 for HalfCheetah M and H (Appendix D.5).
+        n_disc_updates=8 if (task, dataset) in HALF_DISC else 16,
+        n_policy_updates=16,
+        scan_updates=True,
+        actor_hidden=(1024, 1024) if dmc else (128, 128),
+        critic_hidden=(1024, 1024) if dmc else (128, 128),
+        sac_batch=256,
+        auto_alpha=True,
+        discount=0.99,
+        replay_capacity=1_000_000,
+        disc_hidden=(256, 256) if dmc else (128, 128),
+        disc_batch=5000,
+        reward_bound=1.0,
+        reward_offset=1.0,
+        reward_hidden=(256, 256, 256),
+        n_reward_members=3,
+        bt_batch=128,
+        segment_length=50 if dmc else 100,
+        queries_initial=15,
+        queries_per_round=5,
+        aug_every_env_steps=100_000,
+        aug_m=3,
+        aug_recent=50,
+        n_demos=10,
+        n_eval_envs=10,
+    )
+    hp = Hyperparams(
+        beta=float(BETA.get((task, dataset), 50)),
+        pref_discount=1.0,
+        alpha=0.2,
+        lr_actor=1e-3,
+        lr_critic=1e-3,
+        lr_disc=1e-4,
+        lr_reward=3e-4,
+    )
+    return cfg, method_spec(method).hyperparams(hp)
+
+
+PRESETS: dict[str, Callable[[str, str], tuple[TrainConfig, Hyperparams]]] = {
+    "gridworld": lambda method, dataset: gridworld_preset(method),
+    **{
+        t: (lambda method, dataset, t=t: locomotion_preset(t, method, dataset))
+        for t in (*MUJOCO_TASKS, *DMC_TASKS)
+    },
+}
+DATASETS: dict[str, tuple[str, ...]] = {
+    "gridworld": ("M",),
+    **{t: ("L", "M", "H") for t in MUJOCO_TASKS},
+    **{t: ("M",) for t in DMC_TASKS},
+}

@@ -1,0 +1,106 @@
+"""Each phase of the train step alone (``pail_jax.algorithms.phases``), on the tiny GridWorld."""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pail_jax.algorithms import phases
+from pail_jax.algorithms.methods import METHOD_SPECS, MethodSpec, method_spec
+from pail_jax.buffers import Transition
+from pail_jax.config import Hyperparams
+from pail_jax.train import _as_batch, init, make_parts
+from tests.conftest import tiny_config
+
+
+@pytest.fixture(scope="module")
+def mce_parts_state(tiny_env, tiny_demos, tiny_hparams):
+    parts = make_parts(tiny_config(method="mce_irl"), tiny_env)
+    hp = parts.method.hyperparams(tiny_hparams).as_arrays()
+    return parts, init(parts, _as_batch(tiny_demos), jax.random.PRNGKey(0), hp)
+
+
+def test_repeat_updates_scanned_equals_unrolled():
+    step = lambda c, _: (c + 1, {"x": c * 2})
+    assert phases.repeat_updates(step, jnp.int32(5), 0, scan=True) == (5, {})
+    for scan in (True, False):
+        carry, m = phases.repeat_updates(step, jnp.int32(0), 3, scan=scan)
+        assert int(carry) == 3 and int(m["x"]) == 4  # the last step's metrics
+
+
+@pytest.mark.parametrize("method", ["pail", "mce_irl"])
+def test_collect_steps_every_env_and_fills_the_ring_only_where_kept(
+    method, tiny_env, mce_parts_state
+):
+    parts = make_parts(tiny_config(method=method), tiny_env)
+    cs = mce_parts_state[1].collect
+    actor = mce_parts_state[1].sac.actor
+    step = jax.jit(functools.partial(phases.collect, parts))
+    n, L = parts.cfg.n_envs, tiny_env.episode_length
+    finished = 0
+    for t in range(L):
+        cs, (_, done) = step(cs, actor, jax.random.PRNGKey(t), jnp.bool_(True))
+        finished += int(np.sum(done))
+    assert finished == n  # every env ends its 20-step episode once
+    assert int(cs.env_steps) == n * L and int(cs.replay.size) == n * L
+    ring_count = int(np.sum(cs.ring.valid))
+    assert ring_count == (min(n, parts.cfg.aug_recent) if parts.method.keeps_ring else 0)
+    np.testing.assert_array_equal(cs.episode_return, 0.0)  # reset at the episode's end
+
+
+def test_augment_moves_the_top_m_ring_trajectories_into_the_demos(
+    tiny_env, tiny_demos, tiny_hparams
+):
+    parts = make_parts(tiny_config(), tiny_env)
+    hp = tiny_hparams.as_arrays()
+    st = init(parts, _as_batch(tiny_demos), jax.random.PRNGKey(1), hp)
+    ring = parts.ring_store.add(
+        st.collect.ring, _as_batch(tiny_demos), jnp.arange(8) < parts.cfg.aug_recent
+    )
+    ret = phases.preference_returns(parts, st.pref.params, ring.trajs, hp)
+    top = set(np.argsort(-np.where(ring.valid, ret, -np.inf))[: parts.cfg.aug_m].tolist())
+    demos, ring_after = phases.augment(parts, st.pref.params, st.demos, ring, hp, jax.random.key(0))
+    n0, m = parts.cfg.n_demos, parts.cfg.aug_m
+    assert int(demos.store.count) == n0 + m
+    assert set(np.flatnonzero(ring.valid & ~ring_after.valid).tolist()) == top
+    added = np.asarray(demos.store.trajs.obs[n0 : n0 + m])
+    expect = np.asarray(ring.trajs.obs)[sorted(top)]
+    assert sorted(map(bytes, added)) == sorted(map(bytes, expect))
+
+
+def test_policy_reward_follows_the_method(mce_parts_state, tiny_env):
+    parts, st = mce_parts_state
+    batch = Transition(
+        jnp.ones((4, 4)), jnp.zeros((4, 2)), jnp.arange(4.0), jnp.ones((4, 4)), jnp.zeros(4)
+    )
+    r_d = parts.nets.disc.apply(st.disc.params, batch.obs, batch.action)
+    np.testing.assert_allclose(phases.policy_reward(parts, st.disc.params, batch), r_d)
+    sac_parts = make_parts(tiny_config(method="sac"), tiny_env)
+    np.testing.assert_array_equal(phases.policy_reward(sac_parts, None, batch), batch.reward)
+
+
+def test_discriminator_phase_moves_only_the_discriminator(mce_parts_state):
+    parts, st = mce_parts_state
+    replay = st.collect.replay.replace(size=jnp.int32(40))
+    disc, key, m = phases.discriminator_updates(
+        parts, st.disc, replay, st.demos, st.hparams, jax.random.PRNGKey(3)
+    )
+    assert key.shape == (2,) and np.isfinite(float(m["train/disc_loss"]))
+    before, after = (
+        jax.tree_util.tree_leaves(st.disc.params),
+        jax.tree_util.tree_leaves(disc.params),
+    )
+    assert any(not np.array_equal(a, b) for a, b in zip(before, after, strict=True))
+
+
+def test_method_specs_are_checked():
+    assert set(METHOD_SPECS) == {"pail", "mce_irl", "sac"}
+    assert method_spec("mce_irl").hyperparams(Hyperparams()).beta == float("inf")
+    with pytest.raises(ValueError, match="valid methods: pail, mce_irl, sac"):
+        method_spec("gail")
+    with pytest.raises(ValueError, match="needs the discriminator phase"):
+        MethodSpec("x", "", False, False, False, "discriminator")
+    with pytest.raises(ValueError, match="augmentation ranks"):
+        MethodSpec("x", "", True, False, True, "discriminator")
