@@ -11,6 +11,8 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from pail_jax.losses.bc import tanh_gaussian_log_prob_pre_tanh
+
 Params = Any
 
 LOG_STD_MIN = -5.0
@@ -70,12 +72,7 @@ def sample_tanh_gaussian(
 ) -> tuple[jax.Array, jax.Array]:
     """Reparameterised ``a = tanh(mean + std * eps)`` and its log-probability ``[...]``."""
     u = mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape)
-    log_prob = jnp.sum(
-        -0.5 * jnp.square((u - mean) * jnp.exp(-log_std)) - log_std - 0.5 * jnp.log(2 * jnp.pi),
-        axis=-1,
-    )
-    # log(1 - tanh(u)^2) written stably: 2 (log 2 - u - softplus(-2u)).
-    log_prob -= jnp.sum(2.0 * (jnp.log(2.0) - u - jax.nn.softplus(-2.0 * u)), axis=-1)
+    log_prob = tanh_gaussian_log_prob_pre_tanh(u, mean, log_std)
     return jnp.tanh(u), log_prob
 
 

@@ -11,7 +11,7 @@ import jax.numpy as jnp
 
 from pail_jax.buffers.preference import SegmentPair
 from pail_jax.buffers.trajectory import TrajectoryStoreState, sample_index
-from pail_jax.losses.preference import bt_probability, segment_return
+from pail_jax.losses.preference import bt_probability, ensemble_disagreement, segment_return
 
 # (params, obs [..., O], action [..., A]) -> per-member rewards [N, ...]
 EnsembleFn = Callable[[object, jax.Array, jax.Array], jax.Array]
@@ -82,7 +82,9 @@ def _take(pairs: SegmentPair, r0: jax.Array, r1: jax.Array, idx: jax.Array):
 
 def disagreement_scores(ensemble_fn: EnsembleFn, params, pairs: SegmentPair) -> jax.Array:
     """Std over members of ``P[sigma^0 < sigma^1]`` per pair, ``[n]`` (disagreement)."""
-    return jnp.std(pair_member_probabilities(ensemble_fn, params, pairs), axis=0)
+    ret0 = segment_return(ensemble_fn(params, pairs.obs0, pairs.action0), pairs.mask0)
+    ret1 = segment_return(ensemble_fn(params, pairs.obs1, pairs.action1), pairs.mask1)
+    return ensemble_disagreement(ret0, ret1)
 
 
 def entropy_scores(ensemble_fn: EnsembleFn, params, pairs: SegmentPair) -> jax.Array:

@@ -7,8 +7,6 @@ import flax.struct
 import jax
 import jax.numpy as jnp
 
-from pail_jax.buffers.trajectory import sample_index
-
 
 @flax.struct.dataclass
 class SegmentPair:
@@ -33,7 +31,6 @@ class PreferenceState:
 class PreferenceBuffer(NamedTuple):
     init: Callable[[], PreferenceState]
     add: Callable[[PreferenceState, SegmentPair, jax.Array], PreferenceState]
-    sample: Callable[[PreferenceState, jax.Array, int], SegmentPair]
     capacity: int
 
 
@@ -75,9 +72,4 @@ def make_preference_buffer(
         valid = state.valid.at[slot].set(answered.astype(bool), mode="drop")
         return PreferenceState(new, valid, state.ptr + n)
 
-    def sample(state: PreferenceState, key: jax.Array, batch_size: int) -> SegmentPair:
-        """Uniform ``[batch_size]`` draw (with replacement) over answered queries."""
-        idx = sample_index(key, state.valid.astype(jnp.float32), (batch_size,))
-        return jax.tree_util.tree_map(lambda buf: buf[idx], state.pairs)
-
-    return PreferenceBuffer(init, add, sample, capacity)
+    return PreferenceBuffer(init, add, capacity)
