@@ -1,5 +1,5 @@
-"""experiments.device_batch: parallel jobs, logs per job, packed save paths (on change, at the
-end and on SIGTERM), worst exit code."""
+"""tools/device_batch.py, a helper for device calls (not an installed module): parallel jobs,
+logs per job, packed save paths (on change, at the end and on SIGTERM), worst exit code."""
 
 import os
 import pathlib
@@ -10,10 +10,11 @@ import sys
 import tarfile
 import time
 
-from experiments import device_batch
-from experiments.device_batch import main, pack
-
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+import device_batch  # noqa: E402
+from device_batch import main, pack  # noqa: E402
 
 
 def test_jobs_run_in_parallel_and_save_is_packed(tmp_path, monkeypatch):
@@ -92,7 +93,7 @@ def test_sigterm_packs_and_stops_the_jobs(tmp_path):
     )
     cli = ["--cmd", f"exec {job}", "--save", "keep", "--out", "out"]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "experiments.device_batch", *cli],
+        [sys.executable, str(ROOT / "tools" / "device_batch.py"), *cli],
         cwd=tmp_path,
         env={**os.environ, "PYTHONPATH": str(ROOT)},
     )

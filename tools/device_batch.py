@@ -1,4 +1,7 @@
-"""``python -m experiments.device_batch --save DIR ... --cmd "..." --cmd "..."``: one device call.
+"""``python tools/device_batch.py --save DIR ... --cmd "..." --cmd "..."``: one device call.
+
+A helper for running on a lent remote GPU machine (docs/gpu.md), kept outside the installed
+packages: it is not part of the library. Standard library only.
 
 Runs every ``--cmd`` as its own process at the same time (on one GPU that was slow: three expert
 jobs ran at 720-1 614 env steps/s each, README; one job per call is the rule), writes each
