@@ -19,7 +19,9 @@ with the same arguments continues from the checkpoint: rows of later chunks are 
 the two JSONL files and the chunks are run again, so a run cut off mid-chunk (a device machine
 taken back) loses that chunk only. ``--resume`` with a larger ``--steps`` (other arguments the
 same) runs a stopped or finished expert on to the new total, as if it had been started with it
-(the last chunk is checkpointed too). A run that is not resumed starts afresh in ``--out``.
+(the last chunk is checkpointed too). A run that is not resumed starts afresh in an ``--out``
+that holds no run; one that holds a run is refused (exit 2) unless ``--overwrite`` moves it
+aside to ``<out>.old-<date>-<time>``.
 
 ``--seeds N`` trains seeds ``--seed`` ... ``--seed + N - 1`` together, vmapped in one compiled
 program (on one GPU, N seeds cost little more than one: the SAC updates are launch-bound), so
@@ -34,7 +36,6 @@ import argparse
 import dataclasses
 import json
 import pathlib
-import shutil
 import signal
 import sys
 import time
@@ -48,7 +49,7 @@ from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import apply_overrides
 from pail_jax.metrics import JsonlWriter, command_line, hardware, read_jsonl, resume_conflict
 from pail_jax.presets import expert_preset
-from pail_jax.runner import Interrupt, WallBudget, restore_latest, run_seeds
+from pail_jax.runner import Interrupt, WallBudget, claim_run_dir, restore_latest, run_seeds
 from pail_jax.train import make_train
 
 SNAPSHOTS = "snapshots"
@@ -125,6 +126,12 @@ def main(argv: list[str] | None = None) -> int:
         "--resume",
         action="store_true",
         help="continue the run in --out from its checkpoint (same arguments otherwise)",
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="a fresh run into an --out that holds another run moves that one aside "
+        "(<out>.old-<date>-<time>) instead of refusing",
     )
     p.add_argument(
         "--checkpoint-every",
@@ -215,11 +222,18 @@ def main(argv: list[str] | None = None) -> int:
                 previous[k] = json.loads((d / "summary.json").read_text()).get("invocations", [])
     else:
         # An older run's files would mix with this one's (one of another seed count too).
-        for stale in [out / CHECKPOINTS, out / SNAPSHOTS, *out.glob("seed[0-9]*")]:
-            shutil.rmtree(stale, ignore_errors=True)
-        for name in ("summary.json", METRICS, EPISODES):
-            (out / name).unlink(missing_ok=True)
-        out.mkdir(parents=True, exist_ok=True)
+        try:
+            moved = claim_run_dir(
+                out,
+                (CONFIG, CHECKPOINTS, SNAPSHOTS, METRICS, EPISODES, "summary.json", "seed0"),
+                overwrite=args.overwrite,
+                cli="experiments.experts",
+            )
+        except ValueError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        if moved is not None:
+            print(f"--overwrite: the earlier run in {out} moved to {moved}", file=sys.stderr)
         (out / CONFIG).write_text(json.dumps(record, indent=2) + "\n")
         for d in dirs:
             d.mkdir(parents=True, exist_ok=True)

@@ -46,8 +46,18 @@ from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import METHODS, apply_overrides
 from pail_jax.metrics import JsonlWriter, command_line, hardware, read_jsonl, resume_conflict
 from pail_jax.presets import DATASETS, PRESETS
-from pail_jax.runner import Interrupt, WallBudget, restore_latest, run_seeds, take_seed
+from pail_jax.runner import (
+    Interrupt,
+    WallBudget,
+    claim_run_dir,
+    restore_latest,
+    run_seeds,
+    take_seed,
+)
 from pail_jax.train import make_train
+
+# What a run writes into its folder: any of them there means the folder holds a run.
+RUN_FILES = ("run_config.json", "metrics.jsonl", "timing.jsonl", "summary.json", "checkpoints")
 
 
 class NumericalFault(RuntimeError):
@@ -70,6 +80,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--steps", type=int, default=None, help="env steps per seed (preset default)")
     p.add_argument("--out", default=None, help="results directory (default results/<task>)")
     p.add_argument("--resume", action="store_true", help="continue from the latest checkpoint")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="a fresh run into an --out that holds another run moves that one aside "
+        "(<out>.old-<date>-<time>) instead of refusing",
+    )
     p.add_argument("--checkpoint-every", type=int, default=1, help="chunks between checkpoints")
     p.add_argument("--keep", type=int, default=3, help="checkpoints kept per method")
     p.add_argument(
@@ -222,7 +238,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {conflict}", file=sys.stderr)
             return 2
     else:
-        out.mkdir(parents=True, exist_ok=True)
+        try:
+            moved = claim_run_dir(out, RUN_FILES, overwrite=args.overwrite, cli="experiments.run")
+        except ValueError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        if moved is not None:
+            print(f"--overwrite: the earlier run in {out} moved to {moved}", file=sys.stderr)
         run_path.write_text(json.dumps(run, indent=2) + "\n")
         metrics_path.write_text("")
         (out / "timing.jsonl").write_text("")
@@ -304,8 +326,8 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
         if interrupt:
             name = signal.Signals(interrupt.signum).name
             print(
-                f"{name}: checkpoint written to {ckpt.directory}; continue with the same "
-                "command plus --resume (make ... RESUME=1)",
+                f"{name}: checkpoint written to {ckpt.directory / str(ckpt.steps()[-1])}; "
+                "continue with the same command plus --resume (make ... RESUME=1)",
                 file=sys.stderr,
             )
             return 128 + interrupt.signum

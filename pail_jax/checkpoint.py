@@ -26,9 +26,16 @@ class Checkpointer:
         )
 
     def save(self, step: int, state: Any) -> None:
-        """Write ``state`` as checkpoint ``step`` and wait until it is committed on disk."""
+        """Write ``state`` as checkpoint ``step`` and wait until it is committed on disk.
+        Raises ``RuntimeError`` if orbax did not write it (it skips a step that is not newer
+        than the newest one there, e.g. another run's)."""
         self.manager.save(step, args=ocp.args.StandardSave(_fill_empty(state)))
         self.manager.wait_until_finished()
+        if step not in self.manager.all_steps():
+            raise RuntimeError(
+                f"checkpoint {step} was not written under {self.directory} (it holds steps "
+                f"{self.steps()}: another run's?)"
+            )
 
     def steps(self) -> list[int]:
         return sorted(self.manager.all_steps())

@@ -5,6 +5,8 @@ calls the chunk function ``n_chunks`` times. Between chunks it fetches the chunk
 the host, updates a progress bar (env steps/s and ETA) and hands them to ``on_chunk``.
 """
 
+import datetime
+import pathlib
 import signal
 import time
 from collections.abc import Callable
@@ -176,3 +178,31 @@ class WallBudget:
 
     def __bool__(self) -> bool:
         return self.hit
+
+
+def claim_run_dir(
+    out: pathlib.Path, markers: tuple[str, ...], *, overwrite: bool, cli: str
+) -> pathlib.Path | None:
+    """Make ``out`` ready for a fresh run (not a ``--resume``).
+
+    A folder that holds another run (any of ``markers``, files or folders a run writes, exists
+    in it) is refused with one sentence (``ValueError``): the two runs' files would mix, and
+    ``--resume`` would restore the older checkpoints. With ``overwrite`` the old folder is moved
+    aside to ``<out>.old-<date>-<time>`` (returned) and nothing of it is lost."""
+    out = pathlib.Path(out)
+    held = [m for m in markers if (out / m).exists()]
+    moved = None
+    if held:
+        if not overwrite:
+            raise ValueError(
+                f"{out} holds another run ({', '.join(held)}): continue it with --resume, "
+                f"pass --overwrite to move it aside, or choose another --out ({cli})"
+            )
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+        moved = out.with_name(f"{out.name}.old-{stamp}")
+        n = 1
+        while moved.exists():
+            moved, n = out.with_name(f"{out.name}.old-{stamp}-{n}"), n + 1
+        out.rename(moved)
+    out.mkdir(parents=True, exist_ok=True)
+    return moved

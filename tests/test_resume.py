@@ -7,6 +7,7 @@ is part of the test.
 import json
 import os
 import pathlib
+import shutil
 import signal
 import subprocess
 import sys
@@ -136,6 +137,11 @@ def test_sigterm_checkpoints_and_resume_is_bitwise(uninterrupted, tmp_path):
     assert "--resume" in err and "Traceback" not in err
     done = Checkpointer(tmp_path / "checkpoints" / "pail").steps()
     assert done and done[-1] < 4
+    # the message names the checkpoint that is there (not one an older run left)
+    assert (
+        f"checkpoint written to {tmp_path.absolute() / 'checkpoints' / 'pail' / str(done[-1])};"
+        in err
+    )
     assert main([*TINY, "--out", str(tmp_path), "--resume"]) == 0
     assert _rows(tmp_path) == _rows(uninterrupted)
     # timing.jsonl keeps both invocations' chunks; the summary lists both
@@ -149,6 +155,24 @@ def test_sigterm_checkpoints_and_resume_is_bitwise(uninterrupted, tmp_path):
     assert [i["invocation"] for i in invocations] == [1, 2]
     assert invocations[1]["chunks"] == {"pail": [done[-1], 3]}
     assert "--resume" in invocations[1]["command"]
+
+
+def test_a_fresh_run_into_a_run_folder_is_refused_or_moved_aside(uninterrupted, tmp_path, capsys):
+    """Without --resume, a folder that holds a run is refused (nothing in it changes);
+    --overwrite moves it aside whole, and the new run writes checkpoints of its own."""
+    out = tmp_path / "run"
+    shutil.copytree(uninterrupted, out)
+    before = sorted((p.relative_to(out), p.stat().st_mtime) for p in out.rglob("*"))
+    capsys.readouterr()
+    assert main([*TINY, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "holds another run" in err and "--overwrite" in err
+    assert sorted((p.relative_to(out), p.stat().st_mtime) for p in out.rglob("*")) == before
+    assert main([*TINY, "--out", str(out), "--max-wall", "0", "--overwrite"]) == 75
+    (aside,) = tmp_path.glob("run.old-*")
+    assert sorted((p.relative_to(aside), p.stat().st_mtime) for p in aside.rglob("*")) == before
+    assert Checkpointer(out / "checkpoints" / "pail").steps() == [1]
+    assert [r["chunk"] for r in _rows(out)] == [0, 0]  # chunk 0 of the two seeds, nothing older
 
 
 def test_sigkill_loses_at_most_one_chunk(uninterrupted, tmp_path):
@@ -377,8 +401,13 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     assert seed1["seed"] == 1 and [i["chunks"] for i in seed1["invocations"]] == [[0, 1], [1, 2]]
     assert f"--experts {top['best_dir']}" in make_demos.several_seeds_hint(two)
     assert make_demos.several_seeds_hint(full) == ""
-    assert experts.main([*EXPERT, "--out", str(two)]) == 0  # afresh: no seed folder is left
+    capsys.readouterr()
+    assert experts.main([*EXPERT, "--out", str(two)]) == 2  # a fresh run into a run's folder
+    assert "holds another run" in capsys.readouterr().err
+    assert experts.main([*EXPERT, "--out", str(two), "--overwrite"]) == 0  # afresh: moved aside
     assert not list(two.glob("seed*")) and make_demos.several_seeds_hint(two) == ""
+    (aside,) = tmp_path.glob("two.old-*")
+    assert sorted(p.name for p in aside.glob("seed*")) == ["seed0", "seed1"]
     assert (two / "metrics.jsonl").read_text() == (full / "metrics.jsonl").read_text()
     capsys.readouterr()
     changed = [*EXPERT, "--set", "sac_batch=32", "--out", str(cut), "--resume"]
