@@ -3,7 +3,8 @@
 Writes ``experts/<task>/`` (or ``--out``):
   - ``snapshots/<env_steps>/``: the actor parameters after every chunk (orbax);
   - ``episodes.jsonl``: the oracle return and length of every finished training episode;
-  - ``metrics.jsonl``: chunk metrics (deterministic eval return, SAC losses, temperature);
+  - ``metrics.jsonl``: chunk metrics (deterministic eval return, SAC losses, temperature), and
+    the same scalars as TensorBoard event files in ``tensorboard/``;
   - ``summary.json``: best eval return, min/max training-episode return (the normalisation of
     Appendix D.3), schedule, timing, hardware, the command and why it stopped early, if it did;
   - ``checkpoints/``: the whole train state (networks, optimizers, replay buffer, env state,
@@ -47,7 +48,14 @@ import orbax.checkpoint as ocp
 import envs
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import apply_overrides
-from pail_jax.metrics import JsonlWriter, command_line, hardware, read_jsonl, resume_conflict
+from pail_jax.metrics import (
+    JsonlWriter,
+    TensorBoardWriter,
+    command_line,
+    hardware,
+    read_jsonl,
+    resume_conflict,
+)
 from pail_jax.presets import expert_preset
 from pail_jax.runner import Interrupt, WallBudget, claim_run_dir, restore_latest, run_seeds
 from pail_jax.train import make_train
@@ -241,6 +249,10 @@ def main(argv: list[str] | None = None) -> int:
             (d / EPISODES).write_text("")
         ckpt = Checkpointer(out / CHECKPOINTS, keep=1)
     writers = [JsonlWriter(d / METRICS, append=True) for d in dirs]
+    board = TensorBoardWriter(
+        [d / "tensorboard" for d in dirs],
+        purge_step=start * cfg.iterations_per_chunk * cfg.n_envs,
+    )
     returns = [[r["return"] for r in read_jsonl(d / EPISODES)] for d in dirs]
     evals = [[(r["env_steps"], r["eval/return"]) for r in read_jsonl(d / METRICS)] for d in dirs]
     stopping = {"now": False}
@@ -259,6 +271,7 @@ def main(argv: list[str] | None = None) -> int:
             evals[k].append((steps, float(host["eval/return"][k])))
             actor = jax.tree_util.tree_map(lambda x, k=k: x[k], state.sac.actor)
             save_actor(d / SNAPSHOTS, steps, actor)
+        board.write_chunk(host)
         last = c + 1 == cfg.n_chunks  # checkpointed too: ``--resume --steps`` can extend it
         budget.check(last)
         stopping["now"] = bool(budget) or bool(interrupt)
@@ -287,6 +300,7 @@ def main(argv: list[str] | None = None) -> int:
             stop=lambda: stopping["now"],
         )
     ckpt.close()
+    board.close()
     if interrupt:
         stopped_by = signal.Signals(interrupt.signum).name
     else:

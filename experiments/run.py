@@ -2,8 +2,10 @@
 
 For each method, all seeds train in one compiled program (``pail_jax.runner``). Writes
 ``results/<task>/``: ``run_config.json`` (what was asked), ``metrics.jsonl`` (every chunk and
-seed), ``checkpoints/<method>/`` (orbax, the whole train state), ``summary.json`` (final table,
-timing, hardware, command) and, for GridWorld, ``table.md`` and ``reward_maps.png``. With
+seed), ``tensorboard/<method>/seed<s>/`` (the same scalars as TensorBoard event files; with
+``--wandb PROJECT`` also a Weights & Biases run per method), ``checkpoints/<method>/`` (orbax,
+the whole train state), ``summary.json`` (final table, timing, hardware, command) and, for
+GridWorld, ``table.md`` and ``reward_maps.png``. With
 ``--save-actors`` also ``actors/<method>/<env_steps>/`` after every chunk (every seed's actor,
 for ``experiments.eval_actor``). ``timing.jsonl`` gets one line per chunk as it finishes
 (invocation number, command, hardware, wall seconds since that invocation started), so the time
@@ -25,6 +27,7 @@ summary, which needs some seconds more: leave a margin below the hard limit.
 import argparse
 import dataclasses
 import datetime
+import importlib.util
 import json
 import pathlib
 import signal
@@ -44,7 +47,15 @@ from experiments.demos import (
 from experiments.experts import save_actor
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import METHODS, apply_overrides
-from pail_jax.metrics import JsonlWriter, command_line, hardware, read_jsonl, resume_conflict
+from pail_jax.metrics import (
+    JsonlWriter,
+    TensorBoardWriter,
+    WandbWriter,
+    command_line,
+    hardware,
+    read_jsonl,
+    resume_conflict,
+)
 from pail_jax.presets import DATASETS, PRESETS
 from pail_jax.runner import (
     Interrupt,
@@ -108,6 +119,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         metavar="FIELD=VALUE",
         help="override a config or hyperparameter field, e.g. --set beta=10",
     )
+    p.add_argument(
+        "--wandb",
+        default=None,
+        metavar="PROJECT",
+        help="also log to this Weights & Biases project (needs the wandb package)",
+    )
     p.add_argument("--solver", default=None, help="MJX solver caps ITER:LS, or 'model'")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
@@ -138,6 +155,10 @@ def build(args) -> tuple[dict, dict]:
         raise ValueError("--checkpoint-every and --keep must be at least 1")
     if args.max_wall is not None and args.max_wall < 0:
         raise ValueError(f"--max-wall must be at least 0 seconds, got {args.max_wall}")
+    if args.wandb and importlib.util.find_spec("wandb") is None:
+        raise ValueError(
+            "--wandb needs the wandb package, which is not installed (pip install wandb)"
+        )
     env = envs.make(args.task, args.solver)
     trainers, record = {}, {}
     for method in methods:
@@ -285,9 +306,21 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
             ]
             metrics_path.write_text("".join(json.dumps(r) + "\n" for r in rows))
 
-        def on_chunk(c, s, host, method=method, cfg=cfg, ckpt=ckpt):
+        loggers = [
+            TensorBoardWriter(
+                [out / "tensorboard" / method / f"seed{s}" for s in seeds],
+                purge_step=start * cfg.iterations_per_chunk * cfg.n_envs,
+            )
+        ]
+        if args.wandb:
+            name = f"{out.name}/{method}"
+            loggers.append(WandbWriter(args.wandb, name, run["methods"][method], seeds))
+
+        def on_chunk(c, s, host, method=method, cfg=cfg, ckpt=ckpt, loggers=loggers):
             _check_health(method, seeds, host)
             writer.write_chunk(c, host, seeds, method=method)
+            for logger in loggers:
+                logger.write_chunk(host)
             if args.save_actors:  # one checkpoint per chunk, leading axis = seed
                 save_actor(out / "actors" / method, int(host["env_steps"][0]), s.sac.actor)
             last = c + 1 == cfg.n_chunks
@@ -323,6 +356,8 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
             return 3
         finally:
             ckpt.close()
+            for logger in loggers:
+                logger.close()
         if interrupt:
             name = signal.Signals(interrupt.signum).name
             print(

@@ -1,4 +1,5 @@
-"""Host-side metric writers: JSONL (one line per chunk and seed) and CSV summaries."""
+"""Host-side metric writers: JSONL (one line per chunk and seed), TensorBoard event files (one
+run per seed) and, when installed and asked for, Weights & Biases."""
 
 import json
 import os
@@ -73,6 +74,68 @@ class JsonlWriter:
                 for i, seed in enumerate(seeds)
             )
         )
+
+
+def _scalars(metrics: dict[str, np.ndarray], i: int) -> dict[str, float]:
+    """Seed ``i``'s scalar metrics as floats (flags as 0/1; per-episode arrays left out)."""
+    out = {}
+    for k, v in metrics.items():
+        x = np.asarray(v)[i]
+        if x.ndim == 0 and k != "env_steps":
+            out[k] = float(x)
+    return out
+
+
+class TensorBoardWriter:
+    """Scalar event files for TensorBoard (tensorboardX): one log folder per seed, ``dirs[i]``
+    for seed ``i``, so TensorBoard overlays the seeds; the step is the env step.
+    ``purge_step`` (a resumed run's first env step) hides what an earlier invocation logged
+    from there on, as the JSONL files drop those rows."""
+
+    def __init__(self, dirs: list[pathlib.Path], *, purge_step: int | None = None):
+        from tensorboardX import SummaryWriter
+
+        self.writers = [
+            SummaryWriter(logdir=str(d), purge_step=purge_step or None, flush_secs=10) for d in dirs
+        ]
+
+    def write_chunk(self, metrics: dict[str, np.ndarray]) -> None:
+        for i, w in enumerate(self.writers):
+            step = int(np.asarray(metrics["env_steps"])[i])
+            for k, v in _scalars(metrics, i).items():
+                w.add_scalar(k, v, step)
+            w.flush()
+
+    def close(self) -> None:
+        for w in self.writers:
+            w.close()
+
+
+class WandbWriter:
+    """One Weights & Biases run per method (``--wandb PROJECT``), every seed's scalars under
+    ``seed<s>/``, step = env steps. ``ValueError`` if the ``wandb`` package is missing."""
+
+    def __init__(self, project: str, name: str, config: dict, seeds: list[int]):
+        try:
+            import wandb
+        except ImportError:
+            raise ValueError(
+                "--wandb needs the wandb package, which is not installed (pip install wandb)"
+            ) from None
+        self.seeds = seeds
+        self.run = wandb.init(project=project, name=name, config=config, reinit=True)
+
+    def write_chunk(self, metrics: dict[str, np.ndarray]) -> None:
+        step = int(np.asarray(metrics["env_steps"])[0])
+        row = {
+            f"seed{s}/{k}": v
+            for i, s in enumerate(self.seeds)
+            for k, v in _scalars(metrics, i).items()
+        }
+        self.run.log(row, step=step)
+
+    def close(self) -> None:
+        self.run.finish()
 
 
 def mean_std(values: np.ndarray) -> tuple[float, float]:
