@@ -173,12 +173,28 @@ class Hyperparams:
         for name in ("lr_actor", "lr_critic", "lr_alpha", "lr_disc", "lr_reward", "alpha"):
             if not float(getattr(self, name)) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        t = self.teacher
+        if not 0 <= float(t.mistake_prob) <= 1:
+            raise ValueError(f"teacher.mistake_prob must be in [0, 1], got {t.mistake_prob}")
+        if not 0 < float(t.myopic_gamma) <= 1:
+            raise ValueError(f"teacher.myopic_gamma must be in (0, 1], got {t.myopic_gamma}")
+        if not float(t.equal_threshold) >= 0:
+            raise ValueError(f"teacher.equal_threshold must be >= 0, got {t.equal_threshold}")
 
     def as_arrays(self) -> "Hyperparams":
         """Every leaf as a float32 array (so traced sweeps and defaults compile alike)."""
         import jax
 
         return jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float32), self)
+
+
+_BOOLS = {"true": True, "1": True, "yes": True, "false": False, "0": False, "no": False}
+
+
+def _bool(value: str) -> bool:
+    if value.lower() not in _BOOLS:
+        raise ValueError(value)
+    return _BOOLS[value.lower()]
 
 
 def _cast(item: str, value: str, cast, kind: str):
@@ -189,16 +205,26 @@ def _cast(item: str, value: str, cast, kind: str):
         raise ValueError(f"--set {item!r}: {value!r} is not a {kind}") from None
 
 
+def override_fields(cfg: "TrainConfig", hp: "Hyperparams") -> list[str]:
+    """Every name ``--set`` takes: config fields, hyperparameters, and ``teacher.<field>``."""
+    teacher = [f"teacher.{f.name}" for f in dataclasses.fields(hp.teacher)]
+    hp_fields = [f.name for f in dataclasses.fields(hp) if f.name != "teacher"]
+    return sorted(f.name for f in dataclasses.fields(cfg)) + sorted(hp_fields) + teacher
+
+
 def apply_overrides(
     cfg: TrainConfig, hp: Hyperparams, items: list[str]
 ) -> tuple[TrainConfig, Hyperparams]:
-    """Apply ``FIELD=VALUE`` overrides (the CLIs' ``--set``) to the config or the
-    hyperparameters, each value parsed by its field's type (``128,128`` for layer sizes).
+    """Apply ``FIELD=VALUE`` overrides (the CLIs' ``--set``) to the config, the hyperparameters
+    or the teacher's parameters (``teacher.mistake_prob=0.1``), each value parsed by its
+    field's type (``128,128`` for layer sizes; ``true``/``false``, ``1``/``0`` or ``yes``/``no``
+    for switches; ``inf`` for floats).
 
     Returns ``(cfg, hp)``; raises ``ValueError`` with one sentence for a malformed item, an
     unknown field or a value of the wrong type."""
     cfg_fields = {f.name for f in dataclasses.fields(cfg)}
     hp_fields = {f.name for f in dataclasses.fields(hp)} - {"teacher"}
+    teacher_fields = {f.name for f in dataclasses.fields(hp.teacher)}
     for item in items:
         name, sep, value = item.partition("=")
         if not sep:
@@ -206,7 +232,7 @@ def apply_overrides(
         if name in cfg_fields:
             kind = type(getattr(cfg, name))
             if kind is bool:
-                cast = lambda v: v.lower() in ("1", "true", "yes")
+                cast = _bool
             elif kind is tuple:  # layer sizes: --set disc_hidden=128,128
                 cast = lambda v: tuple(int(x) for x in v.split(","))
             else:
@@ -214,7 +240,11 @@ def apply_overrides(
             cfg = dataclasses.replace(cfg, **{name: _cast(item, value, cast, kind.__name__)})
         elif name in hp_fields:
             hp = hp.replace(**{name: _cast(item, value, float, "float")})
+        elif name.startswith("teacher.") and name.removeprefix("teacher.") in teacher_fields:
+            field = name.removeprefix("teacher.")
+            teacher = hp.teacher.replace(**{field: _cast(item, value, float, "float")})
+            hp = hp.replace(teacher=teacher)
         else:
-            valid = sorted(cfg_fields) + sorted(hp_fields)
-            raise ValueError(f"--set: unknown field {name!r}; valid fields: {', '.join(valid)}")
+            valid = ", ".join(override_fields(cfg, hp))
+            raise ValueError(f"--set: unknown field {name!r}; valid fields: {valid}")
     return cfg, hp

@@ -74,6 +74,34 @@ def test_run_writes_outputs_and_checkpoints(uninterrupted):
     assert steps == [2, 3, 4]  # the last three are kept
 
 
+def _tensorboard_scalars(folder: pathlib.Path) -> dict[str, list[tuple[int, float]]]:
+    """Every scalar of the TensorBoard event files in ``folder``, read back from the records
+    (length, crc, Event proto, crc)."""
+    from tensorboardX.proto import event_pb2
+
+    out: dict[str, list[tuple[int, float]]] = {}
+    for path in sorted(folder.glob("events.out.tfevents.*")):
+        data, at = path.read_bytes(), 0
+        while at < len(data):
+            n = int.from_bytes(data[at : at + 8], "little")
+            event = event_pb2.Event.FromString(data[at + 12 : at + 12 + n])
+            at += 12 + n + 4
+            for v in event.summary.value:
+                out.setdefault(v.tag, []).append((event.step, v.simple_value))
+    return out
+
+
+def test_tensorboard_events_repeat_the_jsonl(uninterrupted):
+    rows = _rows(uninterrupted)
+    for seed in (0, 1):
+        board = _tensorboard_scalars(uninterrupted / "tensorboard" / "pail" / f"seed{seed}")
+        mine = [r for r in rows if r["seed"] == seed]
+        for tag in ("eval/return", "train/critic_loss", "pref/weight_entropy"):
+            expect = [(r["env_steps"], r[tag]) for r in mine]
+            assert [s for s, _ in board[tag]] == [s for s, _ in expect], tag
+            np.testing.assert_allclose([v for _, v in board[tag]], [v for _, v in expect], 1e-6)
+
+
 def test_saved_actors_repeat_the_runs_evaluation(uninterrupted, capsys):
     """``--save-actors`` keeps one actor checkpoint per chunk; ``eval_actor`` on the run's own
     evaluation episodes repeats the run's deterministic eval/return, seed by seed; a kick of
@@ -238,6 +266,10 @@ def test_resume_with_other_config_names_fields(uninterrupted, capsys):
         ("run", ["--task", "gridworld", "--set", "n_envs=ten"], "'ten' is not a int"),
         ("run", ["--task", "gridworld", "--set", "disc_hidden=64,x"], "'64,x' is not a tuple"),
         ("run", ["--task", "gridworld", "--set", "beta=high"], "'high' is not a float"),
+        ("run", ["--task", "gridworld", "--set", "auto_alpha=ture"], "'ture' is not a bool"),
+        ("run", ["--task", "gridworld", "--set", "teacher.mistake_prob=2"], "in [0, 1], got 2"),
+        ("run", ["--task", "gridworld", "--set", "teacher.colour=1"], "teacher.mistake_prob"),
+        ("run", ["--task", "gridworld", "--wandb", "proj"], "needs the wandb package"),
         ("run", ["--task", "gridworld", "--demos", "/nonexistent.npz"], "does not exist"),
         # experiments.experts checks --set like experiments.run, before any compile
         ("experts", ["--task", "gridworld"], "no expert for task 'gridworld'"),
@@ -291,6 +323,11 @@ def test_set_parses_layer_sizes_and_flags():
     cfg, _ = apply_overrides(*expert_preset("ant"), ["target_entropy_per_dim=-0.25"])
     assert cfg.target_entropy_per_dim == -0.25
     assert expert_preset("ant")[0].target_entropy_per_dim == -1.0  # SAC's -A by default
+    sets = ["teacher.mistake_prob=0.1", "teacher.rationality=1", "auto_alpha=YES", "beta=inf"]
+    cfg, hp = apply_overrides(*gridworld_preset("pail"), sets)
+    assert hp.teacher.mistake_prob == 0.1 and hp.teacher.rationality == 1.0
+    assert cfg.auto_alpha is True and hp.beta == float("inf")
+    assert apply_overrides(*gridworld_preset("pail"), ["auto_alpha=0"])[0].auto_alpha is False
 
 
 def test_max_wall_stops_checkpointed_and_resumes(uninterrupted, tmp_path, capsys):
