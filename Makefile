@@ -1,4 +1,5 @@
-# pail-jax: every target creates .venv and installs the project (pip install -e .[dev]) if needed.
+# pail-jax: every target creates .venv and installs the project (pip install -e .[dev], versions
+# locked by constraints.txt) if needed.
 PY      ?= python3
 VENV    := .venv
 PYTHON  := $(VENV)/bin/python
@@ -12,15 +13,27 @@ RESUME  ?=
 MAX_WALL ?=
 TEST_WORKERS ?= 2
 
-.PHONY: setup experiment experts demos test lint format bench bench-envs clean
+.PHONY: setup lock experiment experts demos test lint format bench bench-envs clean
 
-$(STAMP): pyproject.toml
+# The MuJoCo stack of the committed GPU results; everything else as pip resolves it today.
+LOCK_PINS ?= mujoco==4.0.1 mujoco-mjx==3.17.0 dm-control==1.0.52
+
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(PYTHON) || $(PY) -m venv $(VENV)
 	$(PYTHON) -m pip install -q --upgrade pip
-	$(PYTHON) -m pip install -q -e '.[dev]'
+	$(PYTHON) -m pip install -q -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
 
 setup: $(STAMP)
+
+# Re-resolve every dependency in a scratch venv and write constraints.txt (then commit it).
+lock:
+	rm -rf .lock-venv && $(PY) -m venv .lock-venv
+	.lock-venv/bin/python -m pip install -q --upgrade pip
+	.lock-venv/bin/python -m pip install -q -e '.[dev]' $(LOCK_PINS)
+	{ sed -n '/^#/p' constraints.txt; .lock-venv/bin/python -m pip freeze --exclude-editable | \
+		grep -v '^#'; } > constraints.new && mv constraints.new constraints.txt
+	rm -rf .lock-venv
 
 # A task that ships expert snapshots instead of datasets (experiments/data/experts/<task>) has
 # its datasets rebuilt on CPU first.

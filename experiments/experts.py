@@ -55,6 +55,7 @@ from pail_jax.metrics import (
     hardware,
     read_jsonl,
     resume_conflict,
+    versions,
 )
 from pail_jax.presets import expert_preset
 from pail_jax.runner import Interrupt, WallBudget, claim_run_dir, restore_latest, run_seeds
@@ -309,6 +310,7 @@ def main(argv: list[str] | None = None) -> int:
         "command": command_line("experiments.experts", argv),
         "date": time.strftime("%Y-%m-%d"),
         "hardware": hardware(),
+        "versions": versions(),
         "chunks": [start, len(evals[0])],
         "wall_s": time.time() - t0,
     }

@@ -55,6 +55,7 @@ from pail_jax.metrics import (
     hardware,
     read_jsonl,
     resume_conflict,
+    versions,
 )
 from pail_jax.presets import DATASETS, PRESETS
 from pail_jax.runner import (
@@ -411,6 +412,7 @@ def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -
         "seeds": list(range(args.seeds)),
         "command": command_line("experiments.run", argv),
         "hardware": hardware(),
+        "versions": versions(),
         "date": datetime.date.today().isoformat(),
         "wall_s": wall,
         "timing": timings,

@@ -18,6 +18,23 @@ def hardware() -> str:
     return f"{dev.platform}:{dev.device_kind}, {os.cpu_count()} cpus, jax {jax.__version__}"
 
 
+PACKAGES = ("jax", "jaxlib", "flax", "optax", "chex", "numpy", "mujoco", "mujoco-mjx", "brax",
+            "dm-control")  # fmt: skip
+
+
+def versions() -> dict[str, str]:
+    """The installed versions of the packages a result depends on (``None`` if missing)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for name in PACKAGES:
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = None
+    return out
+
+
 def command_line(module: str, argv: list[str] | None) -> str:
     """``python -m <module> <args>`` as run: ``argv`` where a caller passed one, else the CLI's."""
     return " ".join(["python -m " + module, *(argv if argv is not None else sys.argv[1:])])
