@@ -7,7 +7,7 @@ velocity + healthy bonus - control cost, as in Gym's v2-v4 tasks).
 
 Solver settings. brax's defaults for hopper/walker2d/halfcheetah keep MuJoCo's Newton solver
 with 4 iterations and 50 line-search iterations; on the GPU the solver's while loops dominate the
-step (``../shared/device/README.md``: hopper 8.8 ms -> 1.1 ms per batched step at 1 / 4). The
+step (measured on an H200, 2026-12-13: hopper 8.8 ms -> 1.1 ms per batched step at 1 / 4). The
 ``fast_solver`` table below is what our tasks use; ``tests/test_envs.py`` and
 ``experiments/solver_check.py`` measure how much the return of a fixed policy changes.
 """

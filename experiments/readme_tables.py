@@ -1,0 +1,124 @@
+"""``python -m experiments.readme_tables [--write README.md]``: the README's results tables,
+generated from ``results/*/summary.json`` and the paper's numbers
+(``experiments/data/paper_tables.json``), so that no number in them is typed by hand.
+
+Without ``--write`` it prints the tables; with it, it replaces the text between
+``<!-- results:begin -->`` and ``<!-- results:end -->`` in the given file. ``--check`` exits 1
+when the file's block differs from what the results give (the test suite runs it).
+"""
+
+import argparse
+import json
+import pathlib
+import sys
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+PAPER = ROOT / "experiments" / "data" / "paper_tables.json"
+BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
+NAMES = {"pail": "PAIL", "mce_irl": "MCE-IRL"}
+# The run that stands for a cell where a cell was run more than once (the others are in
+# docs/locomotion.md); every other cell is results/<task>-<dataset>/.
+CANONICAL = {("halfcheetah", "M"): "halfcheetah-M-1to2"}
+TASK_ORDER = ("ant", "halfcheetah", "hopper", "humanoid", "walker2d", "cheetah_run",
+              "quadruped_walk", "walker_walk")  # fmt: skip
+
+
+def _pm(mean: float, sd: float, digits: int = 2) -> str:
+    return f"{mean:.{digits}f} ± {sd:.{digits}f}"
+
+
+def gridworld_table(results: pathlib.Path, paper: dict) -> str:
+    """Table 1: arrival and out rate (%) of the final evaluation, mean ± std over seeds."""
+    summary = json.loads((results / "gridworld" / "summary.json").read_text())
+    card = json.loads((ROOT / "experiments/data/gridworld_M.json").read_text())
+    p = paper["table1"]
+    lines = [
+        "| GridWorld (Table 1) | Arrival (%) | Out (%) | paper: Arrival (%) | paper: Out (%) |",
+        "| --- | --- | --- | --- | --- |",
+        f"| Demo (imp) | {100 * card['arrival_rate']:.2f} | {100 * card['out_rate']:.2f} | "
+        f"{p['demo']['arrival']:.2f} | {p['demo']['out']:.2f} |",
+    ]
+    for method, final in summary["final"].items():
+        a = 100 * np.asarray(final["eval/arrival_rate"])
+        o = 100 * np.asarray(final["eval/out_rate"])
+        ours = f"{_pm(a.mean(), a.std())} | {_pm(o.mean(), o.std())}"
+        theirs = " | ".join(_pm(*p[method][k]) for k in ("arrival", "out")) if method in p else "|"
+        lines.append(f"| {NAMES.get(method, method)} | {ours} | {theirs} |")
+    n = len(summary["seeds"])
+    lines.append(f"\n{n} seeds, `results/gridworld/` ({summary['date']}, {summary['hardware']}).")
+    return "\n".join(lines)
+
+
+def locomotion_table(results: pathlib.Path, paper: dict) -> str:
+    """Table 2's cells run so far: normalised return, mean of the last 3 evaluations, mean ±
+    std over seeds, beside the paper's."""
+    rows = []
+    for path in sorted(results.glob("*/summary.json")):
+        s = json.loads(path.read_text())
+        key = (s.get("task"), s.get("dataset"))
+        if key[0] == "gridworld" or "results" not in s:
+            continue
+        if path.parent.name != CANONICAL.get(key, f"{key[0]}-{key[1]}"):
+            continue
+        rows.append((TASK_ORDER.index(key[0]), key[1], s, path.parent.name))
+    lines = [
+        "| Task, dataset | Demo (avg / best) | PAIL (ours) | paper: Demo (avg / best) | "
+        "paper: PAIL | run |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for _, ds, s, run in sorted(rows, key=lambda r: (r[0], "LMH".index(r[1]))):
+        r = s["results"]
+        p = paper["table2"][f"{s['task']}/{ds}"]
+        ours = _pm(*r["pail"]["final_normalised_return"])
+        device = s["hardware"].split(",")[0].split(":")[-1]
+        lines.append(
+            f"| {s['task']}, {ds} | {r['demo_avg']:.2f} / {r['demo_best']:.2f} | {ours} | "
+            f"{p['demo_avg']:.2f} / {p['demo_best']:.2f} | {_pm(*p['pail'])} | "
+            f"[`{run}`](results/{run}/) ({device}, {s['date']}) |"
+        )
+    return "\n".join(lines)
+
+
+def tables(results: pathlib.Path = ROOT / "results") -> str:
+    paper = json.loads(PAPER.read_text())
+    return gridworld_table(results, paper) + "\n\n" + locomotion_table(results, paper)
+
+
+def replace_block(text: str, block: str) -> str:
+    """``text`` with the part between the markers replaced by ``block``."""
+    if BEGIN not in text or END not in text:
+        raise ValueError(f"the file has no {BEGIN} ... {END} block")
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    return f"{head}{BEGIN}\n{block}\n{END}{tail}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--write", metavar="FILE", help="replace the results block of FILE")
+    p.add_argument("--check", metavar="FILE", help="exit 1 if FILE's block is out of date")
+    args = p.parse_args(argv)
+    block = tables()
+    target = args.write or args.check
+    if target is None:
+        print(block)
+        return 0
+    path = pathlib.Path(target)
+    try:
+        new = replace_block(path.read_text(), block)
+    except ValueError as e:
+        print(f"error: {path}: {e}", file=sys.stderr)
+        return 2
+    if args.check:
+        if new != path.read_text():
+            print(f"{path}: the results block is out of date; run --write {path}")
+            return 1
+        return 0
+    path.write_text(new)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,37 @@
+"""The README is for users: short, current, and it points at nothing a user does not have."""
+
+import pathlib
+import subprocess
+
+from experiments import readme_tables
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def test_readme_results_block_is_generated_from_results():
+    assert readme_tables.main(["--check", str(ROOT / "README.md")]) == 0
+    block = readme_tables.tables()
+    assert "| PAIL |" in block and "results/hopper-M/" in block
+
+
+def test_replace_block_needs_the_markers(tmp_path):
+    text = f"a\n{readme_tables.BEGIN}\nold\n{readme_tables.END}\nb\n"
+    new = readme_tables.replace_block(text, "new")
+    assert new == f"a\n{readme_tables.BEGIN}\nnew\n{readme_tables.END}\nb\n"
+    (tmp_path / "x.md").write_text("no markers")
+    assert readme_tables.main(["--check", str(tmp_path / "x.md")]) == 2
+
+
+def test_readme_is_short_and_no_file_points_outside_the_project():
+    assert len((ROOT / "README.md").read_text().splitlines()) <= 200
+    tracked = subprocess.run(
+        ["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.split()
+    outside = "../" + "shared"
+    hits = [
+        f
+        for f in tracked
+        if f.endswith((".py", ".md", ".toml", ".txt", ".sh", "Makefile"))
+        and outside in (ROOT / f).read_text(errors="ignore")
+    ]
+    assert hits == []
