@@ -16,6 +16,7 @@ from pail_jax.teacher import TeacherParams
 METHODS = tuple(METHOD_SPECS)
 QUERY_SAMPLERS = ("uniform", "disagreement", "entropy")
 QUERY_POOLS = ("all", "augmented")
+REWARD_ACTIVATIONS = ("tanh", "relu", "leaky_relu", "linear")  # pail_jax.networks.ACTIVATIONS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,10 +55,18 @@ class TrainConfig:
     reward_offset: float = 0.0  # added to r_d for SAC (Eq. 7 is shift-invariant)
     # Preference reward (Table 7).
     reward_hidden: tuple[int, ...] = (256, 256, 256)
+    # Between the layers and on the output (networks.ACTIVATIONS). BPref's model, the paper's
+    # reward code: leaky_relu and tanh (a per-step reward in (-1, 1)).
+    reward_hidden_activation: str = "tanh"
+    reward_output_activation: str = "linear"
     n_reward_members: int = 3
     bt_batch: int = 128
     bt_max_epochs: int = 100
     bt_target_accuracy: float = 0.97  # early stop, as in B-Pref
+    # Minibatch steps per BT epoch: ceil(answered queries / bt_batch) as in B-Pref ("labelled"),
+    # or ceil(total_queries / bt_batch) ("capacity", the step until 2026-12-16). Equal while
+    # the whole budget fits one batch (the locomotion presets: 60 queries, batch 128).
+    bt_epoch_steps: str = "labelled"
     segment_length: int = 100
     queries_initial: int = 10  # uniform from D^d before training
     queries_per_round: int = 5  # by query_sampler after each augmentation
@@ -111,6 +120,15 @@ class TrainConfig:
         if self.query_pool not in QUERY_POOLS:
             raise ValueError(
                 f"unknown query_pool {self.query_pool!r}; valid pools: {', '.join(QUERY_POOLS)}"
+            )
+        for name in ("reward_hidden_activation", "reward_output_activation"):
+            value = getattr(self, name)
+            if value not in REWARD_ACTIVATIONS:
+                valid = ", ".join(REWARD_ACTIVATIONS)
+                raise ValueError(f"unknown {name} {value!r}; valid: {valid}")
+        if self.bt_epoch_steps not in ("labelled", "capacity"):
+            raise ValueError(
+                f"bt_epoch_steps must be 'labelled' or 'capacity', got {self.bt_epoch_steps!r}"
             )
         if self.query_sampler not in QUERY_SAMPLERS:
             raise ValueError(

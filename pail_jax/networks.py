@@ -139,17 +139,39 @@ def make_discriminator(
     return Network(init, apply)
 
 
-def make_reward_ensemble(
-    obs_size: int, action_size: int, hidden: Sequence[int], *, n_members: int
-) -> EnsembleNetwork:
-    """Bradley-Terry preference reward ensemble ``{r^p_phi_i}`` (Table 7: tanh, 3 members).
+ACTIVATIONS: dict[str, Callable[[jax.Array], jax.Array]] = {
+    "tanh": nn.tanh,
+    "relu": nn.relu,
+    "leaky_relu": nn.leaky_relu,  # slope 0.01, as torch's nn.LeakyReLU() in BPref
+    "linear": lambda x: x,
+}
 
-    ``init(key)`` returns params stacked on a leading ``[N]`` axis.
+
+def make_reward_ensemble(
+    obs_size: int,
+    action_size: int,
+    hidden: Sequence[int],
+    *,
+    n_members: int,
+    hidden_activation: str = "tanh",
+    output_activation: str = "linear",
+) -> EnsembleNetwork:
+    """Bradley-Terry preference reward ensemble ``{r^p_phi_i}`` (Table 7: 3 members, 3x256).
+
+    ``hidden_activation`` between the layers and ``output_activation`` on the per-step reward
+    (``ACTIVATIONS``). BPref's reward model, the paper's reward code, is ``leaky_relu`` hidden
+    layers with a ``tanh`` output (its ``activation='tanh'`` is the output's; Table 7's "tanh"),
+    so each step's reward lies in (-1, 1). ``init(key)`` returns params stacked on a leading
+    ``[N]`` axis.
     ``apply(params, obs [..., O], action [..., A]) -> [N, ...]``: every member's reward.
     ``apply_each(params, obs [N, ..., O], action [N, ..., A]) -> [N, ...]``.
     The preference reward of the paper is the mean over members.
     """
-    mlp = MLP(tuple(hidden), 1, activation=nn.tanh)
+    for name in (hidden_activation, output_activation):
+        if name not in ACTIVATIONS:
+            raise ValueError(f"unknown activation {name!r}; valid: {', '.join(ACTIVATIONS)}")
+    mlp = MLP(tuple(hidden), 1, activation=ACTIVATIONS[hidden_activation])
+    out_fn = ACTIVATIONS[output_activation]
 
     def init_one(key: jax.Array) -> Params:
         return mlp.init(key, jnp.zeros((1, obs_size + action_size)))
@@ -158,7 +180,8 @@ def make_reward_ensemble(
         return jax.vmap(init_one)(jax.random.split(key, n_members))
 
     def apply_one(params: Params, obs: jax.Array, action: jax.Array) -> jax.Array:
-        return mlp.apply(params, jnp.concatenate([obs, action], axis=-1))[..., 0]
+        r = mlp.apply(params, jnp.concatenate([obs, action], axis=-1))[..., 0]
+        return r if output_activation == "linear" else out_fn(r)
 
     def apply(params: Params, obs: jax.Array, action: jax.Array) -> jax.Array:
         return jax.vmap(apply_one, in_axes=(0, None, None))(params, obs, action)

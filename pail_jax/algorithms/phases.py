@@ -199,6 +199,7 @@ def preference_round(
         capacity=parts.pref_buf.capacity,
         max_epochs=cfg.bt_max_epochs,
         target_accuracy=cfg.bt_target_accuracy,
+        epoch_steps=cfg.bt_epoch_steps,
     )
     weights, ret = demo_weights(parts, params, demos.store, hp)
     stats = {**stats, "pref/queries": buffer.ptr.astype(jnp.float32)}

@@ -47,7 +47,12 @@ def make_networks(cfg, obs_size: int, action_size: int) -> Networks:
             reward_bound=cfg.reward_bound,
         ),
         reward=make_reward_ensemble(
-            obs_size, action_size, cfg.reward_hidden, n_members=cfg.n_reward_members
+            obs_size,
+            action_size,
+            cfg.reward_hidden,
+            n_members=cfg.n_reward_members,
+            hidden_activation=cfg.reward_hidden_activation,
+            output_activation=cfg.reward_output_activation,
         ),
     )
 
@@ -193,17 +198,26 @@ def bt_fit(
     capacity: int,
     max_epochs: int,
     target_accuracy: float,
+    epoch_steps: str = "labelled",
 ):
     """Fit the Bradley-Terry ensemble on the preference buffer (Eq. 3-4), B-Pref style.
 
-    An epoch is ``ceil(capacity / batch_size)`` minibatch steps, each member drawing its own
-    minibatch from the answered queries. Training stops after the first epoch whose mean accuracy
-    on hard labels reaches ``target_accuracy``, or after ``max_epochs``.
-    Returns ``(params, opt_state, metrics)``.
+    An epoch is ``ceil(n / batch_size)`` minibatch steps, each member drawing its own minibatch
+    from the answered queries, where ``n`` is the number of answered queries
+    (``epoch_steps="labelled"``, B-Pref's ``train_reward``) or the buffer's ``capacity``
+    (``"capacity"``, what this function did until 2026-12-16). Training stops after the first
+    epoch whose mean accuracy on hard labels reaches ``target_accuracy``, or after
+    ``max_epochs``. Returns ``(params, opt_state, metrics)``.
     """
-    steps = math.ceil(capacity / batch_size)
+    if epoch_steps not in ("labelled", "capacity"):
+        raise ValueError(f"epoch_steps must be 'labelled' or 'capacity', got {epoch_steps!r}")
+    max_steps = math.ceil(capacity / batch_size)
     apply_each = reward_net.apply_each
     answered = prefs.valid.astype(jnp.float32)
+    if epoch_steps == "labelled":
+        n_steps = jnp.maximum((jnp.sum(prefs.valid) + batch_size - 1) // batch_size, 1)
+    else:
+        n_steps = max_steps
 
     def loss_fn(p, pairs):
         r0 = apply_each(p, pairs.obs0, pairs.action0)
@@ -226,8 +240,19 @@ def bt_fit(
     def epoch(carry):
         p, o, k, n, _, _ = carry
         k, k_epoch = jax.random.split(k)
-        (p, o), (loss, acc) = jax.lax.scan(sgd_step, (p, o), jax.random.split(k_epoch, steps))
-        return p, o, k, n + 1, jnp.mean(loss), jnp.mean(acc)
+        keys = jax.random.split(k_epoch, max_steps)
+        if epoch_steps == "capacity":
+            (p, o), (loss, acc) = jax.lax.scan(sgd_step, (p, o), keys)
+            return p, o, k, n + 1, jnp.mean(loss), jnp.mean(acc)
+
+        def body(i, c):
+            p, o, loss_sum, acc_sum = c
+            (p, o), (loss, acc) = sgd_step((p, o), keys[i])
+            return p, o, loss_sum + loss, acc_sum + acc
+
+        zero = jnp.zeros(())
+        p, o, loss_sum, acc_sum = jax.lax.fori_loop(0, n_steps, body, (p, o, zero, zero))
+        return p, o, k, n + 1, loss_sum / n_steps, acc_sum / n_steps
 
     def keep_going(carry):
         *_, n, _, acc = carry
