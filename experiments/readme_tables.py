@@ -17,7 +17,7 @@ import numpy as np
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAPER = ROOT / "experiments" / "data" / "paper_tables.json"
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
-NAMES = {"pail": "PAIL", "mce_irl": "MCE-IRL"}
+NAMES = {"pail": "PAIL", "mce_irl": "MCE-IRL", "sail_sac": "SAIL-SAC"}
 # The run that stands for a cell where a cell was run more than once (the others are in
 # docs/locomotion.md); every other cell is results/<task>-<dataset>/.
 CANONICAL = {("halfcheetah", "M"): "halfcheetah-M-1to2"}

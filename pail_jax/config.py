@@ -52,6 +52,10 @@ class TrainConfig:
     disc_state_only: bool = False  # AIRL-style r(s): used for GridWorld's heat maps (Sec. 5.2)
     reward_bound: float = 1.0  # |r_d| < reward_bound: the bounded part of psi
     disc_grad_penalty: float = 0.0  # DAC's gradient-penalty weight; 0 skips computing it
+    # The discriminator's output: reward_bound * tanh(f) (ours), or reward_bound * sigmoid(f)
+    # (SAIL's 5 sigmoid(f) at reward_bound = 5).
+    disc_output: str = "tanh"
+    sail_weights: str = "soft"  # SAIL's "soft" or "hard" selection (method sail_sac)
     reward_offset: float = 0.0  # added to r_d for SAC (Eq. 7 is shift-invariant)
     # Preference reward (Table 7).
     reward_hidden: tuple[int, ...] = (256, 256, 256)
@@ -126,6 +130,10 @@ class TrainConfig:
             if value not in REWARD_ACTIVATIONS:
                 valid = ", ".join(REWARD_ACTIVATIONS)
                 raise ValueError(f"unknown {name} {value!r}; valid: {valid}")
+        if self.disc_output not in ("tanh", "sigmoid"):
+            raise ValueError(f"disc_output must be 'tanh' or 'sigmoid', got {self.disc_output!r}")
+        if self.sail_weights not in ("soft", "hard"):
+            raise ValueError(f"sail_weights must be 'soft' or 'hard', got {self.sail_weights!r}")
         if self.bt_epoch_steps not in ("labelled", "capacity"):
             raise ValueError(
                 f"bt_epoch_steps must be 'labelled' or 'capacity', got {self.bt_epoch_steps!r}"
@@ -180,6 +188,12 @@ class Hyperparams:
     lr_reward: jnp.ndarray | float = 3e-4  # Table 7
     disc_weight_decay: jnp.ndarray | float = 1e-3  # Table 8
     tau: jnp.ndarray | float = 0.005  # target-critic Polyak rate
+    # SAIL's selection schedule (method sail_sac): weights are 1 before sail_t0 env steps, then
+    # the threshold falls from the median to the minimum as ((t - t0) / horizon)^power.
+    sail_t0: jnp.ndarray | float = 1e5
+    sail_horizon: jnp.ndarray | float = 1e6
+    sail_power: jnp.ndarray | float = 3.0
+    sail_alpha: jnp.ndarray | float = 2.718281828459045  # soft weights 1 / (1 + alpha^(k - r))
     teacher: TeacherParams = dataclasses.field(default_factory=TeacherParams)
 
     def validate(self) -> None:

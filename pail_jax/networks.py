@@ -119,13 +119,16 @@ def make_discriminator(
     *,
     state_only: bool = False,
     reward_bound: float = 1.0,
+    output: str = "tanh",
 ) -> Network:
     """Discriminator reward ``r_xi(s, a)`` (or ``r_xi(s)`` when ``state_only``), Eq. 7.
 
     ``apply(params, obs [..., O], action [..., A]) -> [...]``. The output is
     ``reward_bound * tanh(f(x))``: the bounded part of the regulariser psi, which keeps the linear
-    maximum-causal-entropy objective from diverging.
+    maximum-causal-entropy objective from diverging; ``output="sigmoid"`` gives
+    ``reward_bound * sigmoid(f(x))`` (SAIL's ``5 sigmoid(f)``).
     """
+    squash = {"tanh": jnp.tanh, "sigmoid": jax.nn.sigmoid}[output]
     mlp = MLP(tuple(hidden), 1)
     in_size = obs_size if state_only else obs_size + action_size
 
@@ -134,7 +137,7 @@ def make_discriminator(
 
     def apply(params: Params, obs: jax.Array, action: jax.Array) -> jax.Array:
         x = obs if state_only else jnp.concatenate([obs, action], axis=-1)
-        return reward_bound * jnp.tanh(mlp.apply(params, x)[..., 0])
+        return reward_bound * squash(mlp.apply(params, x)[..., 0])
 
     return Network(init, apply)
 

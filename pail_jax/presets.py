@@ -3,11 +3,30 @@
 ``DATASETS[task]`` lists the task's datasets.
 """
 
+import dataclasses
 from collections.abc import Callable
 
 from envs import DMC_TASKS, MUJOCO_TASKS
 from pail_jax.algorithms.methods import method_spec
 from pail_jax.config import Hyperparams, TrainConfig
+
+
+def method_preset(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyperparams]:
+    """A task preset's values changed where ``cfg.method`` differs from PAIL, then the method's
+    fixed hyperparameters (``MethodSpec.hyperparams``).
+
+    SAIL-SAC (SAIL's code, ``yunke-wang/SAIL``): reward ``5 sigmoid(f)`` (no offset), gradient
+    penalty 10, no weight decay, discriminator lr 3e-4, soft weights with the cubic threshold
+    schedule from ``t0 = 0.1 T`` (SAIL's "10 % warm-up") over the run's ``T`` env steps. Ours:
+    the task's discriminator size and batch (SAIL's is 2x100, batch 256).
+    """
+    if cfg.method == "sail_sac":
+        cfg = dataclasses.replace(
+            cfg, disc_output="sigmoid", reward_bound=5.0, reward_offset=0.0, disc_grad_penalty=10.0
+        )
+        T = float(cfg.total_env_steps)
+        hp = hp.replace(disc_weight_decay=0.0, lr_disc=3e-4, sail_t0=0.1 * T, sail_horizon=T)
+    return cfg, method_spec(cfg.method).hyperparams(hp)
 
 
 def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
@@ -55,10 +74,7 @@ def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
         n_demos=600,
         n_eval_envs=200,
     )
-    hp = method_spec(method).hyperparams(
-        Hyperparams(beta=5.0, alpha=0.01, lr_disc=3e-4, lr_reward=1e-3)
-    )
-    return cfg, hp
+    return method_preset(cfg, Hyperparams(beta=5.0, alpha=0.01, lr_disc=3e-4, lr_reward=1e-3))
 
 
 def expert_preset(task: str) -> tuple[TrainConfig, Hyperparams]:
@@ -173,7 +189,7 @@ def locomotion_preset(
         lr_disc=1e-4,
         lr_reward=3e-4,
     )
-    return cfg, method_spec(method).hyperparams(hp)
+    return method_preset(cfg, hp)
 
 
 PRESETS: dict[str, Callable[[str, str], tuple[TrainConfig, Hyperparams]]] = {

@@ -156,6 +156,16 @@ def make_parts(cfg: TrainConfig, env: Env) -> Parts:
     )
 
 
+def initial_demo_weights(parts: Parts, store: TrajectoryStoreState) -> jax.Array:
+    """rho before any query ``[C]``: uniform over the valid trajectories, or proportional to
+    their length for methods that sample state-action pairs uniformly (``demo_weighting``)."""
+    uniform = softmax_weights(jnp.zeros(parts.demo_store.capacity), store.valid, jnp.inf)
+    if parts.method.demo_weighting != "length":
+        return uniform
+    steps = jnp.where(store.valid, store.trajs.length, 0).astype(jnp.float32)
+    return steps / jnp.maximum(jnp.sum(steps), 1.0)
+
+
 def init(
     parts: Parts, demos: TrajectoryBatch | None, key: jax.Array, hp: Hyperparams
 ) -> TrainState:
@@ -198,7 +208,7 @@ def init(
         ),
         demos=DemoState(
             store=store,
-            weights=softmax_weights(jnp.zeros(parts.demo_store.capacity), store.valid, jnp.inf),
+            weights=initial_demo_weights(parts, store),
             pref_return=jnp.zeros(parts.demo_store.capacity),
         ),
         collect=CollectState(
@@ -234,7 +244,9 @@ def learn(parts: Parts, state: TrainState, key: jax.Array) -> tuple[tuple[Any, .
     hp, replay = state.hparams, state.collect.replay
     disc, metrics = state.disc, {}
     if parts.method.discriminator:
-        disc, key, metrics = phases.discriminator_updates(parts, disc, replay, state.demos, hp, key)
+        disc, key, metrics = phases.discriminator_updates(
+            parts, disc, replay, state.demos, hp, key, state.collect.env_steps
+        )
     sac, m = phases.policy_updates(parts, state.sac, disc.params, replay, hp, key)
     return (sac, disc), {**metrics, **m}
 

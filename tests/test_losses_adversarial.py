@@ -54,3 +54,34 @@ def test_adversarial_jit_equals_no_jit():
         losses.gail_discriminator_loss(a, d),
         rtol=1e-6,
     )
+
+
+def test_sail_threshold_and_weights_hand_values():
+    """SPEC: r = [0.5, 1, 1.5, 2], t = 5.5e5, t0 = 1e5, T = 1e6: k = 0.9544375; soft weights
+    [0.3883, 0.5114, 0.6331, 0.7399], hard [0, 1, 1, 1]; all 1 before t0."""
+    r = jnp.array([0.5, 1.0, 1.5, 2.0, 99.0])
+    valid = jnp.array([True, True, True, True, False])  # a padded step never counts
+    k = losses.sail_threshold(r, valid, 5.5e5, t0=1e5, horizon=1e6, power=3.0)
+    np.testing.assert_allclose(k, 0.9544375, rtol=1e-6)
+    soft = losses.sail_weights(r[:4], k, 5.5e5, t0=1e5, mode="soft")
+    np.testing.assert_allclose(soft, [0.3883, 0.5114, 0.6331, 0.7399], atol=1e-4)
+    hard = losses.sail_weights(r[:4], k, 5.5e5, t0=1e5, mode="hard")
+    np.testing.assert_array_equal(hard, [0, 1, 1, 1])
+    np.testing.assert_array_equal(losses.sail_weights(r[:4], k, 5e4, t0=1e5), 1.0)
+    k0 = losses.sail_threshold(r, valid, 0.0, t0=1e5, horizon=1e6)
+    np.testing.assert_allclose(k0, 1.0)  # the lower median before the schedule starts
+    jitted = jax.jit(lambda r: losses.sail_threshold(r, valid, 5.5e5, t0=1e5, horizon=1e6))
+    np.testing.assert_allclose(jitted(r), k, rtol=1e-6)
+
+
+def test_weights_of_one_reduce_sail_to_the_mce_irl_loss():
+    a, d = jnp.array([0.2, -0.1, 0.4]), jnp.array([0.5, 0.9])
+    plain = losses.mce_irl_discriminator_loss(a, d)
+    ones = losses.mce_irl_discriminator_loss(a, d, demo_weight=jnp.ones(2))
+    np.testing.assert_allclose(ones, plain, rtol=1e-7)
+    half = losses.mce_irl_discriminator_loss(a, d, demo_weight=jnp.array([1.0, 0.0]))
+    np.testing.assert_allclose(half, jnp.mean(a) - 0.25, rtol=1e-6)
+    g = jax.grad(
+        lambda d: losses.mce_irl_discriminator_loss(a, d, demo_weight=jnp.array([1.0, 0.5]))
+    )(d)
+    np.testing.assert_allclose(g, [-0.5, -0.25], rtol=1e-6)

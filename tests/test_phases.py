@@ -85,7 +85,7 @@ def test_discriminator_phase_moves_only_the_discriminator(mce_parts_state):
     parts, st = mce_parts_state
     replay = st.collect.replay.replace(size=jnp.int32(40))
     disc, key, m = phases.discriminator_updates(
-        parts, st.disc, replay, st.demos, st.hparams, jax.random.PRNGKey(3)
+        parts, st.disc, replay, st.demos, st.hparams, jax.random.PRNGKey(3), jnp.int32(0)
     )
     assert key.shape == (2,) and np.isfinite(float(m["train/disc_loss"]))
     before, after = (
@@ -96,11 +96,35 @@ def test_discriminator_phase_moves_only_the_discriminator(mce_parts_state):
 
 
 def test_method_specs_are_checked():
-    assert set(METHOD_SPECS) == {"pail", "mce_irl", "sac"}
+    assert set(METHOD_SPECS) == {"pail", "mce_irl", "sac", "sail_sac"}
     assert method_spec("mce_irl").hyperparams(Hyperparams()).beta == float("inf")
-    with pytest.raises(ValueError, match="valid methods: pail, mce_irl, sac"):
+    with pytest.raises(ValueError, match="valid methods: pail, mce_irl, sail_sac, sac"):
         method_spec("gail")
     with pytest.raises(ValueError, match="needs the discriminator phase"):
         MethodSpec("x", "", False, False, False, "discriminator")
     with pytest.raises(ValueError, match="augmentation ranks"):
         MethodSpec("x", "", True, False, True, "discriminator")
+
+
+def test_sail_with_every_weight_at_one_is_mce_irl_with_the_gradient_penalty(
+    tiny_env, tiny_demos, tiny_hparams
+):
+    """SAIL's selection before its warm-up ends (all weights 1) leaves the MCE-IRL step with
+    the same gradient penalty, output and weighting: the discriminators agree after a chunk."""
+    from pail_jax.train import make_train
+
+    common = dict(disc_grad_penalty=10.0, disc_output="sigmoid", reward_bound=5.0)
+    hp = tiny_hparams.replace(sail_t0=1e9, disc_weight_decay=0.0)
+    sail = make_train(tiny_config(method="sail_sac", **common), tiny_env, tiny_demos, hp)
+    mce = make_train(tiny_config(method="mce_irl", **common), tiny_env, tiny_demos, hp)
+    # tiny_demos all last 20 steps, so weights by length are mce_irl's uniform weights
+    s0 = jax.jit(sail.init)(jax.random.PRNGKey(0))
+    np.testing.assert_allclose(s0.demos.weights[:8], 1 / 8, rtol=1e-6)
+    out = {}
+    for name, tr in (("sail", sail), ("mce", mce)):
+        s = jax.jit(tr.init)(jax.random.PRNGKey(0))
+        s, m = jax.jit(tr.chunk)(s, jnp.int32(1))  # chunk 1: past the warm-up, updates run
+        out[name] = (s.disc.params, m)
+    np.testing.assert_allclose(out["sail"][1]["train/sail_weight_mean"], 1.0)
+    for a, b in zip(*(jax.tree_util.tree_leaves(out[k][0]) for k in ("sail", "mce")), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)

@@ -7,6 +7,7 @@ import dataclasses
 import math
 
 REWARD_SOURCES = ("discriminator", "oracle")
+DEMO_WEIGHTINGS = ("preference", "uniform", "length")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -16,8 +17,11 @@ class MethodSpec:
     ``discriminator``: the MCE-IRL discriminator of Eq. 7 is trained from the replay buffer
     against the demonstrations. ``preferences``: Bradley-Terry ensemble, queries, teacher and the
     softmax reweighting of Eq. 6. ``augmentation``: Eq. 10 adds ring trajectories to D^d (then a
-    query round). ``policy_reward``: what SAC maximises (``REWARD_SOURCES``). ``uniform_weights``:
-    rho is uniform over the demonstrations (beta = inf).
+    query round). ``policy_reward``: what SAC maximises (``REWARD_SOURCES``).
+    ``demo_weighting``: how the discriminator's demonstration batch is drawn: by rho of Eq. 6
+    (``preference``), uniformly over trajectories (``uniform``: beta = inf) or uniformly over
+    state-action pairs (``length``: rho proportional to the length). ``sail_selection``: SAIL's
+    per-pair weights from the discriminator's own reward multiply the demonstration term.
     """
 
     name: str
@@ -26,7 +30,8 @@ class MethodSpec:
     preferences: bool
     augmentation: bool
     policy_reward: str
-    uniform_weights: bool = False
+    demo_weighting: str = "preference"
+    sail_selection: bool = False
 
     def __post_init__(self):
         if self.policy_reward not in REWARD_SOURCES:
@@ -35,6 +40,12 @@ class MethodSpec:
             raise ValueError(f"{self.name}: a discriminator reward needs the discriminator phase")
         if self.augmentation and not self.preferences:
             raise ValueError(f"{self.name}: augmentation ranks the ring by the preference model")
+        if self.demo_weighting not in DEMO_WEIGHTINGS:
+            raise ValueError(f"demo_weighting must be one of {DEMO_WEIGHTINGS}")
+        if (self.demo_weighting == "preference") != self.preferences:
+            raise ValueError(f"{self.name}: preference weights need the preference phases")
+        if self.sail_selection and not self.discriminator:
+            raise ValueError(f"{self.name}: SAIL's selection weighs the discriminator's loss")
 
     @property
     def needs_demos(self) -> bool:
@@ -47,7 +58,8 @@ class MethodSpec:
 
     def hyperparams(self, hparams):
         """The method's fixed hyperparameters applied to ``hparams`` (a ``Hyperparams``)."""
-        return hparams.replace(beta=math.inf) if self.uniform_weights else hparams
+        uniform = self.discriminator and self.demo_weighting == "uniform"
+        return hparams.replace(beta=math.inf) if uniform else hparams
 
 
 METHOD_SPECS: dict[str, MethodSpec] = {
@@ -68,7 +80,18 @@ METHOD_SPECS: dict[str, MethodSpec] = {
             preferences=False,
             augmentation=False,
             policy_reward="discriminator",
-            uniform_weights=True,
+            demo_weighting="uniform",
+        ),
+        MethodSpec(
+            "sail_sac",
+            "SAIL-SAC: the discriminator with SAIL's adaptively selected pair weights (Wang, Xu "
+            "and Du 2021), uniform over pairs, gradient penalty, SAC",
+            discriminator=True,
+            preferences=False,
+            augmentation=False,
+            policy_reward="discriminator",
+            demo_weighting="length",
+            sail_selection=True,
         ),
         MethodSpec(
             "sac",
@@ -77,6 +100,7 @@ METHOD_SPECS: dict[str, MethodSpec] = {
             preferences=False,
             augmentation=False,
             policy_reward="oracle",
+            demo_weighting="uniform",
         ),
     )
 }

@@ -28,6 +28,7 @@ import jax
 import jax.numpy as jnp
 
 from envs.base import Env, VecEnv, VecEnvState
+from pail_jax import losses
 from pail_jax.algorithms.methods import MethodSpec
 from pail_jax.algorithms.updates import Networks, SACParams, bt_fit, disc_update, sac_update
 from pail_jax.buffers import (
@@ -240,6 +241,38 @@ def repeat_updates(step: Callable, carry, n: int, scan: bool) -> tuple[Any, Metr
     return carry, m
 
 
+def sail_demo_weights(
+    parts: Parts,
+    disc_params,
+    demos: DemoState,
+    d_obs: jax.Array,
+    d_act: jax.Array,
+    env_steps: jax.Array,
+    hp: Hyperparams,
+) -> jax.Array:
+    """SAIL's weights ``[B_e]`` of a demonstration batch: the threshold k(t) from the current
+    reward of every valid demonstration pair of D^d (``[C * L]``), then soft or hard selection
+    of the batch's pairs by their reward (``losses.sail_threshold``, ``losses.sail_weights``)."""
+    trajs, apply = demos.store.trajs, parts.nets.disc.apply
+    valid = (trajs.step_mask() > 0) & demos.store.valid[:, None]
+    k = losses.sail_threshold(
+        apply(disc_params, trajs.obs, trajs.action).reshape(-1),
+        valid.reshape(-1),
+        env_steps,
+        t0=hp.sail_t0,
+        horizon=hp.sail_horizon,
+        power=hp.sail_power,
+    )
+    return losses.sail_weights(
+        apply(disc_params, d_obs, d_act),
+        k,
+        env_steps,
+        t0=hp.sail_t0,
+        mode=parts.cfg.sail_weights,
+        alpha=hp.sail_alpha,
+    )
+
+
 def discriminator_updates(
     parts: Parts,
     disc: DiscState,
@@ -247,10 +280,12 @@ def discriminator_updates(
     demos: DemoState,
     hp: Hyperparams,
     key: jax.Array,
+    env_steps: jax.Array,
 ) -> tuple[DiscState, jax.Array, Metrics]:
     """``n_disc_updates`` steps of Eq. 7 (plus DAC's gradient penalty when its weight is set):
     agent batch ``[disc_batch]`` uniform from the replay, demonstration batch drawn from D^d by
-    rho (a trajectory by rho, then a uniform valid step).
+    rho (a trajectory by rho, then a uniform valid step); with ``sail_selection`` each
+    demonstration pair is weighted by SAIL's schedule at ``env_steps``.
 
     Returns the new state, the key the last update handed on (the policy phase continues from
     it, as the step did before it was split into phases) and the last update's metrics."""
@@ -263,6 +298,9 @@ def discriminator_updates(
         d_obs, d_act = parts.demo_store.sample_steps(
             demos.store, k_demo, demos.weights, cfg.disc_batch
         )
+        w = None
+        if parts.method.sail_selection:
+            w = sail_demo_weights(parts, params, demos, d_obs, d_act, env_steps, hp)
         params, opt, m = disc_update(
             parts.nets.disc.apply,
             params,
@@ -274,7 +312,10 @@ def discriminator_updates(
             k_gp,
             weight_decay=hp.disc_weight_decay,
             grad_penalty=cfg.disc_grad_penalty,
+            demo_weight=w,
         )
+        if w is not None:
+            m = {**m, "train/sail_weight_mean": jnp.mean(w)}
         return (params, opt, key), m
 
     (params, opt, key), m = repeat_updates(

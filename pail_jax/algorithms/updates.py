@@ -45,6 +45,7 @@ def make_networks(cfg, obs_size: int, action_size: int) -> Networks:
             cfg.disc_hidden,
             state_only=cfg.disc_state_only,
             reward_bound=cfg.reward_bound,
+            output=cfg.disc_output,
         ),
         reward=make_reward_ensemble(
             obs_size,
@@ -150,16 +151,18 @@ def disc_update(
     *,
     weight_decay: jax.Array,
     grad_penalty: float,
+    demo_weight: jax.Array | None = None,
 ):
     """One step of the discriminator objective of Eq. 7 (``losses.mce_irl_discriminator_loss``),
-    plus ``grad_penalty`` times the gradient penalty on agent/demo interpolates (DAC)."""
+    plus ``grad_penalty`` times the gradient penalty on agent/demo interpolates (DAC);
+    ``demo_weight [B_e]`` weighs the demonstration term (SAIL)."""
     obs_size = agent_obs.shape[-1]
 
     def loss_fn(p):
         r_agent = disc_fn(p, agent_obs, agent_action)
         r_demo = disc_fn(p, demo_obs, demo_action)
         loss = losses.mce_irl_discriminator_loss(
-            r_agent, r_demo, params=p, weight_decay=weight_decay
+            r_agent, r_demo, params=p, weight_decay=weight_decay, demo_weight=demo_weight
         )
         gp = jnp.zeros(())
         if grad_penalty:  # static: the penalty's vmapped gradients cost as much as the step

@@ -9,6 +9,8 @@ from pail_jax.losses.adversarial import (
     gradient_penalty,
     l2_penalty,
     mce_irl_discriminator_loss,
+    sail_threshold,
+    sail_weights,
 )
 from pail_jax.losses.bc import bc_loss, tanh_gaussian_log_prob
 from pail_jax.losses.preference import (
@@ -32,6 +34,8 @@ __all__ = [
     "sac_alpha_loss",
     "sac_critic_loss",
     "sac_target",
+    "sail_threshold",
+    "sail_weights",
     "segment_return",
     "tanh_gaussian_log_prob",
 ]

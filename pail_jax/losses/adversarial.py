@@ -1,5 +1,7 @@
-"""Discriminator losses for adversarial imitation (PAIL Eq. 7, GAIL, gradient penalty)."""
+"""Discriminator losses for adversarial imitation (PAIL Eq. 7, GAIL, gradient penalty) and
+SAIL's adaptively selected demonstration weights."""
 
+import math
 from collections.abc import Callable
 
 import jax
@@ -18,6 +20,7 @@ def mce_irl_discriminator_loss(
     *,
     params=None,
     weight_decay: float = 0.0,
+    demo_weight: jax.Array | None = None,
 ) -> jax.Array:
     """Maximum-causal-entropy IRL reward loss, the discriminator side of Eq. 7 / Algorithm 1.
 
@@ -30,8 +33,12 @@ def mce_irl_discriminator_loss(
       agent_reward: ``[B]`` rewards of replay-buffer samples.
       demo_reward: ``[B_e]`` rewards of demonstration samples drawn by rho (Eq. 6).
       params: reward-network parameters, needed for a (possibly traced) ``weight_decay``.
+      demo_weight: ``[B_e]`` per-sample weights of the demonstration term (SAIL's ``w``;
+        ``None`` = 1), treated as constants.
     Returns: scalar loss.
     """
+    if demo_weight is not None:
+        demo_reward = jax.lax.stop_gradient(demo_weight) * demo_reward
     loss = jnp.mean(agent_reward) - jnp.mean(demo_reward)
     if params is None:
         if not isinstance(weight_decay, int | float) or weight_decay != 0:
@@ -68,3 +75,48 @@ def gradient_penalty(
     grads = jax.vmap(jax.grad(fn))(x_hat)
     norms = jnp.sqrt(jnp.sum(jnp.square(grads), axis=-1) + 1e-12)
     return jnp.mean(jnp.square(norms - target))
+
+
+def sail_threshold(
+    rewards: jax.Array,
+    valid: jax.Array,
+    t: jax.Array,
+    *,
+    t0: jax.Array | float,
+    horizon: jax.Array | float,
+    power: jax.Array | float = 3.0,
+) -> jax.Array:
+    """SAIL's selection threshold (Wang, Xu and Du, IJCAI 2021; ``core/irl.py``):
+    ``k(t) = k_mid - ((t - t0) / T)^n (k_mid - k_min)`` with ``k_mid`` the lower median and
+    ``k_min`` the minimum of the reward over every valid demonstration pair.
+
+    ``rewards, valid``: ``[N]`` (flattened demonstration steps and their mask); ``t`` the env
+    step; ``t0`` the warm-up (weights are 1 before it, ``sail_weights``), ``horizon`` T and
+    ``power`` n. Returns a scalar (``k_mid`` before ``t0``)."""
+    n_valid = jnp.sum(valid)
+    ordered = jnp.sort(jnp.where(valid, rewards, jnp.inf))
+    k_mid = ordered[jnp.maximum((n_valid - 1) // 2, 0)]  # torch.median: the lower median
+    k_min = ordered[0]
+    frac = jnp.clip((t - t0) / horizon, 0.0, 1.0)
+    return k_mid - frac**power * (k_mid - k_min)
+
+
+def sail_weights(
+    rewards: jax.Array,
+    threshold: jax.Array,
+    t: jax.Array,
+    *,
+    t0: jax.Array | float,
+    mode: str = "soft",
+    alpha: jax.Array | float = math.e,
+) -> jax.Array:
+    """SAIL's per-pair demonstration weights for ``rewards [B]`` at ``threshold`` k:
+    ``"hard"``: ``1[r >= k]``; ``"soft"``: ``1 / (1 + alpha^(k - r))``; all 1 before ``t0``.
+    Returns ``[B]`` (no gradient flows through them)."""
+    if mode == "hard":
+        w = (rewards >= threshold).astype(jnp.float32)
+    elif mode == "soft":
+        w = 1.0 / (1.0 + jnp.power(alpha, threshold - rewards))
+    else:
+        raise ValueError(f"SAIL weights are 'soft' or 'hard', got {mode!r}")
+    return jax.lax.stop_gradient(jnp.where(t < t0, 1.0, w))
