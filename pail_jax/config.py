@@ -56,6 +56,9 @@ class TrainConfig:
     # (SAIL's 5 sigmoid(f) at reward_bound = 5).
     disc_output: str = "tanh"
     sail_weights: str = "soft"  # SAIL's "soft" or "hard" selection (method sail_sac)
+    # Demonstration pairs scored for SAIL's threshold at each update (0: all of D^d; see
+    # phases.sail_demo_weights).
+    sail_sample: int = 4096
     reward_offset: float = 0.0  # added to r_d for SAC (Eq. 7 is shift-invariant)
     # Preference reward (Table 7).
     reward_hidden: tuple[int, ...] = (256, 256, 256)

@@ -128,3 +128,16 @@ def test_sail_with_every_weight_at_one_is_mce_irl_with_the_gradient_penalty(
     np.testing.assert_allclose(out["sail"][1]["train/sail_weight_mean"], 1.0)
     for a, b in zip(*(jax.tree_util.tree_leaves(out[k][0]) for k in ("sail", "mce")), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+
+
+def test_sail_weights_from_a_sample_of_the_pairs(tiny_env, tiny_demos, tiny_hparams):
+    """With more demonstration steps than ``sail_sample`` the threshold comes from a uniform
+    sample of pairs; past the warm-up the weights are in (0, 1) and vary with the reward."""
+    parts = make_parts(tiny_config(method="sail_sac", sail_sample=32), tiny_env)
+    hp = tiny_hparams.replace(sail_t0=0.0, sail_horizon=100.0).as_arrays()
+    st = init(parts, _as_batch(tiny_demos), jax.random.PRNGKey(2), hp)
+    obs, act = tiny_demos.obs[:, 0], tiny_demos.action[:, 0]
+    w = phases.sail_demo_weights(
+        parts, st.disc.params, st.demos, obs, act, jnp.float32(50), hp, jax.random.PRNGKey(0)
+    )
+    assert w.shape == (8,) and np.all((w > 0) & (w < 1)) and np.ptp(np.asarray(w)) > 0

@@ -249,26 +249,32 @@ def sail_demo_weights(
     d_act: jax.Array,
     env_steps: jax.Array,
     hp: Hyperparams,
+    key: jax.Array,
 ) -> jax.Array:
     """SAIL's weights ``[B_e]`` of a demonstration batch: the threshold k(t) from the current
-    reward of every valid demonstration pair of D^d (``[C * L]``), then soft or hard selection
-    of the batch's pairs by their reward (``losses.sail_threshold``, ``losses.sail_weights``)."""
-    trajs, apply = demos.store.trajs, parts.nets.disc.apply
-    valid = (trajs.step_mask() > 0) & demos.store.valid[:, None]
+    reward of the valid demonstration pairs of D^d, then soft or hard selection of the batch's
+    pairs by their reward (``losses.sail_threshold``, ``losses.sail_weights``).
+
+    SAIL scores every pair at every update. Where D^d holds more than ``sail_sample`` steps
+    (GridWorld's 600 x 100), the median and minimum come from ``sail_sample`` pairs drawn
+    uniformly instead (ours: all 60 000 pairs at every update cost more than the rest of the
+    step on a CPU); ``sail_sample = 0`` scores them all."""
+    trajs, apply, cfg = demos.store.trajs, parts.nets.disc.apply, parts.cfg
+    if cfg.sail_sample and cfg.sail_sample < trajs.obs.shape[0] * trajs.obs.shape[1]:
+        obs, act = parts.demo_store.sample_steps(demos.store, key, demos.weights, cfg.sail_sample)
+        scores, valid = apply(disc_params, obs, act), jnp.ones((cfg.sail_sample,), bool)
+    else:
+        scores = apply(disc_params, trajs.obs, trajs.action).reshape(-1)
+        valid = ((trajs.step_mask() > 0) & demos.store.valid[:, None]).reshape(-1)
     k = losses.sail_threshold(
-        apply(disc_params, trajs.obs, trajs.action).reshape(-1),
-        valid.reshape(-1),
-        env_steps,
-        t0=hp.sail_t0,
-        horizon=hp.sail_horizon,
-        power=hp.sail_power,
+        scores, valid, env_steps, t0=hp.sail_t0, horizon=hp.sail_horizon, power=hp.sail_power
     )
     return losses.sail_weights(
         apply(disc_params, d_obs, d_act),
         k,
         env_steps,
         t0=hp.sail_t0,
-        mode=parts.cfg.sail_weights,
+        mode=cfg.sail_weights,
         alpha=hp.sail_alpha,
     )
 
@@ -300,7 +306,8 @@ def discriminator_updates(
         )
         w = None
         if parts.method.sail_selection:
-            w = sail_demo_weights(parts, params, demos, d_obs, d_act, env_steps, hp)
+            k_sail = jax.random.fold_in(k_gp, 1)
+            w = sail_demo_weights(parts, params, demos, d_obs, d_act, env_steps, hp, k_sail)
         params, opt, m = disc_update(
             parts.nets.disc.apply,
             params,
