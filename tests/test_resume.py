@@ -430,7 +430,11 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
         for k, v in one_seed.items():
             assert np.isclose(seed0[k], v, rtol=1e-5, equal_nan=True), k
     again = experts.load_actor(two / "seed0" / experts.SNAPSHOTS / "000000064", None)
-    assert jax.tree_util.tree_all(jax.tree_util.tree_map(np.array_equal, like, again))
+    # to float precision, not bitwise: on the install locked on 2026-12-16 one kernel of the
+    # two-seed program differs from the one-seed program's in its last bits (a vmapped
+    # reduction order; the code of before that day shows the same on that install)
+    for a, b in zip(jax.tree_util.tree_leaves(like), jax.tree_util.tree_leaves(again), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-7)
     top = json.loads((two / "summary.json").read_text())
     best = max(top["seeds"], key=lambda r: r["best_eval_return"])
     assert top["best_seed"] == best["seed"] and top["best_dir"] == str(two / f"seed{best['seed']}")
