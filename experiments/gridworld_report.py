@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from envs.gridworld import GridWorld
+from pail_jax.algorithms.methods import method_spec
 from pail_jax.metrics import mean_std
 
 # Targets of the figure: near the boundary, mid-way, and outside the boundary.
@@ -29,7 +30,7 @@ def table_rows(dataset_card: dict, finals: dict[str, dict[str, np.ndarray]]) -> 
     for method, m in finals.items():
         a, a_sd = mean_std(100 * m["eval/arrival_rate"])
         o, o_sd = mean_std(100 * m["eval/out_rate"])
-        rows.append({"name": method, "arrival": (a, a_sd), "out": (o, o_sd)})
+        rows.append({"name": method_spec(method).label, "arrival": (a, a_sd), "out": (o, o_sd)})
     return rows
 
 
@@ -82,9 +83,15 @@ def plot_reward_maps(
                 [target[0]], [target[1]], marker="*", s=200, color="orange", edgecolor="k", zorder=3
             )
             ax.set_title(f"{name}: target {col + 1}")
-            fig.colorbar(im, ax=ax, fraction=0.046)
+            ax.set(xlabel="x", ylabel="y")
+            bar = fig.colorbar(im, ax=ax, fraction=0.046)
+            bar.set_label("learned reward r(s) (seed 0)")
+    fig.suptitle(
+        "Discriminator reward over positions for a fixed target (star), the boundary (dashed) "
+        "and the deterministic policy's path from the origin (red)"
+    )
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=150)
     plt.close(fig)
 
 

@@ -19,6 +19,7 @@ import sys
 import numpy as np
 
 from experiments.demos import DATA_DIR, dataset_path
+from pail_jax.algorithms.methods import method_spec
 from pail_jax.metrics import mean_std
 
 LAST_EVALS = 3  # the final number is the mean of the last 3 evaluations (per seed)
@@ -83,15 +84,20 @@ def plot_curves(out: pathlib.Path, task: str, dataset: str, card: dict, rows, me
             "env_steps": [int(steps[0]), int(steps[-1])],
         }
         mu, sd = norm.mean(axis=0), norm.std(axis=0)
-        ax.plot(steps, mu, label=method)
+        ax.plot(steps, mu, label=f"{method_spec(method).label} (mean of {norm.shape[0]} seeds)")
         ax.fill_between(steps, mu - sd, mu + sd, alpha=0.2)
     ax.axhline(demo_avg, ls="--", c="grey", label="Demo (avg)")
     ax.axhline(demo_best, ls=":", c="k", label="Demo (best)")
-    ax.set(xlabel="env steps", ylabel="normalised return", title=f"{task}, {dataset}")
+    ax.set(
+        xlabel="env steps",
+        ylabel="normalised return (deterministic policy)",
+        title=f"{task}, {dataset}: band = ± 1 std over seeds",
+    )
     ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
+    ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "learning_curve.png", dpi=120)
+    fig.savefig(out / "learning_curve.png", dpi=200)
     plt.close(fig)
     return result
 
@@ -129,11 +135,16 @@ def report(out: pathlib.Path, task, dataset, card, rows, trainers, final_states)
             for flag, name, mk in [(True, "initial", "o"), (False, "augmented", "^")]:
                 sel = d["initial"] == flag
                 ax.scatter(d["oracle"][sel], d[key][sel], marker=mk, label=name, s=18)
-            ax.set(xlabel="oracle return", ylabel=label)
+            ax.set(xlabel="oracle return of the demonstration", ylabel=label)
+            ax.grid(alpha=0.3)
         axes[0].legend(fontsize=7)
-        axes[0].set_title(f"Pearson r = {r:.2f} (seed 0)" if r is not None else "")
+        axes[0].set_title(f"seed 0: Pearson r = {r:.2f}" if r is not None else "seed 0")
+        eff = float(
+            np.exp(-np.sum(np.where(d["weight"] > 0, d["weight"] * np.log(d["weight"]), 0)))
+        )
+        axes[1].set_title(f"seed 0 at the end: exp(weight entropy) = {eff:.1f}")
         fig.tight_layout()
-        fig.savefig(out / "preference_weights.png", dpi=120)
+        fig.savefig(out / "preference_weights.png", dpi=200)
         plt.close(fig)
     table = "\n".join([TABLE_HEADER, "|---|---|---|---|---|", *lines])
     (out / "table.md").write_text(table + "\n")

@@ -14,10 +14,11 @@ import sys
 
 import numpy as np
 
+from pail_jax.algorithms.methods import method_spec
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAPER = ROOT / "experiments" / "data" / "paper_tables.json"
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
-NAMES = {"pail": "PAIL", "mce_irl": "MCE-IRL", "sail_sac": "SAIL-SAC"}
 # The run that stands for a cell where a cell was run more than once (the others are in
 # docs/locomotion.md); every other cell is results/<task>-<dataset>/.
 CANONICAL = {("halfcheetah", "M"): "halfcheetah-M-1to2"}
@@ -45,7 +46,7 @@ def gridworld_table(results: pathlib.Path, paper: dict) -> str:
         o = 100 * np.asarray(final["eval/out_rate"])
         ours = f"{_pm(a.mean(), a.std())} | {_pm(o.mean(), o.std())}"
         theirs = " | ".join(_pm(*p[method][k]) for k in ("arrival", "out")) if method in p else "|"
-        lines.append(f"| {NAMES.get(method, method)} | {ours} | {theirs} |")
+        lines.append(f"| {method_spec(method).label} | {ours} | {theirs} |")
     n = len(summary["seeds"])
     lines.append(f"\n{n} seeds, `results/gridworld/` ({summary['date']}, {summary['hardware']}).")
     return "\n".join(lines)

@@ -32,8 +32,11 @@ class MethodSpec:
     policy_reward: str
     demo_weighting: str = "preference"
     sail_selection: bool = False
+    label: str = ""  # the name in tables and figures (the paper's spelling)
 
     def __post_init__(self):
+        if not self.label:
+            object.__setattr__(self, "label", self.name)
         if self.policy_reward not in REWARD_SOURCES:
             raise ValueError(f"policy_reward must be one of {REWARD_SOURCES}")
         if self.policy_reward == "discriminator" and not self.discriminator:
@@ -72,6 +75,7 @@ METHOD_SPECS: dict[str, MethodSpec] = {
             preferences=True,
             augmentation=True,
             policy_reward="discriminator",
+            label="PAIL",
         ),
         MethodSpec(
             "mce_irl",
@@ -81,6 +85,7 @@ METHOD_SPECS: dict[str, MethodSpec] = {
             augmentation=False,
             policy_reward="discriminator",
             demo_weighting="uniform",
+            label="MCE-IRL",
         ),
         MethodSpec(
             "sail_sac",
@@ -92,6 +97,7 @@ METHOD_SPECS: dict[str, MethodSpec] = {
             policy_reward="discriminator",
             demo_weighting="length",
             sail_selection=True,
+            label="SAIL-SAC",
         ),
         MethodSpec(
             "sac",
@@ -101,6 +107,7 @@ METHOD_SPECS: dict[str, MethodSpec] = {
             augmentation=False,
             policy_reward="oracle",
             demo_weighting="uniform",
+            label="SAC",
         ),
     )
 }
