@@ -30,25 +30,39 @@ def _pm(mean: float, sd: float, digits: int = 2) -> str:
     return f"{mean:.{digits}f} ± {sd:.{digits}f}"
 
 
+# Table 1's rows and the run each comes from (seeds 0-4 of the shipped dataset in each). PAIL
+# from the run after the B-Pref epoch length became the default; MCE-IRL does not fit a reward
+# model, so results/gridworld's row is what `make experiment` gives now.
+GRIDWORLD_RUNS = {
+    "pail": "gridworld-btlabelled",
+    "mce_irl": "gridworld",
+    "sail_sac": "gridworld-sail_sac",
+}
+
+
 def gridworld_table(results: pathlib.Path, paper: dict) -> str:
     """Table 1: arrival and out rate (%) of the final evaluation, mean ± std over seeds."""
-    summary = json.loads((results / "gridworld" / "summary.json").read_text())
     card = json.loads((ROOT / "experiments/data/gridworld_M.json").read_text())
     p = paper["table1"]
     lines = [
-        "| GridWorld (Table 1) | Arrival (%) | Out (%) | paper: Arrival (%) | paper: Out (%) |",
-        "| --- | --- | --- | --- | --- |",
+        "| GridWorld (Table 1) | Arrival (%) | Out (%) | paper: Arrival (%) | paper: Out (%) "
+        "| run |",
+        "| --- | --- | --- | --- | --- | --- |",
         f"| Demo (imp) | {100 * card['arrival_rate']:.2f} | {100 * card['out_rate']:.2f} | "
-        f"{p['demo']['arrival']:.2f} | {p['demo']['out']:.2f} |",
+        f"{p['demo']['arrival']:.2f} | {p['demo']['out']:.2f} | |",
     ]
-    for method, final in summary["final"].items():
+    for method, run in GRIDWORLD_RUNS.items():
+        path = results / run / "summary.json"
+        if not path.exists():
+            continue
+        s = json.loads(path.read_text())
+        final = s["final"][method]
         a = 100 * np.asarray(final["eval/arrival_rate"])
         o = 100 * np.asarray(final["eval/out_rate"])
         ours = f"{_pm(a.mean(), a.std())} | {_pm(o.mean(), o.std())}"
-        theirs = " | ".join(_pm(*p[method][k]) for k in ("arrival", "out")) if method in p else "|"
-        lines.append(f"| {method_spec(method).label} | {ours} | {theirs} |")
-    n = len(summary["seeds"])
-    lines.append(f"\n{n} seeds, `results/gridworld/` ({summary['date']}, {summary['hardware']}).")
+        theirs = " | ".join(_pm(*p[method][k]) for k in ("arrival", "out")) if method in p else " |"
+        where = f"[`{run}`](results/{run}/) ({len(s['seeds'])} seeds, {s['date']})"
+        lines.append(f"| {method_spec(method).label} | {ours} | {theirs} | {where} |")
     return "\n".join(lines)
 
 
