@@ -60,7 +60,9 @@ def gridworld_table(results: pathlib.Path, paper: dict) -> str:
         a = 100 * np.asarray(final["eval/arrival_rate"])
         o = 100 * np.asarray(final["eval/out_rate"])
         ours = f"{_pm(a.mean(), a.std())} | {_pm(o.mean(), o.std())}"
-        theirs = " | ".join(_pm(*p[method][k]) for k in ("arrival", "out")) if method in p else " |"
+        theirs = (
+            " | ".join(_pm(*p[method][k]) for k in ("arrival", "out")) if method in p else "- | -"
+        )
         where = f"[`{run}`](results/{run}/) ({len(s['seeds'])} seeds, {s['date']})"
         lines.append(f"| {method_spec(method).label} | {ours} | {theirs} | {where} |")
     return "\n".join(lines)
