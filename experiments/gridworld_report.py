@@ -82,7 +82,7 @@ def plot_reward_maps(
             ax.scatter(
                 [target[0]], [target[1]], marker="*", s=200, color="orange", edgecolor="k", zorder=3
             )
-            ax.set_title(f"{name}: target {col + 1}")
+            ax.set_title(f"{method_spec(name).label}: target {col + 1}")
             ax.set(xlabel="x", ylabel="y")
             bar = fig.colorbar(im, ax=ax, fraction=0.046)
             bar.set_label("learned reward r(s) (seed 0)")
