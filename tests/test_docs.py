@@ -35,3 +35,17 @@ def test_readme_is_short_and_no_file_points_outside_the_project():
         and outside in (ROOT / f).read_text(errors="ignore")
     ]
     assert hits == []
+
+
+def test_readme_example_traces():
+    """The README's Python example, traced (``jax.eval_shape``) instead of run: its names and
+    calls are those of the library."""
+    text = (ROOT / "README.md").read_text()
+    code = text.split("```python\n", 1)[1].split("```", 1)[0]
+    call = "jax.jit(jax.vmap(trainer.train))(keys)"
+    assert call in code
+    code = code.replace(call, "jax.eval_shape(jax.vmap(trainer.train), keys)")
+    code = "\n".join(line for line in code.splitlines() if not line.startswith("print("))
+    scope: dict = {}
+    exec(compile(code, "README.md", "exec"), scope)
+    assert scope["metrics"]["eval/arrival_rate"].shape == (5, scope["cfg"].n_chunks)
