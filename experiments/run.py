@@ -48,6 +48,7 @@ from experiments.experts import save_actor
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import METHODS, apply_overrides
 from pail_jax.metrics import (
+    WANDB_MISSING,
     JsonlWriter,
     TensorBoardWriter,
     WandbWriter,
@@ -157,9 +158,7 @@ def build(args) -> tuple[dict, dict]:
     if args.max_wall is not None and args.max_wall < 0:
         raise ValueError(f"--max-wall must be at least 0 seconds, got {args.max_wall}")
     if args.wandb and importlib.util.find_spec("wandb") is None:
-        raise ValueError(
-            "--wandb needs the wandb package, which is not installed (pip install wandb)"
-        )
+        raise ValueError(WANDB_MISSING)
     env = envs.make(args.task, args.solver)
     trainers, record = {}, {}
     for method in methods:

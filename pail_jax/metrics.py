@@ -128,6 +128,9 @@ class TensorBoardWriter:
             w.close()
 
 
+WANDB_MISSING = "--wandb needs the wandb package, which is not installed (pip install wandb)"
+
+
 class WandbWriter:
     """One Weights & Biases run per method (``--wandb PROJECT``), every seed's scalars under
     ``seed<s>/``, step = env steps. ``ValueError`` if the ``wandb`` package is missing."""
@@ -136,9 +139,7 @@ class WandbWriter:
         try:
             import wandb
         except ImportError:
-            raise ValueError(
-                "--wandb needs the wandb package, which is not installed (pip install wandb)"
-            ) from None
+            raise ValueError(WANDB_MISSING) from None
         self.seeds = seeds
         self.run = wandb.init(project=project, name=name, config=config, reinit=True)
 

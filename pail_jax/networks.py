@@ -183,8 +183,7 @@ def make_reward_ensemble(
         return jax.vmap(init_one)(jax.random.split(key, n_members))
 
     def apply_one(params: Params, obs: jax.Array, action: jax.Array) -> jax.Array:
-        r = mlp.apply(params, jnp.concatenate([obs, action], axis=-1))[..., 0]
-        return r if output_activation == "linear" else out_fn(r)
+        return out_fn(mlp.apply(params, jnp.concatenate([obs, action], axis=-1))[..., 0])
 
     def apply(params: Params, obs: jax.Array, action: jax.Array) -> jax.Array:
         return jax.vmap(apply_one, in_axes=(0, None, None))(params, obs, action)

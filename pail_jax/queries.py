@@ -68,11 +68,18 @@ def sample_pairs(
     return pairs, r0, r1
 
 
-def pair_member_probabilities(ensemble_fn: EnsembleFn, params, pairs: SegmentPair) -> jax.Array:
-    """``[N_members, n]`` Bradley-Terry ``P[sigma^0 < sigma^1]`` under each member (Eq. 3)."""
+def pair_member_returns(
+    ensemble_fn: EnsembleFn, params, pairs: SegmentPair
+) -> tuple[jax.Array, jax.Array]:
+    """``([N_members, n], [N_members, n])``: each member's masked return of both segments."""
     ret0 = segment_return(ensemble_fn(params, pairs.obs0, pairs.action0), pairs.mask0)
     ret1 = segment_return(ensemble_fn(params, pairs.obs1, pairs.action1), pairs.mask1)
-    return bt_probability(ret0, ret1)
+    return ret0, ret1
+
+
+def pair_member_probabilities(ensemble_fn: EnsembleFn, params, pairs: SegmentPair) -> jax.Array:
+    """``[N_members, n]`` Bradley-Terry ``P[sigma^0 < sigma^1]`` under each member (Eq. 3)."""
+    return bt_probability(*pair_member_returns(ensemble_fn, params, pairs))
 
 
 def _take(pairs: SegmentPair, r0: jax.Array, r1: jax.Array, idx: jax.Array):
@@ -82,9 +89,7 @@ def _take(pairs: SegmentPair, r0: jax.Array, r1: jax.Array, idx: jax.Array):
 
 def disagreement_scores(ensemble_fn: EnsembleFn, params, pairs: SegmentPair) -> jax.Array:
     """Std over members of ``P[sigma^0 < sigma^1]`` per pair, ``[n]`` (disagreement)."""
-    ret0 = segment_return(ensemble_fn(params, pairs.obs0, pairs.action0), pairs.mask0)
-    ret1 = segment_return(ensemble_fn(params, pairs.obs1, pairs.action1), pairs.mask1)
-    return ensemble_disagreement(ret0, ret1)
+    return ensemble_disagreement(*pair_member_returns(ensemble_fn, params, pairs))
 
 
 def entropy_scores(ensemble_fn: EnsembleFn, params, pairs: SegmentPair) -> jax.Array:
