@@ -53,22 +53,24 @@ def plot_reward_maps(
     *,
     resolution: int = 81,
 ) -> None:
-    """Figure 2: for each method (row) and target (column), the learned state-only discriminator
-    reward over positions, the boundary, the target and the deterministic policy's path from the
-    origin. ``policies[name] = (actor_apply, actor_params, disc_apply, disc_params)``."""
+    """Figure 2: for each method (row) and target (column), the reward the policy learned from
+    over positions (the state-only discriminator's, or PEBBLE's ensemble mean at action 0), the
+    boundary, the target and the deterministic policy's path from the origin.
+    ``policies[name] = (actor_apply, actor_params, reward_fn)`` with ``reward_fn(obs [N, O],
+    action [N, A]) -> [N]``."""
     c = env.config
     xs = np.linspace(-c.width / 2, c.width / 2, resolution)
     gx, gy = np.meshgrid(xs, xs)
     fig, axes = plt.subplots(
         len(policies), len(FIGURE_TARGETS), figsize=(12, 4 * len(policies)), squeeze=False
     )
-    for row, (name, (actor_apply, actor, disc_apply, disc)) in enumerate(policies.items()):
+    for row, (name, (actor_apply, actor, reward_fn)) in enumerate(policies.items()):
         for col, target in enumerate(FIGURE_TARGETS):
             tgt = jnp.asarray(target, jnp.float32)
             obs = jnp.concatenate(
                 [jnp.stack([gx, gy], -1).reshape(-1, 2), jnp.tile(tgt, (gx.size, 1))], -1
             )
-            r = np.asarray(disc_apply(disc, obs, jnp.zeros((gx.size, env.action_size))))
+            r = np.asarray(reward_fn(obs, jnp.zeros((gx.size, env.action_size))))
             path_xy = _policy_path(env, actor_apply, actor, tgt)
             ax = axes[row, col]
             im = ax.imshow(
@@ -87,7 +89,7 @@ def plot_reward_maps(
             bar = fig.colorbar(im, ax=ax, fraction=0.046)
             bar.set_label("learned reward r(s) (seed 0)")
     fig.suptitle(
-        "Discriminator reward over positions for a fixed target (star), the boundary (dashed) "
+        "Learned reward over positions for a fixed target (star), the boundary (dashed) "
         "and the deterministic policy's path from the origin (red)"
     )
     fig.tight_layout()

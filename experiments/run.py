@@ -33,8 +33,10 @@ import pathlib
 import signal
 import sys
 import time
+from collections.abc import Callable
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 import envs
@@ -45,6 +47,7 @@ from experiments.demos import (
     missing_dataset_message,
 )
 from experiments.experts import save_actor
+from pail_jax.algorithms.methods import method_spec
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import METHODS, apply_overrides
 from pail_jax.metrics import (
@@ -167,7 +170,7 @@ def build(args) -> tuple[dict, dict]:
             cfg = dataclasses.replace(cfg, total_env_steps=args.steps)
         cfg, hp = apply_overrides(cfg, hp, args.set)
         demos = None
-        if method != "sac":
+        if method_spec(method).needs_demos:
             path = args.demos or dataset_path(args.task, args.dataset)
             if args.demos is None and not path.exists():
                 raise DemoFileError(missing_dataset_message(args.task, args.dataset))
@@ -186,6 +189,15 @@ def build(args) -> tuple[dict, dict]:
     if hasattr(env, "solver"):
         run["solver"] = dataclasses.asdict(env.solver)
     return trainers, run
+
+
+def learned_reward(trainer, state) -> Callable:
+    """``(obs [N, O], action [N, A]) -> [N]``: the reward a run's policy learned from, at one
+    seed's final state (the discriminator's r_d, or the preference ensemble's mean r-hat)."""
+    nets = trainer.networks
+    if method_spec(trainer.config.method).policy_reward == "preference":
+        return lambda o, a: jnp.mean(nets.reward.apply(state.pref.params, o, a), axis=0)
+    return lambda o, a: nets.disc.apply(state.disc.params, o, a)
 
 
 def read_run(run_dir: pathlib.Path, method: str) -> dict:
@@ -433,9 +445,9 @@ def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -
             out / "reward_maps.png",
             trainers[next(iter(trainers))].env,
             {
-                m: (t.networks.actor.apply, s.sac.actor, t.networks.disc.apply, s.disc.params)
+                m: (t.networks.actor.apply, s.sac.actor, learned_reward(t, s))
                 for m, (t, s) in final_states.items()
-                if m != "sac"
+                if method_spec(m).policy_reward != "oracle"
             },
         )
         print(table)

@@ -88,6 +88,13 @@ class TrainConfig:
     aug_m: int = 3
     aug_recent: int = 50  # M: the latest M finished trajectories
     n_demos: int = 10
+    # PEBBLE's schedule (methods whose queries come from the ring, ``MethodSpec.query_source``;
+    # B-Pref's num_unsup_steps, num_interact, max_feedback, reset_update and topK).
+    unsup_env_steps: int = 0  # k-NN state-entropy SAC after the warm-up, before the first session
+    query_every_env_steps: int = 0  # a session every this many env steps after the first
+    query_budget: int = 0  # sessions stop once this many queries are asked (0: no cap)
+    reset_updates: int = 100  # SAC updates right after the critic reset
+    knn_k: int = 5  # the intrinsic reward is the distance to the k-th nearest neighbour
     # Evaluation and logging.
     n_eval_envs: int = 100
     log_episodes: bool = False  # chunk metrics also carry every training episode's return
@@ -112,10 +119,38 @@ class TrainConfig:
         return (self.n_iterations - 1) // self.aug_every_iterations
 
     @property
+    def first_session_env_steps(self) -> int:
+        """When a ring-sourced method asks its first (uniform) queries: after the warm-up and
+        the unsupervised phase."""
+        return self.warmup_env_steps + self.unsup_env_steps
+
+    @property
+    def n_query_rounds(self) -> int:
+        """Query rounds after the first one: one per augmentation (PAIL), or PEBBLE's sessions
+        strictly inside training, at most ``query_budget`` queries in all."""
+        method = method_spec(self.method)
+        if not method.ring_sessions:
+            return self.n_aug_rounds
+        if self.query_every_env_steps <= 0:
+            return 0
+        first, every = self.first_session_env_steps // self.n_envs, self.query_every_iterations
+        rounds = max(self.n_iterations - 1 - first, 0) // every
+        if self.query_budget:
+            rounds = min(
+                rounds,
+                max(self.query_budget - self.queries_initial, 0) // max(self.queries_per_round, 1),
+            )
+        return rounds
+
+    @property
+    def query_every_iterations(self) -> int:
+        return self.query_every_env_steps // self.n_envs
+
+    @property
     def total_queries(self) -> int:
         if not method_spec(self.method).preferences:
             return 0
-        return self.queries_initial + self.n_aug_rounds * self.queries_per_round
+        return self.queries_initial + self.n_query_rounds * self.queries_per_round
 
     @property
     def demo_capacity(self) -> int:
@@ -167,11 +202,34 @@ class TrainConfig:
             )
         if self.replay_capacity < self.n_envs:
             raise ValueError(f"replay_capacity={self.replay_capacity} must be >= n_envs")
-        if self.warmup_env_steps < max(self.sac_batch, self.disc_batch):
+        batches = (self.sac_batch, self.disc_batch) if method.discriminator else (self.sac_batch,)
+        if self.warmup_env_steps < max(batches):
             raise ValueError(
                 f"warmup_env_steps={self.warmup_env_steps} must be >= the SAC and discriminator "
-                f"batch sizes ({self.sac_batch}, {self.disc_batch})"
+                f"batch sizes {batches}"
             )
+        if method.ring_sessions:
+            chunk = self.n_envs * self.iterations_per_chunk
+            first = self.first_session_env_steps
+            if first % chunk or first >= self.total_env_steps:
+                raise ValueError(
+                    f"warmup_env_steps + unsup_env_steps = {first} (the first query session) "
+                    f"must be a multiple of one chunk ({chunk} env steps) inside training"
+                )
+            if self.query_every_env_steps < 0 or self.query_every_env_steps % chunk:
+                raise ValueError(
+                    f"query_every_env_steps={self.query_every_env_steps} must be a multiple of "
+                    f"one chunk ({chunk} env steps)"
+                )
+            if self.query_budget and self.query_budget < self.queries_initial:
+                raise ValueError(
+                    f"query_budget={self.query_budget} is below queries_initial="
+                    f"{self.queries_initial}"
+                )
+        elif self.unsup_env_steps:
+            raise ValueError(f"unsup_env_steps is PEBBLE's; method {self.method!r} has no use")
+        if self.knn_k < 1:
+            raise ValueError(f"knn_k={self.knn_k} must be >= 1")
         if method.augmentation and self.aug_recent < self.aug_m:
             raise ValueError(f"aug_recent={self.aug_recent} must be >= aug_m={self.aug_m}")
 

@@ -26,7 +26,57 @@ def method_preset(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyper
         )
         T = float(cfg.total_env_steps)
         hp = hp.replace(disc_weight_decay=0.0, lr_disc=3e-4, sail_t0=0.1 * T, sail_horizon=T)
+    if cfg.method == "pebble":
+        cfg, hp = pebble_schedule(cfg, hp)
     return cfg, method_spec(cfg.method).hyperparams(hp)
+
+
+def pebble_schedule(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyperparams]:
+    """PEBBLE as B-Pref runs it (``rll-research/BPref``): 1 000 random steps, then unsupervised
+    k-NN (k = 5) exploration, then a first uniform session, the critic reset and 100 SAC
+    updates; a disagreement session (of 10x uniform candidates, over the latest 100 episodes)
+    every ``query_every_env_steps`` until the budget is asked. The reward model is 3 members
+    of 3x256 LeakyReLU with a tanh output, Adam 3e-4, batch 128, at most 200 epochs per fit.
+
+    GridWorld (1e5 steps) takes config/train_PEBBLE.yaml's 5 000 unsupervised steps and a
+    session every 5 000; the locomotion tasks take B-Pref's DMC scripts' 9 000 and 20 000 (the
+    values SPEC recommends for a 60-query budget), with 40 envs per seed and 20 SAC updates
+    per vectorised step (PAIL's 0.5 per env step; 32 envs do not divide the schedule).
+
+    Ours: a tenth of PAIL's query budget per session (B-Pref's first session ignores the
+    budget, so PAIL must have made sessions this small), chunks that end where sessions fall
+    (1 000 env steps on GridWorld, 10 000 elsewhere), and the task's SAC (PAIL's, so that the
+    two differ only in the reward)."""
+    budget = dataclasses.replace(cfg, method="pail").total_queries
+    per_session = max(budget // 10, 1)
+    if cfg.task == "gridworld":
+        n_envs, updates, unsup, every, chunk = cfg.n_envs, cfg.n_policy_updates, 5_000, 5_000, 1_000
+    else:
+        n_envs, updates, unsup, every, chunk = 40, 20, 9_000, 20_000, 10_000
+    cfg = dataclasses.replace(
+        cfg,
+        n_envs=n_envs,
+        n_policy_updates=updates,
+        iterations_per_chunk=chunk // n_envs,
+        warmup_env_steps=1_000,
+        unsup_env_steps=unsup,
+        knn_k=5,
+        query_every_env_steps=every,
+        queries_initial=per_session,
+        queries_per_round=per_session,
+        query_budget=budget,
+        query_sampler="disagreement",
+        query_candidates=10,
+        aug_recent=100,
+        reset_updates=100,
+        reward_hidden=(256, 256, 256),
+        reward_hidden_activation="leaky_relu",
+        reward_output_activation="tanh",
+        n_reward_members=3,
+        bt_batch=128,
+        bt_max_epochs=200,
+    )
+    return cfg, hp.replace(lr_reward=3e-4)
 
 
 def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:

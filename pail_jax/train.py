@@ -44,6 +44,7 @@ from pail_jax.buffers import (
     make_trajectory_store,
 )
 from pail_jax.config import Hyperparams, TrainConfig
+from pail_jax.losses import RunningMoments
 from pail_jax.reweighting import softmax_weights
 
 
@@ -56,6 +57,7 @@ class TrainState:
     pref: PreferenceModel
     demos: DemoState
     collect: CollectState
+    explore: RunningMoments  # PEBBLE's running std of the state-entropy reward
     hparams: Hyperparams
     key: jax.Array
     eval_key: jax.Array  # fixed per run: every eval sees the same episodes
@@ -126,6 +128,13 @@ def check_inputs(cfg: TrainConfig, env: Env, demos: TrajectoryBatch | None) -> N
                 f"demonstrations must be obs [{cfg.n_demos}, {L}, {O}] and action "
                 f"[{cfg.n_demos}, {L}, {A}]; got {shape} and {tuple(demos.action.shape)}"
             )
+    if method.ring_sessions:
+        if max(cfg.queries_initial, cfg.queries_per_round) > cfg.aug_recent**2:
+            raise ValueError(
+                f"a session's queries exceed the {cfg.aug_recent**2} trajectory pairs of the "
+                f"ring of {cfg.aug_recent} recent episodes (aug_recent)"
+            )
+        return
     if method.preferences and cfg.queries_initial > cfg.n_demos * cfg.n_demos:
         raise ValueError(
             f"queries_initial={cfg.queries_initial} exceeds the {cfg.n_demos**2} trajectory "
@@ -219,11 +228,12 @@ def init(
             episode_return=jnp.zeros((n,), jnp.float32),
             env_steps=jnp.zeros((), jnp.int32),
         ),
+        explore=RunningMoments.init(),
         hparams=hp,
         key=ks.run,
         eval_key=ks.eval,
     )
-    if parts.method.preferences:
+    if parts.method.preferences and parts.method.query_source == "demos":
         pref, demos_state = phases.preference_round(
             parts,
             state.pref,
@@ -237,18 +247,30 @@ def init(
     return state
 
 
-def learn(parts: Parts, state: TrainState, key: jax.Array) -> tuple[tuple[Any, ...], Metrics]:
-    """The discriminator phase, then the policy phase. Returns only what they change
-    (``(sac, disc)``): inside ``lax.cond`` an output that carried the replay buffer would be
-    copied on every iteration."""
+def learn(
+    parts: Parts, state: TrainState, key: jax.Array, exploring: jax.Array
+) -> tuple[tuple[Any, ...], Metrics]:
+    """The discriminator phase, then the policy phase (PEBBLE's exploration phase instead while
+    ``exploring``, an unbatched flag). Returns only what they change (``(sac, disc,
+    explore)``): inside ``lax.cond`` an output that carried the replay buffer would be copied on
+    every iteration."""
     hp, replay = state.hparams, state.collect.replay
     disc, metrics = state.disc, {}
     if parts.method.discriminator:
         disc, key, metrics = phases.discriminator_updates(
             parts, disc, replay, state.demos, hp, key, state.collect.env_steps
         )
-    sac, m = phases.policy_updates(parts, state.sac, disc.params, replay, hp, key)
-    return (sac, disc), {**metrics, **m}
+
+    def policy(sac, explore):
+        sac, m = phases.policy_updates(parts, sac, disc.params, state.pref.params, replay, hp, key)
+        return (sac, explore), m
+
+    if parts.method.unsupervised:
+        explore_fn = lambda sac, ex: phases.exploration_updates(parts, sac, ex, replay, hp, key)
+        (sac, explore), m = jax.lax.cond(exploring, explore_fn, policy, state.sac, state.explore)
+    else:
+        (sac, explore), m = policy(state.sac, state.explore)
+    return (sac, disc, explore), {**metrics, **m}
 
 
 def iteration(
@@ -264,14 +286,15 @@ def iteration(
     )
     state = state.replace(key=key, collect=collect)
     learning = i * cfg.n_envs >= cfg.warmup_env_steps
+    exploring = i * cfg.n_envs < cfg.first_session_env_steps
     step = functools.partial(learn, parts)
-    shapes = jax.eval_shape(step, state, k_learn)
-    skip = lambda s, _: (
-        (s.sac, s.disc),
+    shapes = jax.eval_shape(step, state, k_learn, exploring)
+    skip = lambda s, _, __: (
+        (s.sac, s.disc, s.explore),
         jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), shapes[1]),
     )
-    (sac, disc), metrics = jax.lax.cond(learning, step, skip, state, k_learn)
-    return state.replace(sac=sac, disc=disc), (metrics, learning, episodes)
+    (sac, disc, explore), metrics = jax.lax.cond(learning, step, skip, state, k_learn, exploring)
+    return state.replace(sac=sac, disc=disc, explore=explore), (metrics, learning, episodes)
 
 
 def augmentation_round(parts: Parts, state: TrainState, key: jax.Array) -> TrainState:
@@ -295,6 +318,65 @@ def augmentation_round(parts: Parts, state: TrainState, key: jax.Array) -> Train
         first_pool=augmented if cfg.query_pool == "augmented" else None,
     )
     return state.replace(pref=pref, demos=demos, collect=state.collect.replace(ring=ring))
+
+
+def first_session(parts: Parts, state: TrainState, key: jax.Array) -> TrainState:
+    """PEBBLE's first session at the end of the unsupervised phase: ``queries_initial`` uniform
+    queries over the ring, the fit, then (``critic_reset``) a fresh critic and
+    ``reset_updates`` SAC updates on the new reward (B-Pref ``update_after_reset``)."""
+    cfg = parts.cfg
+    k_q, k_reset, k_upd = jax.random.split(key, 3)
+    pref = phases.query_round(
+        parts,
+        state.pref,
+        state.collect.ring,
+        state.hparams,
+        k_q,
+        n_queries=cfg.queries_initial,
+        sampler="uniform",
+    )
+    sac = state.sac
+    if parts.method.critic_reset:
+        sac = phases.reset_critic(parts, sac, state.hparams, k_reset)
+        sac, _ = phases.policy_updates(
+            parts,
+            sac,
+            state.disc.params,
+            pref.params,
+            state.collect.replay,
+            state.hparams,
+            k_upd,
+            n_updates=cfg.reset_updates,
+        )
+    return state.replace(pref=pref, sac=sac)
+
+
+def later_session(parts: Parts, state: TrainState, key: jax.Array) -> TrainState:
+    """One of PEBBLE's later sessions: ``queries_per_round`` queries over the ring by
+    ``query_sampler`` (disagreement: the most disputed of 10x uniform candidates), the fit."""
+    pref = phases.query_round(
+        parts,
+        state.pref,
+        state.collect.ring,
+        state.hparams,
+        key,
+        n_queries=parts.cfg.queries_per_round,
+        sampler=parts.cfg.query_sampler,
+    )
+    return state.replace(pref=pref)
+
+
+def session_index(cfg: TrainConfig, done_iterations: jax.Array) -> jax.Array:
+    """Which session ends the chunk that ends at ``done_iterations`` (unbatched): 0 none, 1 the
+    first, 2 a later one (of ``n_query_rounds``)."""
+    first = cfg.first_session_env_steps // cfg.n_envs
+    later = jnp.zeros((), bool)
+    if cfg.n_query_rounds:
+        every = cfg.query_every_iterations
+        k = (done_iterations - first) // every
+        later = (done_iterations > first) & ((done_iterations - first) % every == 0)
+        later = later & (k <= cfg.n_query_rounds)
+    return jnp.where(done_iterations == first, 1, jnp.where(later, 2, 0))
 
 
 def _finite(tree) -> jax.Array:
@@ -358,6 +440,18 @@ def chunk(parts: Parts, state: TrainState, chunk_idx: jax.Array) -> tuple[TrainS
             lambda s, _: s,
             state.replace(key=key),
             k_aug,
+        )
+    if parts.method.ring_sessions:
+        key, k_session = jax.random.split(state.key)
+        state = jax.lax.switch(
+            session_index(cfg, (chunk_idx + 1) * ipc),
+            [
+                lambda s, _: s,
+                functools.partial(first_session, parts),
+                functools.partial(later_session, parts),
+            ],
+            state.replace(key=key),
+            k_session,
         )
     return state, chunk_metrics(parts, state, metrics, learning, ep_ret, ep_done)
 

@@ -6,8 +6,9 @@ the method's ``MethodSpec`` names; nothing else in the step depends on the metho
 import dataclasses
 import math
 
-REWARD_SOURCES = ("discriminator", "oracle")
+REWARD_SOURCES = ("discriminator", "preference", "oracle")
 DEMO_WEIGHTINGS = ("preference", "uniform", "length")
+QUERY_SOURCES = ("demos", "ring")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -17,11 +18,22 @@ class MethodSpec:
     ``discriminator``: the MCE-IRL discriminator of Eq. 7 is trained from the replay buffer
     against the demonstrations. ``preferences``: Bradley-Terry ensemble, queries, teacher and the
     softmax reweighting of Eq. 6. ``augmentation``: Eq. 10 adds ring trajectories to D^d (then a
-    query round). ``policy_reward``: what SAC maximises (``REWARD_SOURCES``).
+    query round). ``policy_reward``: what SAC maximises (``REWARD_SOURCES``; ``preference`` is the
+    ensemble-mean r-hat of the Bradley-Terry model, relabelled at sample time).
     ``demo_weighting``: how the discriminator's demonstration batch is drawn: by rho of Eq. 6
     (``preference``), uniformly over trajectories (``uniform``: beta = inf) or uniformly over
     state-action pairs (``length``: rho proportional to the length). ``sail_selection``: SAIL's
     per-pair weights from the discriminator's own reward multiply the demonstration term.
+
+    ``query_source``: where the query segments come from: D^d, in a first uniform round at
+    init and a round after each augmentation (``demos``, PAIL), or the ring of the latest
+    ``aug_recent`` training episodes, in sessions on PEBBLE's schedule (``ring``: the first,
+    uniform, after ``warmup_env_steps + unsup_env_steps``, then one every
+    ``query_every_env_steps`` by ``query_sampler`` until ``query_budget``). ``unsupervised``:
+    SAC on PEBBLE's k-NN state-entropy reward between the warm-up and the first session.
+    ``critic_reset``: at the first session the critic, its target and its optimizer are
+    re-initialised and ``reset_updates`` SAC updates follow (PEBBLE, after the unsupervised
+    phase).
     """
 
     name: str
@@ -32,6 +44,9 @@ class MethodSpec:
     policy_reward: str
     demo_weighting: str = "preference"
     sail_selection: bool = False
+    query_source: str = "demos"
+    unsupervised: bool = False
+    critic_reset: bool = False
     label: str = ""  # the name in tables and figures (the paper's spelling)
 
     def __post_init__(self):
@@ -45,8 +60,18 @@ class MethodSpec:
             raise ValueError(f"{self.name}: augmentation ranks the ring by the preference model")
         if self.demo_weighting not in DEMO_WEIGHTINGS:
             raise ValueError(f"demo_weighting must be one of {DEMO_WEIGHTINGS}")
-        if (self.demo_weighting == "preference") != self.preferences:
+        if self.discriminator and (self.demo_weighting == "preference") != self.preferences:
             raise ValueError(f"{self.name}: preference weights need the preference phases")
+        if not self.discriminator and self.demo_weighting == "preference":
+            raise ValueError(f"{self.name}: preference weights weigh the discriminator's batch")
+        if self.policy_reward == "preference" and not self.preferences:
+            raise ValueError(f"{self.name}: a preference reward needs the preference phases")
+        if self.query_source not in QUERY_SOURCES:
+            raise ValueError(f"query_source must be one of {QUERY_SOURCES}")
+        if self.query_source == "ring" and self.augmentation:
+            raise ValueError(f"{self.name}: ring sessions and augmentation rounds both query")
+        if (self.unsupervised or self.critic_reset) and self.query_source != "ring":
+            raise ValueError(f"{self.name}: the unsupervised phase ends at the first session")
         if self.sail_selection and not self.discriminator:
             raise ValueError(f"{self.name}: SAIL's selection weighs the discriminator's loss")
 
@@ -57,7 +82,12 @@ class MethodSpec:
     @property
     def keeps_ring(self) -> bool:
         """Whether finished training episodes go to the ring of recent trajectories."""
-        return self.augmentation
+        return self.augmentation or self.query_source == "ring"
+
+    @property
+    def ring_sessions(self) -> bool:
+        """Whether queries come in sessions over the ring (PEBBLE's schedule)."""
+        return self.preferences and self.query_source == "ring"
 
     def hyperparams(self, hparams):
         """The method's fixed hyperparameters applied to ``hparams`` (a ``Hyperparams``)."""
@@ -98,6 +128,21 @@ METHOD_SPECS: dict[str, MethodSpec] = {
             demo_weighting="length",
             sail_selection=True,
             label="SAIL-SAC",
+        ),
+        MethodSpec(
+            "pebble",
+            "PEBBLE (Lee, Smith and Abbeel 2021, as B-Pref runs it): unsupervised k-NN "
+            "state-entropy pre-training, then SAC on the Bradley-Terry ensemble's reward from "
+            "queries over recent episodes; no demonstrations",
+            discriminator=False,
+            preferences=True,
+            augmentation=False,
+            policy_reward="preference",
+            demo_weighting="uniform",
+            query_source="ring",
+            unsupervised=True,
+            critic_reset=True,
+            label="PEBBLE",
         ),
         MethodSpec(
             "sac",

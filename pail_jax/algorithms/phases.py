@@ -9,13 +9,16 @@ these phases, wired in ``pail_jax.train``:
 =====================  ==========================================================================
 ``collect``            act on ``n_envs`` envs, write the replay buffer, the ring of recent
                        trajectories and the episodes in progress
-``preference_round``   query segment pairs, label them by the teacher, refit the Bradley-Terry
-                       ensemble (Eq. 3-4), reweight the demonstrations (Eq. 5-6)
+``query_round``        query segment pairs (of D^d or of recent episodes), label them by the
+                       teacher, refit the Bradley-Terry ensemble (Eq. 3-4)
+``preference_round``   a query round over D^d, then reweight the demonstrations (Eq. 5-6)
 ``augment``            add the ring's best trajectories to D^d (Eq. 10)
 ``discriminator_updates``  ``n_disc_updates`` steps of Eq. 7, agent batch from the replay and
                        demonstration batch drawn by rho
 ``policy_updates``     ``n_policy_updates`` SAC steps on the method's reward, relabelled at
                        sample time
+``exploration_updates``  SAC steps on PEBBLE's k-NN state-entropy reward
+``reset_critic``       PEBBLE's fresh critic after the unsupervised phase
 ``evaluate``           deterministic policy on fresh episodes
 =====================  ==========================================================================
 """
@@ -30,7 +33,14 @@ import jax.numpy as jnp
 from envs.base import Env, VecEnv, VecEnvState
 from pail_jax import losses
 from pail_jax.algorithms.methods import MethodSpec
-from pail_jax.algorithms.updates import Networks, SACParams, bt_fit, disc_update, sac_update
+from pail_jax.algorithms.updates import (
+    Networks,
+    SACParams,
+    adam,
+    bt_fit,
+    disc_update,
+    sac_update,
+)
 from pail_jax.buffers import (
     PreferenceBuffer,
     PreferenceState,
@@ -160,24 +170,25 @@ def demo_weights(
     return softmax_weights(ret, store.valid, hp.beta), ret
 
 
-def preference_round(
+def query_round(
     parts: Parts,
     pref: PreferenceModel,
-    demos: DemoState,
+    pool: TrajectoryStoreState,
     hp: Hyperparams,
     key: jax.Array,
     *,
     n_queries: int,
     sampler: str,
     first_pool: jax.Array | None = None,
-) -> tuple[PreferenceModel, DemoState]:
-    """Query ``n_queries`` segment pairs of D^d by ``sampler``, label them with the scripted
-    teacher, refit the ensemble (Eq. 3-4) and reweight D^d (Eq. 6). ``first_pool [C]``
-    (optional): the demo slots each pair's first segment comes from."""
+) -> PreferenceModel:
+    """Query ``n_queries`` segment pairs of the trajectories in ``pool`` (D^d, or PEBBLE's ring
+    of recent episodes) by ``sampler``, label them with the scripted teacher and refit the
+    ensemble (Eq. 3-4). ``first_pool [C]`` (optional): the slots each pair's first segment
+    comes from."""
     cfg = parts.cfg
     k_sel, k_teach, k_fit = jax.random.split(key, 3)
     pairs, r0, r1 = select_queries(
-        demos.store,
+        pool,
         k_sel,
         n=n_queries,
         segment_length=cfg.segment_length,
@@ -202,9 +213,33 @@ def preference_round(
         target_accuracy=cfg.bt_target_accuracy,
         epoch_steps=cfg.bt_epoch_steps,
     )
-    weights, ret = demo_weights(parts, params, demos.store, hp)
     stats = {**stats, "pref/queries": buffer.ptr.astype(jnp.float32)}
-    pref = PreferenceModel(params=params, opt=opt, buffer=buffer, stats=stats)
+    return PreferenceModel(params=params, opt=opt, buffer=buffer, stats=stats)
+
+
+def preference_round(
+    parts: Parts,
+    pref: PreferenceModel,
+    demos: DemoState,
+    hp: Hyperparams,
+    key: jax.Array,
+    *,
+    n_queries: int,
+    sampler: str,
+    first_pool: jax.Array | None = None,
+) -> tuple[PreferenceModel, DemoState]:
+    """A ``query_round`` over D^d, then the reweighting of D^d by the refitted model (Eq. 6)."""
+    pref = query_round(
+        parts,
+        pref,
+        demos.store,
+        hp,
+        key,
+        n_queries=n_queries,
+        sampler=sampler,
+        first_pool=first_pool,
+    )
+    weights, ret = demo_weights(parts, pref.params, demos.store, hp)
     return pref, demos.replace(weights=weights, pref_return=ret)
 
 
@@ -331,13 +366,18 @@ def discriminator_updates(
     return DiscState(params, opt), key, m
 
 
-def policy_reward(parts: Parts, disc_params, batch: Transition) -> jax.Array:
-    """The ``[B]`` reward SAC maximises on a replay batch, relabelled at sample time."""
-    if parts.method.policy_reward == "discriminator":
+def policy_reward(parts: Parts, disc_params, reward_params, batch: Transition) -> jax.Array:
+    """The ``[B]`` reward SAC maximises on a replay batch, relabelled at sample time: the
+    discriminator's r_d (plus ``reward_offset``), the ensemble-mean r-hat of the preference
+    model (PEBBLE), or the oracle reward."""
+    source = parts.method.policy_reward
+    if source == "discriminator":
         # Eq. 7 is unchanged by a constant shift of r_d; the offset only sets the sign of the
         # per-step reward the policy sees (a survival bonus where tasks end).
         r = parts.nets.disc.apply(disc_params, batch.obs, batch.action)
         return r + parts.cfg.reward_offset
+    if source == "preference":
+        return jnp.mean(parts.nets.reward.apply(reward_params, batch.obs, batch.action), axis=0)
     return batch.reward
 
 
@@ -345,12 +385,14 @@ def policy_updates(
     parts: Parts,
     sac: SACParams,
     disc_params,
+    reward_params,
     replay: ReplayState,
     hp: Hyperparams,
     key: jax.Array,
+    n_updates: int | None = None,
 ) -> tuple[SACParams, Metrics]:
-    """``n_policy_updates`` SAC steps on ``[sac_batch]`` replay batches rewarded by
-    ``policy_reward``. Returns the new parameters and the last step's metrics."""
+    """``n_updates`` (default ``n_policy_updates``) SAC steps on ``[sac_batch]`` replay batches
+    rewarded by ``policy_reward``. Returns the new parameters and the last step's metrics."""
     cfg = parts.cfg
 
     def step(carry, _):
@@ -361,7 +403,7 @@ def policy_updates(
             parts.nets,
             sac,
             batch,
-            policy_reward(parts, disc_params, batch),
+            policy_reward(parts, disc_params, reward_params, batch),
             k_upd,
             discount=cfg.discount,
             tau=hp.tau,
@@ -370,8 +412,61 @@ def policy_updates(
         )
         return (sac, key), m
 
-    (sac, _), m = repeat_updates(step, (sac, key), cfg.n_policy_updates, cfg.scan_updates)
+    n = cfg.n_policy_updates if n_updates is None else n_updates
+    (sac, _), m = repeat_updates(step, (sac, key), n, cfg.scan_updates)
     return sac, m
+
+
+def exploration_updates(
+    parts: Parts,
+    sac: SACParams,
+    moments: losses.RunningMoments,
+    replay: ReplayState,
+    hp: Hyperparams,
+    key: jax.Array,
+) -> tuple[tuple[SACParams, losses.RunningMoments], Metrics]:
+    """PEBBLE's unsupervised phase: ``n_policy_updates`` SAC steps on the state-entropy reward
+    ``knn_state_entropy(s) / std`` (B-Pref's ``update_state_ent``), the running moments updated
+    by each batch first. The neighbours are the replay's first ``first_session_env_steps``
+    rows (all it holds during this phase; unfilled rows masked)."""
+    cfg = parts.cfg
+    n_ref = min(cfg.first_session_env_steps, cfg.replay_capacity)
+    reference = replay.data.obs[:n_ref]
+    valid = jnp.arange(n_ref) < replay.size
+
+    def step(carry, _):
+        sac, moments, key = carry
+        key, k_batch, k_upd = jax.random.split(key, 3)
+        batch = parts.replay.sample(replay, k_batch, cfg.sac_batch)
+        entropy = losses.knn_state_entropy(batch.obs, reference, valid, cfg.knn_k)
+        moments = losses.running_moments(moments, entropy)
+        sac, m = sac_update(
+            parts.nets,
+            sac,
+            batch,
+            entropy / moments.std,
+            k_upd,
+            discount=cfg.discount,
+            tau=hp.tau,
+            target_entropy=parts.target_entropy,
+            auto_alpha=cfg.auto_alpha,
+        )
+        return (sac, moments, key), m
+
+    (sac, moments, _), m = repeat_updates(
+        step, (sac, moments, key), cfg.n_policy_updates, cfg.scan_updates
+    )
+    return (sac, moments), m
+
+
+def reset_critic(parts: Parts, sac: SACParams, hp: Hyperparams, key: jax.Array) -> SACParams:
+    """PEBBLE's reset after the unsupervised phase: fresh critic, target critic and critic
+    optimizer; the actor, the temperature and their optimizers are kept (B-Pref
+    ``reset_critic``)."""
+    critic = parts.nets.critic.init(key)
+    return sac._replace(
+        critic=critic, critic_opt=adam(hp.lr_critic).init(critic), target_critic=critic
+    )
 
 
 def evaluate(parts: Parts, actor_params, key: jax.Array) -> Metrics:

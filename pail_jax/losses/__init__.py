@@ -13,6 +13,11 @@ from pail_jax.losses.adversarial import (
     sail_weights,
 )
 from pail_jax.losses.bc import bc_loss, tanh_gaussian_log_prob
+from pail_jax.losses.exploration import (
+    RunningMoments,
+    knn_state_entropy,
+    running_moments,
+)
 from pail_jax.losses.preference import (
     bt_loss,
     bt_probability,
@@ -22,14 +27,17 @@ from pail_jax.losses.preference import (
 from pail_jax.losses.sac import sac_actor_loss, sac_alpha_loss, sac_critic_loss, sac_target
 
 __all__ = [
+    "RunningMoments",
     "bc_loss",
     "bt_loss",
     "bt_probability",
     "ensemble_disagreement",
     "gail_discriminator_loss",
     "gradient_penalty",
+    "knn_state_entropy",
     "l2_penalty",
     "mce_irl_discriminator_loss",
+    "running_moments",
     "sac_actor_loss",
     "sac_alpha_loss",
     "sac_critic_loss",

@@ -1,0 +1,59 @@
+"""PEBBLE's unsupervised pre-training reward (Lee, Smith and Abbeel 2021, Sec. 4.1; B-Pref code).
+
+``knn_state_entropy`` is the particle estimate of the state entropy: a state's reward is its
+distance to its k-th nearest neighbour among the replay's observations. B-Pref divides it by a
+running standard deviation (``running_moments``), with the update B-Pref's code computes, bug
+included (see ``running_moments``).
+"""
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+
+
+@flax.struct.dataclass
+class RunningMoments:
+    """B-Pref's ``TorchRunningMeanStd`` state: scalars, initialised to ``(0, 1, 1e-4)``."""
+
+    mean: jax.Array
+    var: jax.Array
+    count: jax.Array
+
+    @classmethod
+    def init(cls) -> "RunningMoments":
+        return cls(jnp.zeros(()), jnp.ones(()), jnp.asarray(1e-4))
+
+    @property
+    def std(self) -> jax.Array:
+        return jnp.sqrt(self.var)
+
+
+def knn_state_entropy(obs: jax.Array, reference: jax.Array, valid: jax.Array, k: int) -> jax.Array:
+    """PEBBLE's intrinsic reward ``||s - s^{k-NN}||_2`` for a batch of states.
+
+    ``obs [B, O]`` are drawn from ``reference [K, O]`` (the replay's observations; ``valid [K]``
+    masks its unfilled rows), so each state is its own nearest neighbour at distance 0: as in
+    B-Pref's ``compute_state_entropy`` the reward is the (k+1)-th smallest distance. Returns
+    ``[B]``.
+    """
+    d = jnp.linalg.norm(obs[:, None, :] - reference[None, :, :], axis=-1)
+    d = jnp.where(valid[None, :], d, jnp.inf)
+    smallest, _ = jax.lax.top_k(-d, k + 1)
+    return -smallest[:, k]
+
+
+def running_moments(stats: RunningMoments, x: jax.Array) -> RunningMoments:
+    """B-Pref's running mean and variance after the batch ``x [B]``, as its code computes them.
+
+    Chan et al.'s parallel update with the unbiased batch variance, except that B-Pref's
+    ``update_mean_var_count_from_moments`` writes ``mean + delta + B / (n + B)`` where Chan has
+    ``mean + delta * B / (n + B)``. Only the std is used (the reward is ``r / std``); the wrong
+    mean enters it through ``delta`` of the next batch. Kept as B-Pref runs it.
+    """
+    b = jnp.asarray(x.shape[0], jnp.float32)
+    batch_mean, batch_var = jnp.mean(x), jnp.var(x, ddof=1)
+    delta = batch_mean - stats.mean
+    total = stats.count + b
+    mean = stats.mean + delta + b / total
+    m2 = stats.var * stats.count + batch_var * b + delta**2 * stats.count * b / total
+    return RunningMoments(mean, m2 / total, total)

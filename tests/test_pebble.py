@@ -1,0 +1,129 @@
+"""PEBBLE (``method="pebble"``): the k-NN reward and B-Pref's running std, the session schedule,
+the critic reset and relabelling, and one tiny run through the whole program."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pail_jax import losses
+from pail_jax.algorithms import phases
+from pail_jax.buffers import Transition
+from pail_jax.presets import PRESETS
+from pail_jax.train import first_session, init, make_parts, make_train, session_index
+from tests.conftest import tiny_config
+
+
+def pebble_config(**overrides):
+    """Chunks of 80 env steps: warm-up 40 + unsupervised 40, so the first session ends chunk 0;
+    one later session at 160; a budget of 10 = 6 + 4."""
+    cfg = tiny_config(
+        method="pebble",
+        unsup_env_steps=40,
+        query_every_env_steps=80,
+        query_budget=10,
+        reset_updates=3,
+        knn_k=2,
+    )
+    return dataclasses.replace(cfg, **overrides)
+
+
+def test_knn_state_entropy_is_the_distance_to_the_kth_neighbour():
+    pts = jnp.array([[0.0], [1.0], [3.0]])
+    np.testing.assert_allclose(losses.knn_state_entropy(pts, pts, jnp.ones(3, bool), 1), [1, 1, 2])
+    # unfilled reference rows never count as neighbours
+    ref = jnp.array([[0.0], [1.0], [3.0], [0.5]])
+    valid = jnp.array([True, True, True, False])
+    np.testing.assert_allclose(losses.knn_state_entropy(pts, ref, valid, 1), [1, 1, 2])
+
+
+def test_running_moments_copy_bprefs_update():
+    stats = losses.RunningMoments.init()
+    x = jnp.array([1.0, 2.0, 3.0])
+    stats = losses.running_moments(stats, x)
+    assert float(stats.std) == pytest.approx(1.0000667, rel=1e-6)
+    stats = losses.running_moments(stats, x)
+    assert float(stats.std) == pytest.approx(1.1180563, rel=1e-6)
+
+
+def test_schedule_asks_exactly_the_budget_with_the_uniform_session_first():
+    cfg = pebble_config()
+    cfg.validate()
+    assert cfg.first_session_env_steps == 80 and cfg.n_query_rounds == 1
+    assert cfg.total_queries == 10
+    ends = [(c + 1) * cfg.iterations_per_chunk for c in range(cfg.n_chunks)]
+    assert [int(session_index(cfg, jnp.int32(e))) for e in ends] == [1, 2, 0]
+    # a budget of 6 leaves the first session alone
+    capped = pebble_config(query_budget=6)
+    assert capped.n_query_rounds == 0 and capped.total_queries == 6
+    assert [int(session_index(capped, jnp.int32(e))) for e in ends] == [1, 0, 0]
+
+
+def test_schedule_errors_name_the_field():
+    with pytest.raises(ValueError, match="first query session"):
+        pebble_config(unsup_env_steps=30).validate()
+    with pytest.raises(ValueError, match="query_every_env_steps"):
+        pebble_config(query_every_env_steps=50).validate()
+    with pytest.raises(ValueError, match="unsup_env_steps is PEBBLE's"):
+        tiny_config(unsup_env_steps=40).validate()
+
+
+def test_gridworld_preset_is_bprefs_schedule():
+    cfg, hp = PRESETS["gridworld"]("pebble", "M")
+    cfg.validate()
+    assert cfg.total_queries == 500 and cfg.queries_initial == 50
+    assert cfg.first_session_env_steps == 6_000 and cfg.query_every_env_steps == 5_000
+    assert cfg.reward_hidden_activation == "leaky_relu"
+    assert cfg.reward_output_activation == "tanh"
+    assert float(hp.lr_reward) == pytest.approx(3e-4)
+
+
+@pytest.fixture(scope="module")
+def pebble_parts_state(tiny_env, tiny_hparams):
+    parts = make_parts(pebble_config(), tiny_env)
+    hp = parts.method.hyperparams(tiny_hparams).as_arrays()
+    return parts, init(parts, None, jax.random.PRNGKey(0), hp)
+
+
+def test_relabelling_is_the_ensemble_mean_at_the_current_params(pebble_parts_state):
+    parts, st = pebble_parts_state
+    obs = jax.random.normal(jax.random.PRNGKey(2), (5, parts.env.obs_size))
+    act = jax.random.uniform(jax.random.PRNGKey(3), (5, parts.env.action_size))
+    batch = Transition(obs, act, jnp.full((5,), 7.0), obs, jnp.zeros(5))
+    expected = jnp.mean(parts.nets.reward.apply(st.pref.params, obs, act), axis=0)
+    got = phases.policy_reward(parts, st.disc.params, st.pref.params, batch)
+    np.testing.assert_allclose(got, expected, rtol=1e-6)
+    assert not np.allclose(got, 7.0)  # never the oracle reward
+
+
+def test_first_session_resets_the_critic_only(pebble_parts_state, tiny_demos):
+    parts, st = pebble_parts_state
+    parts = parts._replace(cfg=dataclasses.replace(parts.cfg, reset_updates=0))
+    ring = parts.ring_store.add(st.collect.ring, tiny_demos, jnp.arange(8) < 6)
+    st = st.replace(collect=st.collect.replace(ring=ring))
+    key = jax.random.PRNGKey(9)
+    out = first_session(parts, st, key)
+    fresh = parts.nets.critic.init(jax.random.split(key, 3)[1])
+    leaves = jax.tree_util.tree_leaves
+    for got, want in [
+        (out.sac.critic, fresh),
+        (out.sac.target_critic, fresh),
+        (out.sac.actor, st.sac.actor),
+    ]:
+        for a, b in zip(leaves(got), leaves(want), strict=True):
+            np.testing.assert_array_equal(a, b)
+    assert int(out.pref.buffer.ptr) == parts.cfg.queries_initial
+
+
+def test_tiny_run_explores_then_learns_from_queries(tiny_env, tiny_hparams):
+    trainer = make_train(pebble_config(), tiny_env, None, tiny_hparams)
+    state, metrics = jax.jit(jax.vmap(trainer.train))(jax.random.split(jax.random.PRNGKey(0), 2))
+    np.testing.assert_array_equal(metrics["pref/queries"], [[6, 10, 10]] * 2)
+    # the exploration phase fed B-Pref's running moments: one batch per update
+    cfg = trainer.config
+    explore_iters = (cfg.first_session_env_steps - cfg.warmup_env_steps) // cfg.n_envs
+    count = explore_iters * cfg.n_policy_updates * cfg.sac_batch
+    np.testing.assert_allclose(state.explore.count, count + 1e-4, rtol=1e-6)
+    assert bool(np.all(metrics["health/critic_finite"])) and bool(np.all(state.collect.ring.valid))
