@@ -95,6 +95,9 @@ class TrainConfig:
     query_budget: int = 0  # sessions stop once this many queries are asked (0: no cap)
     reset_updates: int = 100  # SAC updates right after the critic reset
     knn_k: int = 5  # the intrinsic reward is the distance to the k-th nearest neighbour
+    # BC-PEBBLE's behaviour cloning of the actor before training (PAIL gives no values; ours).
+    bc_steps: int = 10_000
+    bc_batch: int = 256
     # Evaluation and logging.
     n_eval_envs: int = 100
     log_episodes: bool = False  # chunk metrics also carry every training episode's return

@@ -26,7 +26,7 @@ def method_preset(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyper
         )
         T = float(cfg.total_env_steps)
         hp = hp.replace(disc_weight_decay=0.0, lr_disc=3e-4, sail_t0=0.1 * T, sail_horizon=T)
-    if cfg.method == "pebble":
+    if cfg.method in ("pebble", "bc_pebble"):
         cfg, hp = pebble_schedule(cfg, hp)
     return cfg, method_spec(cfg.method).hyperparams(hp)
 
@@ -46,7 +46,9 @@ def pebble_schedule(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyp
     Ours: a tenth of PAIL's query budget per session (B-Pref's first session ignores the
     budget, so PAIL must have made sessions this small), chunks that end where sessions fall
     (1 000 env steps on GridWorld, 10 000 elsewhere), and the task's SAC (PAIL's, so that the
-    two differ only in the reward)."""
+    two differ only in the reward). BC-PEBBLE (``bc_pebble``) takes the same schedule, 10 000
+    behaviour-cloning steps of batch 256 at the actor's learning rate first, and a replay large
+    enough for the demonstrations and the whole run."""
     budget = dataclasses.replace(cfg, method="pail").total_queries
     per_session = max(budget // 10, 1)
     if cfg.task == "gridworld":
@@ -76,6 +78,11 @@ def pebble_schedule(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyp
         bt_batch=128,
         bt_max_epochs=200,
     )
+    if cfg.method == "bc_pebble":
+        # BC-PEBBLE: the demonstrations' transitions go into the replay first, so it holds
+        # them and every env step without wrapping (B-Pref's buffer never wraps).
+        episode = 100 if cfg.task == "gridworld" else 1_000
+        cfg = dataclasses.replace(cfg, replay_capacity=cfg.total_env_steps + cfg.n_demos * episode)
     return cfg, hp.replace(lr_reward=3e-4)
 
 

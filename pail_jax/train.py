@@ -23,6 +23,7 @@ from typing import Any, NamedTuple
 import flax.struct
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from envs.base import Env, VecEnv
 from pail_jax.algorithms import phases
@@ -87,10 +88,11 @@ class InitKeys(NamedTuple):
     run: jax.Array  # the state's key, split on by every iteration
     eval: jax.Array
     queries: jax.Array  # the initial uniform query round
+    bc: jax.Array  # BC-PEBBLE's behaviour cloning
 
 
 def init_keys(key: jax.Array) -> InitKeys:
-    return InitKeys(*jax.random.split(key, 9)[:8])
+    return InitKeys(*jax.random.split(key, 9))
 
 
 def eval_key_for(key: jax.Array) -> jax.Array:
@@ -233,7 +235,14 @@ def init(
         key=ks.run,
         eval_key=ks.eval,
     )
-    if parts.method.preferences and parts.method.query_source == "demos":
+    method = parts.method
+    if method.demos_in_replay:
+        replay = parts.replay.add(state.collect.replay, phases.demo_transitions(parts, demos))
+        state = state.replace(collect=state.collect.replace(replay=replay))
+    if method.bc_pretrain:
+        sac, _ = phases.behaviour_cloning(parts, state.sac, state.demos, ks.bc)
+        state = state.replace(sac=sac)
+    if method.preferences and method.query_source == "demos":
         pref, demos_state = phases.preference_round(
             parts,
             state.pref,
@@ -476,6 +485,15 @@ def make_train(
     hp_default.validate()
     hp_default = hp_default.as_arrays()
     demo_batch = _as_batch(demos) if parts.method.needs_demos else None
+    if parts.method.demos_in_replay:
+        rows = phases.demo_transition_rows(np.asarray(demos.length), env.episode_length)
+        parts = parts._replace(demo_rows=rows)
+        if len(rows[0]) + config.total_env_steps > config.replay_capacity:
+            raise ValueError(
+                f"replay_capacity={config.replay_capacity} would overwrite the {len(rows[0])} "
+                f"demonstration transitions within the run's {config.total_env_steps} env "
+                f"steps; raise it to at least {len(rows[0]) + config.total_env_steps}"
+            )
 
     def init_fn(key: jax.Array, hp: Hyperparams | None = None) -> TrainState:
         return init(parts, demo_batch, key, hp_default if hp is None else hp)

@@ -127,3 +127,33 @@ def test_tiny_run_explores_then_learns_from_queries(tiny_env, tiny_hparams):
     count = explore_iters * cfg.n_policy_updates * cfg.sac_batch
     np.testing.assert_allclose(state.explore.count, count + 1e-4, rtol=1e-6)
     assert bool(np.all(metrics["health/critic_finite"])) and bool(np.all(state.collect.ring.valid))
+
+
+def test_demo_transition_rows_keep_terminations_and_drop_truncated_ends():
+    traj, step, term = phases.demo_transition_rows(np.array([3, 5]), episode_length=5)
+    np.testing.assert_array_equal(traj, [0, 0, 0, 1, 1, 1, 1])
+    np.testing.assert_array_equal(step, [0, 1, 2, 0, 1, 2, 3])
+    np.testing.assert_array_equal(term, [0, 0, 1, 0, 0, 0, 0])
+
+
+def test_bc_pebble_clones_fills_the_replay_and_queries_the_demos(
+    tiny_env, tiny_demos, tiny_hparams
+):
+    cfg = pebble_config(method="bc_pebble", replay_capacity=400, bc_steps=200, bc_batch=32)
+    with pytest.raises(ValueError, match="would overwrite the 152 demonstration transitions"):
+        make_train(dataclasses.replace(cfg, replay_capacity=300), tiny_env, tiny_demos)
+    trainer = make_train(cfg, tiny_env, tiny_demos, tiny_hparams)
+    st = jax.jit(trainer.init)(jax.random.PRNGKey(0))
+    n_rows = 8 * 19  # 8 full-length (20-step) episodes, each without its last step
+    assert int(st.collect.replay.size) == n_rows
+    np.testing.assert_array_equal(st.collect.replay.data.obs[:19], tiny_demos.obs[0, :19])
+    np.testing.assert_array_equal(st.collect.replay.data.next_obs[:19], tiny_demos.obs[0, 1:])
+    # the cloned actor's mean is closer to the demonstrated actions than a fresh actor's
+    fresh = trainer.networks.actor.init(jax.random.PRNGKey(5))
+    obs, act = tiny_demos.obs.reshape(-1, 2 + 2), tiny_demos.action.reshape(-1, 2)
+    nll = lambda p: float(losses.bc_loss(*trainer.networks.actor.apply(p, obs), act))
+    assert nll(st.sac.actor) < nll(fresh) - 0.1
+    # with an empty ring, the first session's segments all come from the demonstrations
+    parts = make_parts(cfg, tiny_env)
+    pool = phases.query_pool(parts, st.demos, st.collect.ring)
+    assert int(np.sum(pool.valid)) == 8 and bool(np.all(pool.valid[:8]))

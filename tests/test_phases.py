@@ -76,9 +76,9 @@ def test_policy_reward_follows_the_method(mce_parts_state, tiny_env):
         jnp.ones((4, 4)), jnp.zeros((4, 2)), jnp.arange(4.0), jnp.ones((4, 4)), jnp.zeros(4)
     )
     r_d = parts.nets.disc.apply(st.disc.params, batch.obs, batch.action)
-    np.testing.assert_allclose(phases.policy_reward(parts, st.disc.params, batch), r_d)
+    np.testing.assert_allclose(phases.policy_reward(parts, st.disc.params, None, batch), r_d)
     sac_parts = make_parts(tiny_config(method="sac"), tiny_env)
-    np.testing.assert_array_equal(phases.policy_reward(sac_parts, None, batch), batch.reward)
+    np.testing.assert_array_equal(phases.policy_reward(sac_parts, None, None, batch), batch.reward)
 
 
 def test_discriminator_phase_moves_only_the_discriminator(mce_parts_state):
@@ -96,14 +96,20 @@ def test_discriminator_phase_moves_only_the_discriminator(mce_parts_state):
 
 
 def test_method_specs_are_checked():
-    assert set(METHOD_SPECS) == {"pail", "mce_irl", "sac", "sail_sac"}
+    assert set(METHOD_SPECS) == {"pail", "mce_irl", "sac", "sail_sac", "pebble", "bc_pebble"}
     assert method_spec("mce_irl").hyperparams(Hyperparams()).beta == float("inf")
-    with pytest.raises(ValueError, match="valid methods: pail, mce_irl, sail_sac, sac"):
+    valid = "valid methods: pail, mce_irl, sail_sac, pebble, bc_pebble, sac"
+    with pytest.raises(ValueError, match=valid):
         method_spec("gail")
     with pytest.raises(ValueError, match="needs the discriminator phase"):
         MethodSpec("x", "", False, False, False, "discriminator")
     with pytest.raises(ValueError, match="augmentation ranks"):
         MethodSpec("x", "", True, False, True, "discriminator")
+    with pytest.raises(ValueError, match="a preference reward needs"):
+        MethodSpec("x", "", False, False, False, "preference", demo_weighting="uniform")
+    with pytest.raises(ValueError, match="the unsupervised phase ends at the first session"):
+        MethodSpec("x", "", True, True, True, "discriminator", unsupervised=True)
+    assert not method_spec("pebble").needs_demos and method_spec("bc_pebble").needs_demos
 
 
 def test_sail_with_every_weight_at_one_is_mce_irl_with_the_gradient_penalty(

@@ -8,7 +8,7 @@ import math
 
 REWARD_SOURCES = ("discriminator", "preference", "oracle")
 DEMO_WEIGHTINGS = ("preference", "uniform", "length")
-QUERY_SOURCES = ("demos", "ring")
+QUERY_SOURCES = ("demos", "ring", "demos+ring")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -33,7 +33,10 @@ class MethodSpec:
     SAC on PEBBLE's k-NN state-entropy reward between the warm-up and the first session.
     ``critic_reset``: at the first session the critic, its target and its optimizer are
     re-initialised and ``reset_updates`` SAC updates follow (PEBBLE, after the unsupervised
-    phase).
+    phase). ``query_source="demos+ring"``: PEBBLE's sessions over the ring and D^d together, the
+    demonstration slots kept for good (BC-PEBBLE). ``bc_pretrain``: the actor is first fitted to
+    the demonstrations by behaviour cloning (``bc_steps`` steps of the tanh-Gaussian NLL).
+    ``demos_in_replay``: every demonstration transition is written into the replay at init.
     """
 
     name: str
@@ -47,6 +50,8 @@ class MethodSpec:
     query_source: str = "demos"
     unsupervised: bool = False
     critic_reset: bool = False
+    bc_pretrain: bool = False
+    demos_in_replay: bool = False
     label: str = ""  # the name in tables and figures (the paper's spelling)
 
     def __post_init__(self):
@@ -68,26 +73,27 @@ class MethodSpec:
             raise ValueError(f"{self.name}: a preference reward needs the preference phases")
         if self.query_source not in QUERY_SOURCES:
             raise ValueError(f"query_source must be one of {QUERY_SOURCES}")
-        if self.query_source == "ring" and self.augmentation:
+        if self.query_source != "demos" and self.augmentation:
             raise ValueError(f"{self.name}: ring sessions and augmentation rounds both query")
-        if (self.unsupervised or self.critic_reset) and self.query_source != "ring":
+        if (self.unsupervised or self.critic_reset) and self.query_source == "demos":
             raise ValueError(f"{self.name}: the unsupervised phase ends at the first session")
         if self.sail_selection and not self.discriminator:
             raise ValueError(f"{self.name}: SAIL's selection weighs the discriminator's loss")
 
     @property
     def needs_demos(self) -> bool:
-        return self.discriminator
+        uses_demos = self.discriminator or self.bc_pretrain or self.demos_in_replay
+        return uses_demos or (self.preferences and "demos" in self.query_source)
 
     @property
     def keeps_ring(self) -> bool:
         """Whether finished training episodes go to the ring of recent trajectories."""
-        return self.augmentation or self.query_source == "ring"
+        return self.augmentation or self.query_source != "demos"
 
     @property
     def ring_sessions(self) -> bool:
         """Whether queries come in sessions over the ring (PEBBLE's schedule)."""
-        return self.preferences and self.query_source == "ring"
+        return self.preferences and self.query_source != "demos"
 
     def hyperparams(self, hparams):
         """The method's fixed hyperparameters applied to ``hparams`` (a ``Hyperparams``)."""
@@ -143,6 +149,22 @@ METHOD_SPECS: dict[str, MethodSpec] = {
             unsupervised=True,
             critic_reset=True,
             label="PEBBLE",
+        ),
+        MethodSpec(
+            "bc_pebble",
+            "BC-PEBBLE (the PAIL paper's baseline): PEBBLE after behaviour cloning of the actor "
+            "on the demonstrations, which also go into the replay and stay in the query pool",
+            discriminator=False,
+            preferences=True,
+            augmentation=False,
+            policy_reward="preference",
+            demo_weighting="length",
+            query_source="demos+ring",
+            unsupervised=True,
+            critic_reset=True,
+            bc_pretrain=True,
+            demos_in_replay=True,
+            label="BC-PEBBLE",
         ),
         MethodSpec(
             "sac",

@@ -29,6 +29,7 @@ from typing import Any, NamedTuple
 import flax.struct
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from envs.base import Env, VecEnv, VecEnvState
 from pail_jax import losses
@@ -37,6 +38,7 @@ from pail_jax.algorithms.updates import (
     Networks,
     SACParams,
     adam,
+    apply_grads,
     bt_fit,
     disc_update,
     sac_update,
@@ -75,6 +77,13 @@ class Parts(NamedTuple):
     pref_buf: PreferenceBuffer
     target_entropy: float
     traces: dict[str, int]  # how often each traced function was traced (tests read it)
+    # BC-PEBBLE: (trajectory, step, terminated) of every demonstration transition written into
+    # the replay at init (``demo_transition_rows``), host arrays fixed when the demos are known.
+    demo_rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    @property
+    def n_demo_rows(self) -> int:
+        return 0 if self.demo_rows is None else len(self.demo_rows[0])
 
 
 @flax.struct.dataclass
@@ -427,10 +436,11 @@ def exploration_updates(
 ) -> tuple[tuple[SACParams, losses.RunningMoments], Metrics]:
     """PEBBLE's unsupervised phase: ``n_policy_updates`` SAC steps on the state-entropy reward
     ``knn_state_entropy(s) / std`` (B-Pref's ``update_state_ent``), the running moments updated
-    by each batch first. The neighbours are the replay's first ``first_session_env_steps``
-    rows (all it holds during this phase; unfilled rows masked)."""
+    by each batch first. The neighbours are the replay's first rows: the demonstration
+    transitions (BC-PEBBLE) and ``first_session_env_steps`` more, all it holds during this phase
+    (unfilled rows masked)."""
     cfg = parts.cfg
-    n_ref = min(cfg.first_session_env_steps, cfg.replay_capacity)
+    n_ref = min(parts.n_demo_rows + cfg.first_session_env_steps, cfg.replay_capacity)
     reference = replay.data.obs[:n_ref]
     valid = jnp.arange(n_ref) < replay.size
 
@@ -457,6 +467,70 @@ def exploration_updates(
         step, (sac, moments, key), cfg.n_policy_updates, cfg.scan_updates
     )
     return (sac, moments), m
+
+
+def demo_transition_rows(length: np.ndarray, episode_length: int):
+    """Host side: ``(trajectory, step, terminated)`` index arrays of the demonstration
+    transitions that go into the replay. Every step but the last of each trajectory has its
+    next observation; the last step of a trajectory that ended before ``episode_length`` is a
+    termination (its next observation is never used); that of a full-length one has no next
+    observation and is left out."""
+    length = np.asarray(length)
+    traj, step, term = [], [], []
+    for i, n in enumerate(length.tolist()):
+        keep = n if n < episode_length else n - 1
+        traj.append(np.full(keep, i))
+        step.append(np.arange(keep))
+        term.append((np.arange(keep) == n - 1) & (n < episode_length))
+    cat = lambda xs, dtype: np.concatenate(xs).astype(dtype) if xs else np.zeros(0, dtype)
+    return cat(traj, np.int32), cat(step, np.int32), cat(term, np.float32)
+
+
+def demo_transitions(parts: Parts, demos: TrajectoryBatch) -> Transition:
+    """The ``[n_demo_rows]`` demonstration transitions named by ``parts.demo_rows``."""
+    traj, step, term = parts.demo_rows
+    nxt = np.minimum(step + 1, demos.obs.shape[1] - 1)
+    return Transition(
+        demos.obs[traj, step],
+        demos.action[traj, step],
+        demos.oracle_reward[traj, step],
+        demos.obs[traj, nxt],
+        jnp.asarray(term),
+    )
+
+
+def behaviour_cloning(
+    parts: Parts, sac: SACParams, demos: DemoState, key: jax.Array
+) -> tuple[SACParams, Metrics]:
+    """BC-PEBBLE's pre-training: ``bc_steps`` Adam steps of the actor (its own optimizer) on the
+    tanh-Gaussian NLL of ``[bc_batch]`` demonstration pairs drawn by ``demos.weights``
+    (uniform over pairs where they are proportional to length)."""
+    cfg, actor_fn = parts.cfg, parts.nets.actor.apply
+
+    def step(carry, k):
+        actor, opt = carry
+        obs, act = parts.demo_store.sample_steps(demos.store, k, demos.weights, cfg.bc_batch)
+        loss, grads = jax.value_and_grad(lambda p: losses.bc_loss(*actor_fn(p, obs), act))(actor)
+        actor, opt = apply_grads(actor, opt, grads)
+        return (actor, opt), loss
+
+    (actor, opt), loss = jax.lax.scan(
+        step, (sac.actor, sac.actor_opt), jax.random.split(key, cfg.bc_steps)
+    )
+    return sac._replace(actor=actor, actor_opt=opt), {"train/bc_loss": loss[-1]}
+
+
+def query_pool(parts: Parts, demos: DemoState, ring: TrajectoryStoreState) -> TrajectoryStoreState:
+    """The trajectories a session queries: the ring of recent episodes, with D^d's slots in
+    front of it for ``query_source="demos+ring"`` (BC-PEBBLE: the demonstrations never leave
+    the pool)."""
+    if parts.method.query_source == "ring":
+        return ring
+    cat = lambda a, b: jnp.concatenate([a, b], axis=0)
+    return ring.replace(
+        trajs=jax.tree_util.tree_map(cat, demos.store.trajs, ring.trajs),
+        valid=cat(demos.store.valid, ring.valid),
+    )
 
 
 def reset_critic(parts: Parts, sac: SACParams, hp: Hyperparams, key: jax.Array) -> SACParams:
