@@ -400,8 +400,10 @@ def policy_updates(
     key: jax.Array,
     n_updates: int | None = None,
 ) -> tuple[SACParams, Metrics]:
-    """``n_updates`` (default ``n_policy_updates``) SAC steps on ``[sac_batch]`` replay batches
-    rewarded by ``policy_reward``. Returns the new parameters and the last step's metrics."""
+    """``n_updates`` (default ``n_policy_updates``, unrolled unless ``scan_updates``; any other
+    count is scanned, so PEBBLE's 100 updates after the reset compile once) SAC steps on
+    ``[sac_batch]`` replay batches rewarded by ``policy_reward``. Returns the new parameters
+    and the last step's metrics."""
     cfg = parts.cfg
 
     def step(carry, _):
@@ -421,8 +423,8 @@ def policy_updates(
         )
         return (sac, key), m
 
-    n = cfg.n_policy_updates if n_updates is None else n_updates
-    (sac, _), m = repeat_updates(step, (sac, key), n, cfg.scan_updates)
+    n, scan = (cfg.n_policy_updates, cfg.scan_updates) if n_updates is None else (n_updates, True)
+    (sac, _), m = repeat_updates(step, (sac, key), n, scan)
     return sac, m
 
 
