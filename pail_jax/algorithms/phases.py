@@ -438,13 +438,16 @@ def exploration_updates(
 ) -> tuple[tuple[SACParams, losses.RunningMoments], Metrics]:
     """PEBBLE's unsupervised phase: ``n_policy_updates`` SAC steps on the state-entropy reward
     ``knn_state_entropy(s) / std`` (B-Pref's ``update_state_ent``), the running moments updated
-    by each batch first. The neighbours are the replay's first rows: the demonstration
-    transitions (BC-PEBBLE) and ``first_session_env_steps`` more, all it holds during this phase
-    (unfilled rows masked)."""
+    by each batch first. The neighbours are the ``first_session_env_steps`` replay rows the
+    agent collected, all it holds during this phase (unfilled rows masked); BC-PEBBLE's
+    demonstration rows in front of them are not neighbours (ours: B-Pref, without
+    demonstrations, has no such rows; with GridWorld's 60 000 they would make this phase 11x
+    dearer)."""
     cfg = parts.cfg
-    n_ref = min(parts.n_demo_rows + cfg.first_session_env_steps, cfg.replay_capacity)
-    reference = replay.data.obs[:n_ref]
-    valid = jnp.arange(n_ref) < replay.size
+    start = parts.n_demo_rows
+    n_ref = min(cfg.first_session_env_steps, cfg.replay_capacity - start)
+    reference = replay.data.obs[start : start + n_ref]
+    valid = jnp.arange(n_ref) < replay.size - start
 
     def step(carry, _):
         sac, moments, key = carry
