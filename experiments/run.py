@@ -130,6 +130,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         metavar="PROJECT",
         help="also log to this Weights & Biases project (needs the wandb package)",
     )
+    p.add_argument(
+        "--labeller",
+        choices=("step", "oracle-host"),
+        default="step",
+        help="who answers the queries: the scripted teacher inside the jitted step (default), "
+        "or the same teacher on the host between chunks (the path a person's labels take)",
+    )
     p.add_argument("--solver", default=None, help="MJX solver caps ITER:LS, or 'model'")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
@@ -169,6 +176,8 @@ def build(args) -> tuple[dict, dict]:
         if args.steps is not None:
             cfg = dataclasses.replace(cfg, total_env_steps=args.steps)
         cfg, hp = apply_overrides(cfg, hp, args.set)
+        if args.labeller != "step" and method_spec(method).preferences:
+            cfg = dataclasses.replace(cfg, host_queries=True)
         demos = None
         if method_spec(method).needs_demos:
             path = args.demos or dataset_path(args.task, args.dataset)

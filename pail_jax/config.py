@@ -83,6 +83,9 @@ class TrainConfig:
     # paper's D^d + D^aug), or "augmented": the augmented trajectories only (ours; the second
     # segment still comes from all of D^d).
     query_pool: str = "all"
+    # Query rounds answered on the host, between jitted calls (``Trainer.propose_*`` and
+    # ``Trainer.incorporate``: a person, or the scripted teacher there), not inside the step.
+    host_queries: bool = False
     # Demonstration augmentation (Section 4.3, Appendix D.5).
     aug_every_env_steps: int = 100_000
     aug_m: int = 3
@@ -231,6 +234,11 @@ class TrainConfig:
                 )
         elif self.unsup_env_steps:
             raise ValueError(f"unsup_env_steps is PEBBLE's; method {self.method!r} has no use")
+        if self.host_queries and method.ring_sessions:
+            raise ValueError(
+                f"host_queries: method {self.method!r} asks its queries in PEBBLE's sessions, "
+                "which run inside the step only"
+            )
         if self.knn_k < 1:
             raise ValueError(f"knn_k={self.knn_k} must be >= 1")
         if method.augmentation and self.aug_recent < self.aug_m:

@@ -10,7 +10,7 @@ import pathlib
 import signal
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -48,6 +48,42 @@ def compile_fns(trainer: Trainer, sharding=None):
     init = jax.jit(jax.vmap(trainer.init, in_axes=(0, None)), **out)
     chunk = jax.jit(jax.vmap(trainer.chunk, in_axes=(0, None)), donate_argnums=0, **out)
     return init, chunk
+
+
+class HostFns(NamedTuple):
+    """The jitted, seed-vmapped pieces of a chunk whose query rounds are answered on the host
+    (``TrainConfig.host_queries``; see ``Trainer``)."""
+
+    chunk_steps: Callable
+    chunk_finish: Callable
+    propose_initial: Callable
+    propose_augmentation: Callable
+    incorporate: Callable
+    scripted_labels: Callable
+
+
+def compile_host_fns(trainer: Trainer, sharding=None) -> HostFns:
+    """``HostFns`` of ``trainer``, vmapped over the leading seed axis like ``compile_fns``."""
+    out = {} if sharding is None else {"out_shardings": sharding}
+    vm = lambda f, axes=0, **kw: jax.jit(jax.vmap(f, in_axes=axes), **out, **kw)
+    return HostFns(
+        chunk_steps=vm(trainer.chunk_steps, (0, None), donate_argnums=0),
+        chunk_finish=vm(trainer.chunk_finish),
+        propose_initial=vm(trainer.propose_initial),
+        propose_augmentation=vm(trainer.propose_augmentation),
+        incorporate=vm(trainer.incorporate),
+        scripted_labels=vm(trainer.scripted_labels),
+    )
+
+
+Labeller = Callable[[Any, TrainState], tuple[jax.Array, jax.Array]]
+
+
+def scripted_labeller(fns: HostFns) -> Labeller:
+    """The scripted teacher answering on the host: ``(label, answered)`` ``[S, n]`` for a
+    seed-batched proposal, from the proposal's teacher keys and the state's teacher
+    parameters (the in-step teacher's answers, key for key)."""
+    return lambda proposal, state: fns.scripted_labels(proposal, state.hparams)
 
 
 def restore_latest(trainer: Trainer, seeds: list[int], ckpt) -> tuple[int, TrainState] | None:
@@ -95,6 +131,7 @@ def run_seeds(
     start_chunk: int = 0,
     stop: Callable[[], bool] | None = None,
     shard: bool = True,
+    labeller: Labeller | None = None,
 ) -> tuple[TrainState, list[dict[str, np.ndarray]], dict[str, float]]:
     """Train ``len(seeds)`` seeds together; returns ``(state, metrics per chunk, timing)``.
 
@@ -104,15 +141,35 @@ def run_seeds(
     after every chunk (and its ``on_chunk``), and a true answer ends the loop there.
     With several local devices (and ``shard``), the seeds are sharded over them
     (``seed_sharding``); ``timing["devices"]`` says how many were used.
+
+    With ``host_queries`` in the trainer's config, every query round is answered on the host
+    between jitted calls: ``labeller(proposal, state) -> (label, answered)`` (default: the
+    scripted teacher, ``scripted_labeller``), for the first round after init and for each
+    augmentation round (``Trainer.round_due``) before the chunk's metrics.
     """
     cfg = trainer.config
     hp = trainer.default_hparams if hparams is None else hparams.as_arrays()
     sharding = seed_sharding(len(seeds)) if shard else None
     init, chunk = compile_fns(trainer, sharding)
+    host_fns = compile_host_fns(trainer, sharding) if cfg.host_queries else None
+    if host_fns is not None:
+        labeller = labeller or scripted_labeller(host_fns)
+
+        def chunk(state, c):  # the host-round chunk in place of the in-step one
+            state, steps = host_fns.chunk_steps(state, c)
+            if trainer.round_due(int(c)):
+                state, proposal = host_fns.propose_augmentation(state, steps.round_key)
+                state = host_fns.incorporate(state, proposal, *labeller(proposal, state))
+            return state, host_fns.chunk_finish(state, steps)
+
     t0 = time.perf_counter()
     if state is None:
         keys = seed_keys(seeds)
-        state = init(keys if sharding is None else jax.device_put(keys, sharding), hp)
+        keys = keys if sharding is None else jax.device_put(keys, sharding)
+        state = init(keys, hp)
+        if host_fns is not None:
+            proposal = host_fns.propose_initial(state, keys)
+            state = host_fns.incorporate(state, proposal, *labeller(proposal, state))
     # Committed to the device(s), a fresh state, a restored one (which can hold uncommitted
     # leaves: the stand-ins for zero-size arrays) and a chunk's outputs all call one compiled
     # chunk; a restored state otherwise compiled it twice.

@@ -73,6 +73,18 @@ class Trainer(NamedTuple):
     train: Callable[..., tuple[TrainState, Metrics]]
     evaluate: Callable[[Any, jax.Array], Metrics]
     demo_weights: Callable[[Any, TrajectoryStoreState, Hyperparams], tuple[jax.Array, jax.Array]]
+    # The chunk cut where a query round answered on the host goes (``host_queries``):
+    # chunk_steps(state, idx) -> (state, steps); propose_initial(state, seed_key) -> proposal;
+    # propose_augmentation(state, steps.round_key) -> (state, proposal); scripted_labels(
+    # proposal, hp) -> (label, answered); incorporate(state, proposal, label, answered) ->
+    # state; chunk_finish(state, steps) -> metrics. ``round_due(idx)`` says when (host ints).
+    chunk_steps: Callable[[TrainState, jax.Array], tuple[TrainState, Any]]
+    chunk_finish: Callable[[TrainState, Any], Metrics]
+    propose_initial: Callable[[TrainState, jax.Array], Any]
+    propose_augmentation: Callable[[TrainState, jax.Array], tuple[TrainState, Any]]
+    scripted_labels: Callable[[Any, Hyperparams], tuple[jax.Array, jax.Array]]
+    incorporate: Callable[[TrainState, Any, jax.Array, jax.Array], TrainState]
+    round_due: Callable[[int], bool]
     networks: Any
     trace_counts: dict[str, int]
 
@@ -242,7 +254,7 @@ def init(
     if method.bc_pretrain:
         sac, _ = phases.behaviour_cloning(parts, state.sac, state.demos, ks.bc)
         state = state.replace(sac=sac)
-    if method.preferences and method.query_source == "demos":
+    if method.preferences and method.query_source == "demos" and not cfg.host_queries:
         pref, demos_state = phases.preference_round(
             parts,
             state.pref,
@@ -306,8 +318,11 @@ def iteration(
     return state.replace(sac=sac, disc=disc, explore=explore), (metrics, learning, episodes)
 
 
-def augmentation_round(parts: Parts, state: TrainState, key: jax.Array) -> TrainState:
-    """Eq. 10 from the ring into D^d, then a query round by ``query_sampler`` and a refit."""
+def propose_augmentation(
+    parts: Parts, state: TrainState, key: jax.Array
+) -> tuple[TrainState, phases.Proposal]:
+    """Eq. 10 from the ring into D^d, then the pairs of the query round that follows (by
+    ``query_sampler``), not yet labelled."""
     cfg = parts.cfg
     k_draw, k_pref = jax.random.split(key)
     demos, ring = phases.augment(
@@ -316,17 +331,49 @@ def augmentation_round(parts: Parts, state: TrainState, key: jax.Array) -> Train
     # Slots from n_demos on hold augmented trajectories (the store never wraps:
     # demo_capacity = n_demos + rounds x m).
     augmented = jnp.arange(cfg.demo_capacity) >= cfg.n_demos
-    pref, demos = phases.preference_round(
+    proposal = phases.propose_queries(
         parts,
         state.pref,
-        demos,
-        state.hparams,
+        demos.store,
         k_pref,
         n_queries=cfg.queries_per_round,
         sampler=cfg.query_sampler,
         first_pool=augmented if cfg.query_pool == "augmented" else None,
     )
-    return state.replace(pref=pref, demos=demos, collect=state.collect.replace(ring=ring))
+    return state.replace(demos=demos, collect=state.collect.replace(ring=ring)), proposal
+
+
+def propose_initial(parts: Parts, state: TrainState, seed_key: jax.Array) -> phases.Proposal:
+    """The first round's ``queries_initial`` uniform pairs of D^d: those ``init`` asks in the
+    step, from the same key (``seed_key`` is the run's key, ``[2]``)."""
+    return phases.propose_queries(
+        parts,
+        state.pref,
+        state.demos.store,
+        init_keys(seed_key).queries,
+        n_queries=parts.cfg.queries_initial,
+        sampler="uniform",
+    )
+
+
+def incorporate(
+    parts: Parts,
+    state: TrainState,
+    proposal: phases.Proposal,
+    label: jax.Array,
+    answered: jax.Array,
+) -> TrainState:
+    """A proposal's answers (``label [n]``: P[segment 1 preferred], ``answered [n]``) into the
+    preference buffer, the refit ensemble (Eq. 3-4) and D^d's new weights (Eq. 6)."""
+    pref = phases.incorporate_labels(parts, state.pref, proposal, label, answered)
+    weights, ret = phases.demo_weights(parts, pref.params, state.demos.store, state.hparams)
+    return state.replace(pref=pref, demos=state.demos.replace(weights=weights, pref_return=ret))
+
+
+def augmentation_round(parts: Parts, state: TrainState, key: jax.Array) -> TrainState:
+    """Eq. 10 from the ring into D^d, then a query round answered by the scripted teacher."""
+    state, proposal = propose_augmentation(parts, state, key)
+    return incorporate(parts, state, proposal, *phases.scripted_labels(proposal, state.hparams))
 
 
 def first_session(parts: Parts, state: TrainState, key: jax.Array) -> TrainState:
@@ -428,41 +475,85 @@ def chunk_metrics(
     return out
 
 
-def chunk(parts: Parts, state: TrainState, chunk_idx: jax.Array) -> tuple[TrainState, Metrics]:
-    """``iterations_per_chunk`` iterations, the augmentation round when one is due, then the
-    chunk's metrics and evaluation. ``chunk_idx`` is unbatched."""
+class ChunkSteps(NamedTuple):
+    """What a chunk's iterations hand to its end: the per-iteration update metrics and
+    learning flags ``[ipc]``, the training episodes that ended ``[ipc, n]``, and the key of the
+    round that may follow (split off the state's key after every chunk of methods that query
+    during training)."""
+
+    metrics: Metrics
+    learning: jax.Array
+    episode_return: jax.Array
+    episode_done: jax.Array
+    round_key: jax.Array
+
+
+def chunk_steps(
+    parts: Parts, state: TrainState, chunk_idx: jax.Array
+) -> tuple[TrainState, ChunkSteps]:
+    """A chunk's ``iterations_per_chunk`` iterations. ``chunk_idx`` is unbatched."""
     parts.traces["chunk"] += 1
-    cfg = parts.cfg
-    ipc = cfg.iterations_per_chunk
+    ipc = parts.cfg.iterations_per_chunk
     idx = chunk_idx * ipc + jnp.arange(ipc)
     step = functools.partial(iteration, parts)
     state, (metrics, learning, (ep_ret, ep_done)) = jax.lax.scan(step, state, idx)
-    if parts.method.augmentation:
-        # Every aug_every_iterations iterations (a multiple of the chunk, checked by the
-        # config); the predicate depends on the unbatched chunk index only.
-        done = (chunk_idx + 1) * ipc
-        is_aug = (done % cfg.aug_every_iterations == 0) & (done < cfg.n_iterations)
-        key, k_aug = jax.random.split(state.key)
+    round_key = jnp.zeros_like(state.key)
+    if parts.method.augmentation or parts.method.ring_sessions:
+        key, round_key = jax.random.split(state.key)
+        state = state.replace(key=key)
+    return state, ChunkSteps(metrics, learning, ep_ret, ep_done, round_key)
+
+
+def round_due(cfg: TrainConfig, chunk_idx) -> Any:
+    """Whether an augmentation round ends chunk ``chunk_idx`` (an int on the host, or an
+    unbatched array in the step): every ``aug_every_iterations`` iterations, a multiple of the
+    chunk (checked by the config), none after the last iteration."""
+    done = (chunk_idx + 1) * cfg.iterations_per_chunk
+    return (done % cfg.aug_every_iterations == 0) & (done < cfg.n_iterations)
+
+
+def chunk_rounds(
+    parts: Parts, state: TrainState, chunk_idx: jax.Array, key: jax.Array
+) -> TrainState:
+    """The query round that ends the chunk, where one is due, answered inside the step (none
+    with ``host_queries``: the host runs it between ``chunk_steps`` and ``chunk_finish``)."""
+    cfg = parts.cfg
+    if parts.method.augmentation and not cfg.host_queries:
         state = jax.lax.cond(
-            is_aug,
+            round_due(cfg, chunk_idx),
             functools.partial(augmentation_round, parts),
             lambda s, _: s,
-            state.replace(key=key),
-            k_aug,
+            state,
+            key,
         )
     if parts.method.ring_sessions:
-        key, k_session = jax.random.split(state.key)
+        done = (chunk_idx + 1) * cfg.iterations_per_chunk
         state = jax.lax.switch(
-            session_index(cfg, (chunk_idx + 1) * ipc),
+            session_index(cfg, done),
             [
                 lambda s, _: s,
                 functools.partial(first_session, parts),
                 functools.partial(later_session, parts),
             ],
-            state.replace(key=key),
-            k_session,
+            state,
+            key,
         )
-    return state, chunk_metrics(parts, state, metrics, learning, ep_ret, ep_done)
+    return state
+
+
+def chunk_finish(parts: Parts, state: TrainState, steps: ChunkSteps) -> Metrics:
+    """The chunk's metrics and evaluation, from the state after its round."""
+    return chunk_metrics(
+        parts, state, steps.metrics, steps.learning, steps.episode_return, steps.episode_done
+    )
+
+
+def chunk(parts: Parts, state: TrainState, chunk_idx: jax.Array) -> tuple[TrainState, Metrics]:
+    """``iterations_per_chunk`` iterations, the query round when one is due, then the chunk's
+    metrics and evaluation. ``chunk_idx`` is unbatched."""
+    state, steps = chunk_steps(parts, state, chunk_idx)
+    state = chunk_rounds(parts, state, chunk_idx, steps.round_key)
+    return state, chunk_finish(parts, state, steps)
 
 
 def make_train(
@@ -502,6 +593,8 @@ def make_train(
 
     def train(key: jax.Array, hp: Hyperparams | None = None) -> tuple[TrainState, Metrics]:
         """Pure: init, then every chunk in one ``lax.scan``. Metrics are ``[n_chunks]``."""
+        if config.host_queries:
+            raise ValueError("host_queries: the query rounds need the host loop, not train()")
         return jax.lax.scan(chunk_fn, init_fn(key, hp), jnp.arange(config.n_chunks))
 
     return Trainer(
@@ -513,6 +606,13 @@ def make_train(
         train=train,
         evaluate=functools.partial(phases.evaluate, parts),
         demo_weights=functools.partial(phases.demo_weights, parts),
+        chunk_steps=functools.partial(chunk_steps, parts),
+        chunk_finish=functools.partial(chunk_finish, parts),
+        propose_initial=functools.partial(propose_initial, parts),
+        propose_augmentation=functools.partial(propose_augmentation, parts),
+        scripted_labels=phases.scripted_labels,
+        incorporate=functools.partial(incorporate, parts),
+        round_due=lambda c: bool(parts.method.augmentation and round_due(config, c)),
         networks=parts.nets,
         trace_counts=parts.traces,
     )

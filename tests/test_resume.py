@@ -271,6 +271,11 @@ def test_resume_with_other_config_names_fields(uninterrupted, capsys):
         ("run", ["--task", "gridworld", "--set", "teacher.colour=1"], "teacher.mistake_prob"),
         ("run", ["--task", "gridworld", "--wandb", "proj"], "needs the wandb package"),
         ("run", ["--task", "gridworld", "--demos", "/nonexistent.npz"], "does not exist"),
+        (
+            "run",
+            ["--task", "gridworld", "--methods", "pebble", "--labeller", "oracle-host"],
+            "PEBBLE's sessions",
+        ),
         # experiments.experts checks --set like experiments.run, before any compile
         ("experts", ["--task", "gridworld"], "no expert for task 'gridworld'"),
         ("experts", ["--task", "ant", "--set", "colour=red"], "unknown field 'colour'"),

@@ -48,6 +48,7 @@ from pail_jax.buffers import (
     PreferenceState,
     ReplayBuffer,
     ReplayState,
+    SegmentPair,
     TrajectoryBatch,
     TrajectoryStore,
     TrajectoryStoreState,
@@ -179,6 +180,84 @@ def demo_weights(
     return softmax_weights(ret, store.valid, hp.beta), ret
 
 
+@flax.struct.dataclass
+class Proposal:
+    """A query round's pairs before they are labelled: ``pairs [n, H, ...]`` (labels unset),
+    their oracle rewards ``r0, r1 [n, H]`` (for the scripted teacher only; a person never sees
+    them), and the keys the round goes on with (the teacher's and the fit's)."""
+
+    pairs: SegmentPair
+    r0: jax.Array
+    r1: jax.Array
+    teacher_key: jax.Array
+    fit_key: jax.Array
+
+
+def propose_queries(
+    parts: Parts,
+    pref: PreferenceModel,
+    pool: TrajectoryStoreState,
+    key: jax.Array,
+    *,
+    n_queries: int,
+    sampler: str,
+    first_pool: jax.Array | None = None,
+) -> Proposal:
+    """The first half of a query round: ``n_queries`` segment pairs of the trajectories in
+    ``pool`` (D^d, or PEBBLE's ring) by ``sampler``. ``first_pool [C]`` (optional): the slots
+    each pair's first segment comes from."""
+    k_sel, k_teach, k_fit = jax.random.split(key, 3)
+    pairs, r0, r1 = select_queries(
+        pool,
+        k_sel,
+        n=n_queries,
+        segment_length=parts.cfg.segment_length,
+        sampler=sampler,
+        ensemble_fn=parts.nets.reward.apply,
+        params=pref.params,
+        n_candidates=n_queries * parts.cfg.query_candidates,
+        first_pool=first_pool,
+    )
+    return Proposal(pairs, r0, r1, k_teach, k_fit)
+
+
+def scripted_labels(proposal: Proposal, hp: Hyperparams) -> tuple[jax.Array, jax.Array]:
+    """``(label [n], answered [n])`` of the scripted teacher (``hp.teacher``) for a proposal."""
+    pairs = proposal.pairs
+    return teacher_labels(
+        proposal.teacher_key, proposal.r0, proposal.r1, pairs.mask0, pairs.mask1, hp.teacher
+    )
+
+
+def incorporate_labels(
+    parts: Parts,
+    pref: PreferenceModel,
+    proposal: Proposal,
+    label: jax.Array,
+    answered: jax.Array,
+) -> PreferenceModel:
+    """The second half of a query round: add the answered pairs (``label [n]``: P[segment 1
+    preferred]; ``answered [n]`` bool) to the preference buffer and refit the ensemble
+    (Eq. 3-4)."""
+    cfg = parts.cfg
+    buffer = parts.pref_buf.add(pref.buffer, proposal.pairs.replace(label=label), answered)
+    params, opt, stats = bt_fit(
+        parts.nets.reward,
+        pref.params,
+        pref.opt,
+        buffer,
+        proposal.fit_key,
+        n_members=cfg.n_reward_members,
+        batch_size=cfg.bt_batch,
+        capacity=parts.pref_buf.capacity,
+        max_epochs=cfg.bt_max_epochs,
+        target_accuracy=cfg.bt_target_accuracy,
+        epoch_steps=cfg.bt_epoch_steps,
+    )
+    stats = {**stats, "pref/queries": buffer.ptr.astype(jnp.float32)}
+    return PreferenceModel(params=params, opt=opt, buffer=buffer, stats=stats)
+
+
 def query_round(
     parts: Parts,
     pref: PreferenceModel,
@@ -190,40 +269,12 @@ def query_round(
     sampler: str,
     first_pool: jax.Array | None = None,
 ) -> PreferenceModel:
-    """Query ``n_queries`` segment pairs of the trajectories in ``pool`` (D^d, or PEBBLE's ring
-    of recent episodes) by ``sampler``, label them with the scripted teacher and refit the
-    ensemble (Eq. 3-4). ``first_pool [C]`` (optional): the slots each pair's first segment
-    comes from."""
-    cfg = parts.cfg
-    k_sel, k_teach, k_fit = jax.random.split(key, 3)
-    pairs, r0, r1 = select_queries(
-        pool,
-        k_sel,
-        n=n_queries,
-        segment_length=cfg.segment_length,
-        sampler=sampler,
-        ensemble_fn=parts.nets.reward.apply,
-        params=pref.params,
-        n_candidates=n_queries * cfg.query_candidates,
-        first_pool=first_pool,
+    """A whole query round inside the step: ``propose_queries``, the scripted teacher,
+    ``incorporate_labels``."""
+    proposal = propose_queries(
+        parts, pref, pool, key, n_queries=n_queries, sampler=sampler, first_pool=first_pool
     )
-    label, answered = teacher_labels(k_teach, r0, r1, pairs.mask0, pairs.mask1, hp.teacher)
-    buffer = parts.pref_buf.add(pref.buffer, pairs.replace(label=label), answered)
-    params, opt, stats = bt_fit(
-        parts.nets.reward,
-        pref.params,
-        pref.opt,
-        buffer,
-        k_fit,
-        n_members=cfg.n_reward_members,
-        batch_size=cfg.bt_batch,
-        capacity=parts.pref_buf.capacity,
-        max_epochs=cfg.bt_max_epochs,
-        target_accuracy=cfg.bt_target_accuracy,
-        epoch_steps=cfg.bt_epoch_steps,
-    )
-    stats = {**stats, "pref/queries": buffer.ptr.astype(jnp.float32)}
-    return PreferenceModel(params=params, opt=opt, buffer=buffer, stats=stats)
+    return incorporate_labels(parts, pref, proposal, *scripted_labels(proposal, hp))
 
 
 def preference_round(
