@@ -32,12 +32,16 @@ def _pm(mean: float, sd: float, digits: int = 2) -> str:
 
 # Table 1's rows and the run each comes from (seeds 0-4 of the shipped dataset in each). PAIL
 # from the run after the B-Pref epoch length became the default; MCE-IRL does not fit a reward
-# model, so results/gridworld's row is what `make experiment` gives now.
-GRIDWORLD_RUNS = {
-    "pail": "gridworld-btlabelled",
-    "mce_irl": "gridworld",
-    "sail_sac": "gridworld-sail_sac",
-}
+# model, so results/gridworld's row is what `make experiment` gives now. Each row: (method, run,
+# what the row's label adds to the method's); the paper's values go beside the plain rows only.
+GRIDWORLD_RUNS = [
+    ("pail", "gridworld-btlabelled", ""),
+    ("mce_irl", "gridworld", ""),
+    ("pebble", "gridworld-pebble", ""),
+    ("bc_pebble", "gridworld-bc_pebble", ""),
+    ("bc_pebble", "gridworld-bc_pebble-nounsup", "no unsupervised phase"),
+    ("sail_sac", "gridworld-sail_sac", ""),
+]
 
 
 def gridworld_table(results: pathlib.Path, paper: dict) -> str:
@@ -51,7 +55,7 @@ def gridworld_table(results: pathlib.Path, paper: dict) -> str:
         f"| Demo (imp) | {100 * card['arrival_rate']:.2f} | {100 * card['out_rate']:.2f} | "
         f"{p['demo']['arrival']:.2f} | {p['demo']['out']:.2f} | |",
     ]
-    for method, run in GRIDWORLD_RUNS.items():
+    for method, run, variant in GRIDWORLD_RUNS:
         path = results / run / "summary.json"
         if not path.exists():
             continue
@@ -60,11 +64,13 @@ def gridworld_table(results: pathlib.Path, paper: dict) -> str:
         a = 100 * np.asarray(final["eval/arrival_rate"])
         o = 100 * np.asarray(final["eval/out_rate"])
         ours = f"{_pm(a.mean(), a.std())} | {_pm(o.mean(), o.std())}"
+        paper_row = method in p and not variant
         theirs = (
-            " | ".join(_pm(*p[method][k]) for k in ("arrival", "out")) if method in p else "- | -"
+            " | ".join(_pm(*p[method][k]) for k in ("arrival", "out")) if paper_row else "- | -"
         )
         where = f"[`{run}`](results/{run}/) ({len(s['seeds'])} seeds, {s['date']})"
-        lines.append(f"| {method_spec(method).label} | {ours} | {theirs} | {where} |")
+        label = method_spec(method).label + (f", {variant}" if variant else "")
+        lines.append(f"| {label} | {ours} | {theirs} | {where} |")
     return "\n".join(lines)
 
 
