@@ -36,7 +36,10 @@ def pebble_schedule(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyp
     k-NN (k = 5) exploration, then a first uniform session, the critic reset and 100 SAC
     updates; a disagreement session (of 10x uniform candidates, over the latest 100 episodes)
     every ``query_every_env_steps`` until the budget is asked. The reward model is 3 members
-    of 3x256 LeakyReLU with a tanh output, Adam 3e-4, batch 128, at most 200 epochs per fit.
+    of LeakyReLU layers with a tanh output, Adam 3e-4, batch 128, at most 200 epochs per fit;
+    the layers are the task's (3x256 on locomotion, B-Pref's; 2x64 on GridWorld, PAIL's
+    GridWorld model: with B-Pref's 3x256 one 5-seed GridWorld run spent 3-7 min per session on
+    the 2-core CPU, over an hour in all).
 
     GridWorld (1e5 steps) takes config/train_PEBBLE.yaml's 5 000 unsupervised steps and a
     session every 5 000; the locomotion tasks take B-Pref's DMC scripts' 9 000 and 20 000 (the
@@ -71,7 +74,6 @@ def pebble_schedule(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyp
         query_candidates=10,
         aug_recent=100,
         reset_updates=100,
-        reward_hidden=(256, 256, 256),
         reward_hidden_activation="leaky_relu",
         reward_output_activation="tanh",
         n_reward_members=3,

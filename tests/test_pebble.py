@@ -75,7 +75,7 @@ def test_gridworld_preset_is_bprefs_schedule():
     cfg.validate()
     assert cfg.total_queries == 500 and cfg.queries_initial == 50
     assert cfg.first_session_env_steps == 6_000 and cfg.query_every_env_steps == 5_000
-    assert cfg.reward_hidden_activation == "leaky_relu"
+    assert cfg.reward_hidden_activation == "leaky_relu" and cfg.reward_hidden == (64, 64)
     assert cfg.reward_output_activation == "tanh"
     assert float(hp.lr_reward) == pytest.approx(3e-4)
 
