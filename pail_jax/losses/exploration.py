@@ -21,7 +21,7 @@ class RunningMoments:
 
     @classmethod
     def init(cls) -> "RunningMoments":
-        return cls(jnp.zeros(()), jnp.ones(()), jnp.asarray(1e-4))
+        return cls(jnp.zeros(()), jnp.ones(()), jnp.asarray(1e-4, jnp.float32))
 
     @property
     def std(self) -> jax.Array:
