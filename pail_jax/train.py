@@ -378,14 +378,15 @@ def augmentation_round(parts: Parts, state: TrainState, key: jax.Array) -> Train
 
 def first_session(parts: Parts, state: TrainState, key: jax.Array) -> TrainState:
     """PEBBLE's first session at the end of the unsupervised phase: ``queries_initial`` uniform
-    queries over the ring, the fit, then (``critic_reset``) a fresh critic and
-    ``reset_updates`` SAC updates on the new reward (B-Pref ``update_after_reset``)."""
+    queries over the ring (and D^d for BC-PEBBLE, ``phases.query_pool``), the fit, then
+    (``critic_reset``) a fresh critic and ``reset_updates`` SAC updates on the new reward
+    (B-Pref ``update_after_reset``)."""
     cfg = parts.cfg
     k_q, k_reset, k_upd = jax.random.split(key, 3)
     pref = phases.query_round(
         parts,
         state.pref,
-        state.collect.ring,
+        phases.query_pool(parts, state.demos, state.collect.ring),
         state.hparams,
         k_q,
         n_queries=cfg.queries_initial,
@@ -413,7 +414,7 @@ def later_session(parts: Parts, state: TrainState, key: jax.Array) -> TrainState
     pref = phases.query_round(
         parts,
         state.pref,
-        state.collect.ring,
+        phases.query_pool(parts, state.demos, state.collect.ring),
         state.hparams,
         key,
         n_queries=parts.cfg.queries_per_round,

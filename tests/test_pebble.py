@@ -155,5 +155,10 @@ def test_bc_pebble_clones_fills_the_replay_and_queries_the_demos(
     assert nll(st.sac.actor) < nll(fresh) - 0.1
     # with an empty ring, the first session's segments all come from the demonstrations
     parts = make_parts(cfg, tiny_env)
+    key = jax.random.PRNGKey(3)
     pool = phases.query_pool(parts, st.demos, st.collect.ring)
     assert int(np.sum(pool.valid)) == 8 and bool(np.all(pool.valid[:8]))
+    # ... and the session asks them there (an empty ring holds only zeros)
+    out = first_session(parts._replace(cfg=dataclasses.replace(cfg, reset_updates=0)), st, key)
+    assert int(out.pref.buffer.ptr) == cfg.queries_initial
+    assert bool(np.all(np.any(out.pref.buffer.pairs.obs0[: cfg.queries_initial] != 0, axis=(1, 2))))

@@ -101,6 +101,34 @@ class MethodSpec:
         return hparams.replace(beta=math.inf) if uniform else hparams
 
 
+PEBBLE = MethodSpec(
+    "pebble",
+    "PEBBLE (Lee, Smith and Abbeel 2021, as B-Pref runs it): unsupervised k-NN "
+    "state-entropy pre-training, then SAC on the Bradley-Terry ensemble's reward from "
+    "queries over recent episodes; no demonstrations",
+    discriminator=False,
+    preferences=True,
+    augmentation=False,
+    policy_reward="preference",
+    demo_weighting="uniform",
+    query_source="ring",
+    unsupervised=True,
+    critic_reset=True,
+    label="PEBBLE",
+)
+# BC-PEBBLE is PEBBLE with the demonstrations: cloned, in the replay, in every query pool.
+BC_PEBBLE = dataclasses.replace(
+    PEBBLE,
+    name="bc_pebble",
+    summary="BC-PEBBLE (the PAIL paper's baseline): PEBBLE after behaviour cloning of the actor "
+    "on the demonstrations, which also go into the replay and stay in the query pool",
+    demo_weighting="length",
+    query_source="demos+ring",
+    bc_pretrain=True,
+    demos_in_replay=True,
+    label="BC-PEBBLE",
+)
+
 METHOD_SPECS: dict[str, MethodSpec] = {
     m.name: m
     for m in (
@@ -135,37 +163,8 @@ METHOD_SPECS: dict[str, MethodSpec] = {
             sail_selection=True,
             label="SAIL-SAC",
         ),
-        MethodSpec(
-            "pebble",
-            "PEBBLE (Lee, Smith and Abbeel 2021, as B-Pref runs it): unsupervised k-NN "
-            "state-entropy pre-training, then SAC on the Bradley-Terry ensemble's reward from "
-            "queries over recent episodes; no demonstrations",
-            discriminator=False,
-            preferences=True,
-            augmentation=False,
-            policy_reward="preference",
-            demo_weighting="uniform",
-            query_source="ring",
-            unsupervised=True,
-            critic_reset=True,
-            label="PEBBLE",
-        ),
-        MethodSpec(
-            "bc_pebble",
-            "BC-PEBBLE (the PAIL paper's baseline): PEBBLE after behaviour cloning of the actor "
-            "on the demonstrations, which also go into the replay and stay in the query pool",
-            discriminator=False,
-            preferences=True,
-            augmentation=False,
-            policy_reward="preference",
-            demo_weighting="length",
-            query_source="demos+ring",
-            unsupervised=True,
-            critic_reset=True,
-            bc_pretrain=True,
-            demos_in_replay=True,
-            label="BC-PEBBLE",
-        ),
+        PEBBLE,
+        BC_PEBBLE,
         MethodSpec(
             "sac",
             "SAC on the oracle reward (trains the experts that make the datasets)",
