@@ -4,6 +4,7 @@ PY      ?= python3
 VENV    := .venv
 PYTHON  := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
+CLI     := $(VENV)/bin/pail-jax
 TASK    ?= gridworld
 DATASET ?= M
 SEEDS   ?= 5
@@ -11,9 +12,11 @@ METHOD  ?=
 STEPS   ?=
 RESUME  ?=
 MAX_WALL ?=
+LABELLER ?=
+LABELS  ?=
 TEST_WORKERS ?= 2
 
-.PHONY: setup lock experiment experts demos test lint format bench bench-envs clean
+.PHONY: setup lock experiment experts demos test browser lint format bench bench-envs clean
 
 # The MuJoCo stack of the committed GPU results; everything else as pip resolves it today.
 LOCK_PINS ?= mujoco==4.0.1 mujoco-mjx==3.17.0 dm-control==1.0.52
@@ -40,22 +43,36 @@ lock:
 experiment: $(STAMP)
 	@if [ ! -f experiments/data/$(TASK)_$(DATASET).npz ] && [ -d experiments/data/experts/$(TASK) ]; then \
 		echo "building experiments/data/$(TASK)_*.npz from experiments/data/experts/$(TASK)"; \
-		$(PYTHON) -m experiments.make_demos --task $(TASK) || exit 1; fi
-	$(PYTHON) -m experiments.run --task $(TASK) --dataset $(DATASET) --seeds $(SEEDS) \
+		$(CLI) demos --task $(TASK) || exit 1; fi
+	$(CLI) run --task $(TASK) --dataset $(DATASET) --seeds $(SEEDS) \
 		$(if $(METHOD),--methods $(METHOD)) $(if $(STEPS),--steps $(STEPS)) $(if $(RESUME),--resume) \
-		$(if $(MAX_WALL),--max-wall $(MAX_WALL))
+		$(if $(MAX_WALL),--max-wall $(MAX_WALL)) $(if $(LABELLER),--labeller $(LABELLER)) \
+		$(if $(LABELS),--labels $(LABELS))
 
 experts: $(STAMP)
-	$(PYTHON) -m experiments.experts --task $(TASK) $(if $(STEPS),--steps $(STEPS)) \
+	$(CLI) experts --task $(TASK) $(if $(STEPS),--steps $(STEPS)) \
 		$(if $(RESUME),--resume) $(if $(MAX_WALL),--max-wall $(MAX_WALL))
 
 demos: $(STAMP)
-	$(PYTHON) -m experiments.make_demos --task $(TASK)
+	$(CLI) demos --task $(TASK)
 
 # pytest-xdist workers, one test file each at a time: XLA's CPU compiles (most of the suite's
 # time) use about one core each, so two workers halve the wall time on the 2-core CI machine.
-test: $(STAMP)
+test: $(STAMP) browser
 	$(PYTHON) -m pytest tests -n $(TEST_WORKERS) --dist loadfile
+
+# The labelling page's browser test drives Debian's Chromium through chromedriver: installed
+# here when missing and apt-get is usable (root); otherwise that one test is skipped (unless
+# PAIL_JAX_REQUIRE_BROWSER=1, as .ci/run sets it).
+BROWSER_PKGS := chromium chromium-driver
+browser:
+	@if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then \
+		if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+			echo "installing $(BROWSER_PKGS) for the browser test"; \
+			apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+				--no-install-recommends $(BROWSER_PKGS) >/dev/null; \
+		else echo "note: no chromium/chromedriver ($(BROWSER_PKGS)): the browser test is skipped"; fi; \
+	fi
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

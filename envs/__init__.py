@@ -4,6 +4,7 @@ from collections.abc import Callable
 
 from envs.base import Env, EnvState, StepOutput, VecEnv, VecEnvState
 from envs.gridworld import GridWorld, GridWorldConfig
+from pail_jax.tasks import DMC_TASKS, MUJOCO_TASKS
 
 
 def _brax(name: str) -> Callable[..., Env]:
@@ -23,9 +24,6 @@ def _dmc(name: str) -> Callable[..., Env]:
 
     return make_task
 
-
-MUJOCO_TASKS = ("hopper", "walker2d", "halfcheetah", "ant", "humanoid")
-DMC_TASKS = ("cheetah_run", "walker_walk", "quadruped_walk")
 
 _REGISTRY: dict[str, Callable[..., Env]] = {
     "gridworld": GridWorld,

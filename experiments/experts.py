@@ -15,7 +15,8 @@ Writes ``experts/<task>/`` (or ``--out``):
 
 SIGINT/SIGTERM stop it after the chunk in flight, checkpointed, and ``--max-wall S`` after the
 chunk whose duration, once more, would carry it past S seconds (``experiments.run``'s rule);
-the summary is still written (exit status 128 + signal number after a signal). ``--resume``
+the summary is still written (exit status 128 + signal number after a signal, 75 after
+``--max-wall``, as ``experiments.run``). ``--resume``
 with the same arguments continues from the checkpoint: rows of later chunks are dropped from
 the two JSONL files and the chunks are run again, so a run cut off mid-chunk (a device machine
 taken back) loses that chunk only. ``--resume`` with a larger ``--steps`` (other arguments the
@@ -33,7 +34,6 @@ checkpoint and configuration stay in ``<out>``, and ``<out>/summary.json`` lists
 best eval return and names the best seed.
 """
 
-import argparse
 import dataclasses
 import json
 import pathlib
@@ -47,6 +47,7 @@ import orbax.checkpoint as ocp
 
 import envs
 from pail_jax.checkpoint import Checkpointer
+from pail_jax.cli import ExpertsArgs, module_main
 from pail_jax.config import apply_overrides
 from pail_jax.metrics import (
     JsonlWriter,
@@ -58,7 +59,14 @@ from pail_jax.metrics import (
     versions,
 )
 from pail_jax.presets import expert_preset
-from pail_jax.runner import Interrupt, WallBudget, claim_run_dir, restore_latest, run_seeds
+from pail_jax.runner import (
+    Interrupt,
+    WallBudget,
+    claim_run_dir,
+    early_exit,
+    restore_latest,
+    run_seeds,
+)
 from pail_jax.train import make_train
 
 SNAPSHOTS = "snapshots"
@@ -103,53 +111,13 @@ def extended(stored: dict, given: dict) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--task", required=True)
-    p.add_argument("--steps", type=int, default=None, help="env steps (preset: 1.5e6)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument(
-        "--seeds",
-        type=int,
-        default=1,
-        help="train seeds --seed .. --seed+N-1 together (vmapped); each in <out>/seed<s>/",
-    )
-    p.add_argument("--out", default=None)
-    p.add_argument("--chunk", type=int, default=None, help="iterations per chunk (snapshot)")
-    p.add_argument("--solver", default=None, help="MJX solver caps ITER:LS, or 'model'")
-    p.add_argument(
-        "--max-wall",
-        type=float,
-        default=None,
-        help="seconds: stop after a chunk, checkpointed, if the next would end past this "
-        "(as experiments.run does; the summary says how far it got)",
-    )
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="FIELD=VALUE",
-        help="override a config or hyperparameter field of the expert preset, "
-        "e.g. --set target_entropy_per_dim=-0.5 (as in experiments.run)",
-    )
-    p.add_argument(
-        "--resume",
-        action="store_true",
-        help="continue the run in --out from its checkpoint (same arguments otherwise)",
-    )
-    p.add_argument(
-        "--overwrite",
-        action="store_true",
-        help="a fresh run into an --out that holds another run moves that one aside "
-        "(<out>.old-<date>-<time>) instead of refusing",
-    )
-    p.add_argument(
-        "--checkpoint-every",
-        type=int,
-        default=1,
-        help="chunks between whole-state checkpoints (one is also written on an early stop)",
-    )
-    p.add_argument("--no-progress", action="store_true")
-    args = p.parse_args(argv)
+    """``python -m experiments.experts``: the flags of ``pail-jax experts``
+    (``pail_jax.cli.ExpertsArgs``)."""
+    return module_main("experts", argv, execute)
+
+
+def execute(args: ExpertsArgs, argv: list[str]) -> int:
+    """Train the expert ``args`` asks for (``argv`` goes into the records); the exit status."""
     if args.checkpoint_every < 1:
         print("error: --checkpoint-every must be at least 1", file=sys.stderr)
         return 2
@@ -368,7 +336,8 @@ def main(argv: list[str] | None = None) -> int:
         }
         (out / "summary.json").write_text(json.dumps(overview, indent=2) + "\n")
         print(json.dumps(overview))
-    return 128 + interrupt.signum if interrupt else 0
+    status = early_exit(interrupt, budget, str(out / CHECKPOINTS / str(ckpt.steps()[-1])))
+    return 0 if status is None else status
 
 
 if __name__ == "__main__":

@@ -10,7 +10,6 @@ first copies every K-th snapshot of ``--experts`` into the shipped directory, fo
 datasets are too large to ship (humanoid); their ``.npz`` are git-ignored and rebuilt from it.
 """
 
-import argparse
 import json
 import pathlib
 import shutil
@@ -20,6 +19,8 @@ import numpy as np
 
 import envs
 from experiments.demos import DATA_DIR, arrays_sha256, shipped_expert_dir
+from pail_jax.cli import DemosArgs, module_main
+from pail_jax.metrics import command_line
 
 NORMALISATION = DATA_DIR / "normalisation.json"
 DEFAULT_EPISODES = 16
@@ -102,7 +103,7 @@ def default_expert_dir(task: str) -> pathlib.Path:
     return shipped if shipped.is_dir() else pathlib.Path(f"experts/{task}")
 
 
-def _locomotion(args) -> int:
+def _locomotion(args: DemosArgs, argv: list[str]) -> int:
     from experiments.experts import SNAPSHOTS, list_snapshots
     from experiments.locomotion_demos import MIN_POOL, build_pools, rollout_snapshots
 
@@ -148,7 +149,7 @@ def _locomotion(args) -> int:
         solver=args.solver,
     )
     pools, cards = build_pools(arrays, args.task, lo, hi, seed=args.seed, pool_size=args.pool)
-    command = " ".join(["python -m experiments.make_demos", *sys.argv[1:]])
+    command = command_line("experiments.make_demos", argv)
     if shipped:  # what rebuilds these files from the shipped snapshots
         command = f"python -m experiments.make_demos --task {args.task} --seed {args.seed}"
         command += f" --episodes {args.episodes} --pool {args.pool}"
@@ -201,34 +202,16 @@ def _locomotion(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--task", required=True)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--experts", default=None, help="expert run directory")
-    parser.add_argument(
-        "--episodes",
-        type=int,
-        default=None,
-        help="episodes per snapshot (default 16; from shipped snapshots, the cards' count)",
-    )
-    parser.add_argument("--pool", type=int, default=30, help="trajectories kept per dataset")
-    parser.add_argument("--solver", default=None, help="MJX solver caps ITER:LS, or 'model'")
-    parser.add_argument(
-        "--ship-every",
-        type=int,
-        default=None,
-        help="copy every K-th snapshot of --experts into experiments/data/experts/<task> and build "
-        "from there (for tasks whose datasets are too large to ship; their .npz stay unshipped)",
-    )
-    args = parser.parse_args(argv)
+    """``python -m experiments.make_demos``: the flags of ``pail-jax demos``
+    (``pail_jax.cli.DemosArgs``)."""
+    return module_main("demos", argv, execute)
+
+
+def execute(args: DemosArgs, argv: list[str]) -> int:
+    """Build the datasets ``args`` asks for; returns the exit status."""
     if args.task == "gridworld":
         return _gridworld(args)
-    if args.task not in envs.names():
-        print(
-            f"error: unknown task {args.task!r}; valid: {', '.join(envs.names())}", file=sys.stderr
-        )
-        return 2
-    return _locomotion(args)
+    return _locomotion(args, argv)
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ so that the chunk in flight is never the one cut off. The last chunk is always f
 summary, which needs some seconds more: leave a margin below the hard limit.
 """
 
-import argparse
+import contextlib
 import dataclasses
 import datetime
 import importlib.util
@@ -49,7 +49,15 @@ from experiments.demos import (
 from experiments.experts import save_actor
 from pail_jax.algorithms.methods import method_spec
 from pail_jax.checkpoint import Checkpointer
-from pail_jax.config import METHODS, apply_overrides
+from pail_jax.cli import RunArgs, module_main
+from pail_jax.config import apply_overrides
+from pail_jax.labelling import FileLabeller, HumanLabeller, LabelServer, LabelStore
+from pail_jax.labelling.labellers import (
+    LabelsMissing,
+    RoundInterrupted,
+    check_drawable,
+    record_round,
+)
 from pail_jax.metrics import (
     WANDB_MISSING,
     JsonlWriter,
@@ -66,14 +74,23 @@ from pail_jax.runner import (
     Interrupt,
     WallBudget,
     claim_run_dir,
+    early_exit,
     restore_latest,
     run_seeds,
     take_seed,
 )
 from pail_jax.train import make_train
 
+LABELS = "labels.jsonl"  # every answer of --labeller human (or copied from --labels)
 # What a run writes into its folder: any of them there means the folder holds a run.
-RUN_FILES = ("run_config.json", "metrics.jsonl", "timing.jsonl", "summary.json", "checkpoints")
+RUN_FILES = (
+    "run_config.json",
+    "metrics.jsonl",
+    "timing.jsonl",
+    "summary.json",
+    "checkpoints",
+    LABELS,
+)
 
 
 class NumericalFault(RuntimeError):
@@ -82,64 +99,6 @@ class NumericalFault(RuntimeError):
 
 class MissingRows(RuntimeError):
     """``metrics.jsonl`` lacks the last chunk of a method whose checkpoint is complete."""
-
-
-def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--task", required=True)
-    p.add_argument("--dataset", default="M")
-    p.add_argument("--demos", default=None, help="a demonstration .npz instead of the dataset")
-    p.add_argument(
-        "--methods", default=None, help="default: pail,mce_irl on gridworld, pail elsewhere"
-    )
-    p.add_argument("--seeds", type=int, default=5)
-    p.add_argument("--steps", type=int, default=None, help="env steps per seed (preset default)")
-    p.add_argument("--out", default=None, help="results directory (default results/<task>)")
-    p.add_argument("--resume", action="store_true", help="continue from the latest checkpoint")
-    p.add_argument(
-        "--overwrite",
-        action="store_true",
-        help="a fresh run into an --out that holds another run moves that one aside "
-        "(<out>.old-<date>-<time>) instead of refusing",
-    )
-    p.add_argument("--checkpoint-every", type=int, default=1, help="chunks between checkpoints")
-    p.add_argument("--keep", type=int, default=3, help="checkpoints kept per method")
-    p.add_argument(
-        "--max-wall",
-        type=float,
-        default=None,
-        metavar="S",
-        help="stop (checkpointed, exit 75) after the chunk whose successor would end past S s",
-    )
-    p.add_argument(
-        "--save-actors",
-        action="store_true",
-        help="after every chunk save all seeds' actors to <out>/actors/<method>/<env_steps>/ "
-        "(small; for experiments.eval_actor)",
-    )
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="FIELD=VALUE",
-        help="override a config or hyperparameter field, e.g. --set beta=10",
-    )
-    p.add_argument(
-        "--wandb",
-        default=None,
-        metavar="PROJECT",
-        help="also log to this Weights & Biases project (needs the wandb package)",
-    )
-    p.add_argument(
-        "--labeller",
-        choices=("step", "oracle-host"),
-        default="step",
-        help="who answers the queries: the scripted teacher inside the jitted step (default), "
-        "or the same teacher on the host between chunks (the path a person's labels take)",
-    )
-    p.add_argument("--solver", default=None, help="MJX solver caps ITER:LS, or 'model'")
-    p.add_argument("--no-progress", action="store_true")
-    return p.parse_args(argv)
 
 
 def build(args) -> tuple[dict, dict]:
@@ -153,14 +112,7 @@ def build(args) -> tuple[dict, dict]:
             f"unknown dataset {args.dataset!r} for {args.task}; valid datasets: "
             f"{', '.join(DATASETS[args.task])}"
         )
-    if args.methods is None:
-        args.methods = "pail,mce_irl" if args.task == "gridworld" else "pail"
-    methods = [m for m in args.methods.split(",") if m]
-    bad = [m for m in methods if m not in METHODS]
-    if bad or not methods:
-        raise ValueError(
-            f"unknown method(s) {', '.join(bad) or '(none)'}; valid methods: {', '.join(METHODS)}"
-        )
+    methods = list(args.methods) or (["pail", "mce_irl"] if args.task == "gridworld" else ["pail"])
     if args.seeds < 1:
         raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
     if args.checkpoint_every < 1 or args.keep < 1:
@@ -169,14 +121,20 @@ def build(args) -> tuple[dict, dict]:
         raise ValueError(f"--max-wall must be at least 0 seconds, got {args.max_wall}")
     if args.wandb and importlib.util.find_spec("wandb") is None:
         raise ValueError(WANDB_MISSING)
+    if args.labels and args.labeller != "step":
+        raise ValueError("--labels answers the queries itself: leave --labeller out")
+    if args.labels and not pathlib.Path(args.labels).is_file():
+        raise ValueError(f"--labels {args.labels}: no such file")
     env = envs.make(args.task, args.solver)
+    if args.labeller == "human":
+        check_drawable(env)
     trainers, record = {}, {}
     for method in methods:
         cfg, hp = PRESETS[args.task](method, args.dataset)
         if args.steps is not None:
             cfg = dataclasses.replace(cfg, total_env_steps=args.steps)
         cfg, hp = apply_overrides(cfg, hp, args.set)
-        if args.labeller != "step" and method_spec(method).preferences:
+        if (args.labeller != "step" or args.labels) and method_spec(method).preferences:
             cfg = dataclasses.replace(cfg, host_queries=True)
         demos = None
         if method_spec(method).needs_demos:
@@ -260,7 +218,13 @@ def _check_health(method: str, seeds: list[int], host: dict[str, np.ndarray]) ->
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
+    """``python -m experiments.run``: the flags of ``pail-jax run`` (``pail_jax.cli.RunArgs``)."""
+    return module_main("run", argv, execute)
+
+
+def execute(args: RunArgs, argv: list[str]) -> int:
+    """Run what ``args`` asks (``argv``, as given, goes into the records); returns the exit
+    status."""
     try:
         trainers, run = build(args)
     except (ValueError, DemoFileError) as e:
@@ -291,11 +255,35 @@ def main(argv: list[str] | None = None) -> int:
         metrics_path.write_text("")
         (out / "timing.jsonl").write_text("")
 
-    with Interrupt() as interrupt:
-        return _train_all(args, argv, out, trainers, run, interrupt)
+    with Interrupt() as interrupt, _labellers(args, out, interrupt) as labeller_for:
+        return _train_all(args, argv, out, trainers, run, interrupt, labeller_for)
 
 
-def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
+@contextlib.contextmanager
+def _labellers(args, out: pathlib.Path, interrupt: Interrupt):
+    """A context giving ``(method, env) -> labeller`` of host-side query rounds (``None``: the
+    scripted teacher), with the labelling page served while it lasts (``--labeller human``)."""
+    store = LabelStore(out / LABELS)
+    server = LabelServer(args.port) if args.labeller == "human" else None
+    if server is not None:
+        print(f"labelling page: {server.url}", file=sys.stderr, flush=True)
+
+    def labeller(method: str, env):
+        if args.labels:
+            return FileLabeller(args.labels, prefix=f"{method}/")
+        if server is not None:
+            stop = lambda: bool(interrupt)
+            return HumanLabeller(env, server, store, prefix=f"{method}/", stop=stop)
+        return None
+
+    try:
+        yield labeller
+    finally:
+        if server is not None:
+            server.close()
+
+
+def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_for) -> int:
     """Train every method (resuming where asked), then write the summary; returns the status."""
     metrics_path = out / "metrics.jsonl"
     seeds = list(range(args.seeds))
@@ -310,6 +298,7 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
         "date": datetime.date.today().isoformat(),
     }
     timings, final_states = {}, {}
+    label_store = LabelStore(out / LABELS)  # every host-side round's answers, whoever gave them
     t_start = time.perf_counter()
     out_of_time = WallBudget(args.max_wall, t_start)
     for method, trainer in trainers.items():
@@ -369,7 +358,24 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
                 state=state,
                 start_chunk=start,
                 stop=lambda: bool(interrupt) or bool(out_of_time),
+                labeller=labeller_for(method, trainer.env) if cfg.host_queries else None,
+                on_labels=lambda *answers, method=method: record_round(
+                    label_store, *answers, prefix=f"{method}/"
+                ),
             )
+        except RoundInterrupted as e:
+            last = ckpt.steps()
+            where = f"{ckpt.directory}/{last[-1]}" if last else "none yet"
+            print(
+                f"{signal.Signals(interrupt.signum).name}: {e}; last checkpoint: {where}; "
+                "continue with the same command plus --resume (answered pairs are not asked "
+                "again)",
+                file=sys.stderr,
+            )
+            return 128 + interrupt.signum
+        except LabelsMissing as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
         except NumericalFault as e:
             last = ckpt.steps()
             where = f"{ckpt.directory}/{last[-1]}" if last else "none yet"
@@ -379,22 +385,9 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt) -> int:
             ckpt.close()
             for logger in loggers:
                 logger.close()
-        if interrupt:
-            name = signal.Signals(interrupt.signum).name
-            print(
-                f"{name}: checkpoint written to {ckpt.directory / str(ckpt.steps()[-1])}; "
-                "continue with the same command plus --resume (make ... RESUME=1)",
-                file=sys.stderr,
-            )
-            return 128 + interrupt.signum
-        if out_of_time:
-            print(
-                f"--max-wall {args.max_wall:g} s: {method} checkpointed at chunk "
-                f"{ckpt.steps()[-1]} of {cfg.n_chunks}; continue with the same command plus "
-                "--resume",
-                file=sys.stderr,
-            )
-            return 75
+        status = early_exit(interrupt, out_of_time, str(ckpt.directory / str(ckpt.steps()[-1])))
+        if status is not None:
+            return status
         timings[method] = timing
         final_states[method] = (trainer, take_seed(state, 0))
     wall = time.perf_counter() - t_start

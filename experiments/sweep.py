@@ -5,7 +5,6 @@ same seed for every value unless ``--seeds`` gives one per value), and appends t
 after every chunk to ``results/sweeps/<task>-<method>-<field>.jsonl``.
 """
 
-import argparse
 import dataclasses
 import datetime
 import json
@@ -18,6 +17,7 @@ import numpy as np
 
 import envs
 from experiments.demos import dataset_path, load_env_demos
+from pail_jax.cli import SweepArgs, module_main
 from pail_jax.config import apply_overrides
 from pail_jax.metrics import command_line, hardware
 from pail_jax.presets import PRESETS
@@ -26,20 +26,15 @@ from pail_jax.train import make_train
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--task", default="gridworld")
-    p.add_argument("--method", default="pail")
-    p.add_argument("--dataset", default="M")
-    p.add_argument("--field", required=True, help="a traced Hyperparams field, e.g. beta")
-    p.add_argument("--values", required=True, help="comma-separated values")
-    p.add_argument("--seeds", default=None, help="comma-separated seeds, one per value")
-    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE")
-    args = p.parse_args(argv)
+    """``python -m experiments.sweep``: the flags of ``pail-jax sweep`` (``cli.SweepArgs``)."""
+    return module_main("sweep", argv, execute)
+
+
+def execute(args: SweepArgs, argv: list[str]) -> int:
+    """Run the sweep ``args`` asks for; returns the exit status."""
     try:
-        if args.task not in PRESETS:
-            raise ValueError(f"unknown task {args.task!r}; valid tasks: {', '.join(PRESETS)}")
-        values = [float(v) for v in args.values.split(",")]
-        seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else [0] * len(values)
+        values = list(args.values)
+        seeds = list(args.seeds) or [0] * len(values)
         if len(seeds) != len(values):
             raise ValueError(f"--seeds needs one seed per value ({len(values)})")
         env = envs.make(args.task)

@@ -6,9 +6,10 @@
 import dataclasses
 from collections.abc import Callable
 
-from envs import DMC_TASKS, MUJOCO_TASKS
 from pail_jax.algorithms.methods import method_spec
 from pail_jax.config import Hyperparams, TrainConfig
+from pail_jax.tasks import DATASETS as DATASETS
+from pail_jax.tasks import DMC_TASKS, MUJOCO_TASKS
 
 
 def method_preset(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyperparams]:
@@ -257,9 +258,4 @@ PRESETS: dict[str, Callable[[str, str], tuple[TrainConfig, Hyperparams]]] = {
         t: (lambda method, dataset, t=t: locomotion_preset(t, method, dataset))
         for t in (*MUJOCO_TASKS, *DMC_TASKS)
     },
-}
-DATASETS: dict[str, tuple[str, ...]] = {
-    "gridworld": ("M",),
-    **{t: ("L", "M", "H") for t in MUJOCO_TASKS},
-    **{t: ("M",) for t in DMC_TASKS},
 }

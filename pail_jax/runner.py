@@ -8,6 +8,7 @@ the host, updates a progress bar (env steps/s and ETA) and hands them to ``on_ch
 import datetime
 import pathlib
 import signal
+import sys
 import time
 from collections.abc import Callable
 from typing import Any, NamedTuple
@@ -132,6 +133,7 @@ def run_seeds(
     stop: Callable[[], bool] | None = None,
     shard: bool = True,
     labeller: Labeller | None = None,
+    on_labels: Callable[[Any, TrainState, jax.Array, jax.Array], None] | None = None,
 ) -> tuple[TrainState, list[dict[str, np.ndarray]], dict[str, float]]:
     """Train ``len(seeds)`` seeds together; returns ``(state, metrics per chunk, timing)``.
 
@@ -145,7 +147,8 @@ def run_seeds(
     With ``host_queries`` in the trainer's config, every query round is answered on the host
     between jitted calls: ``labeller(proposal, state) -> (label, answered)`` (default: the
     scripted teacher, ``scripted_labeller``), for the first round after init and for each
-    augmentation round (``Trainer.round_due``) before the chunk's metrics.
+    augmentation round (``Trainer.round_due``) before the chunk's metrics;
+    ``on_labels(proposal, state, label, answered)`` sees every round's answers (to keep them).
     """
     cfg = trainer.config
     hp = trainer.default_hparams if hparams is None else hparams.as_arrays()
@@ -153,13 +156,19 @@ def run_seeds(
     init, chunk = compile_fns(trainer, sharding)
     host_fns = compile_host_fns(trainer, sharding) if cfg.host_queries else None
     if host_fns is not None:
-        labeller = labeller or scripted_labeller(host_fns)
+        ask = labeller or scripted_labeller(host_fns)
+
+        def answer_round(state, proposal):
+            label, answered = ask(proposal, state)
+            if on_labels is not None:
+                on_labels(proposal, state, label, answered)
+            return host_fns.incorporate(state, proposal, label, answered)
 
         def chunk(state, c):  # the host-round chunk in place of the in-step one
             state, steps = host_fns.chunk_steps(state, c)
             if trainer.round_due(int(c)):
                 state, proposal = host_fns.propose_augmentation(state, steps.round_key)
-                state = host_fns.incorporate(state, proposal, *labeller(proposal, state))
+                state = answer_round(state, proposal)
             return state, host_fns.chunk_finish(state, steps)
 
     t0 = time.perf_counter()
@@ -168,8 +177,7 @@ def run_seeds(
         keys = keys if sharding is None else jax.device_put(keys, sharding)
         state = init(keys, hp)
         if host_fns is not None:
-            proposal = host_fns.propose_initial(state, keys)
-            state = host_fns.incorporate(state, proposal, *labeller(proposal, state))
+            state = answer_round(state, host_fns.propose_initial(state, keys))
     # Committed to the device(s), a fresh state, a restored one (which can hold uncommitted
     # leaves: the stand-ins for zero-size arrays) and a chunk's outputs all call one compiled
     # chunk; a restored state otherwise compiled it twice.
@@ -235,6 +243,32 @@ class WallBudget:
 
     def __bool__(self) -> bool:
         return self.hit
+
+
+EXIT_MAX_WALL = 75  # sysexits' EX_TEMPFAIL: stopped by --max-wall, checkpointed
+
+
+def early_exit(interrupt: Interrupt, budget: WallBudget, checkpoint: str) -> int | None:
+    """The exit status of a run that ``run_seeds`` stopped early, after saying on stderr where
+    it was checkpointed and how to go on: 128 + the signal number after SIGINT/SIGTERM,
+    ``EXIT_MAX_WALL`` after ``--max-wall``; ``None`` when it was not stopped. One rule for
+    ``experiments.run`` and ``experiments.experts``."""
+    if interrupt:
+        name = signal.Signals(interrupt.signum).name
+        print(
+            f"{name}: checkpoint written to {checkpoint}; continue with the same command plus "
+            "--resume (make ... RESUME=1)",
+            file=sys.stderr,
+        )
+        return 128 + interrupt.signum
+    if budget:
+        print(
+            f"--max-wall {budget.limit:g} s: checkpoint written to {checkpoint}; continue with "
+            "the same command plus --resume",
+            file=sys.stderr,
+        )
+        return EXIT_MAX_WALL
+    return None
 
 
 def claim_run_dir(

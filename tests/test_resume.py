@@ -254,9 +254,7 @@ def test_resume_with_other_config_names_fields(uninterrupted, capsys):
 @pytest.mark.parametrize(
     "cli, args, message",
     [
-        ("run", ["--task", "hopperx"], "valid tasks: gridworld"),
-        ("run", ["--task", "gridworld", "--methods", "pail,x"], "valid methods: pail, mce_irl"),
-        ("run", ["--task", "gridworld", "--dataset", "Q"], "valid datasets: M"),
+        ("run", ["--task", "gridworld", "--dataset", "H"], "valid datasets: M"),
         ("run", ["--task", "gridworld", "--set", "segment_length=200"], "longer than the episode"),
         ("run", ["--task", "gridworld", "--set", "beta=0"], "beta must be > 0"),
         ("run", ["--task", "gridworld", "--set", "beta=-1"], "beta must be > 0"),
@@ -277,7 +275,6 @@ def test_resume_with_other_config_names_fields(uninterrupted, capsys):
             "PEBBLE's sessions",
         ),
         # experiments.experts checks --set like experiments.run, before any compile
-        ("experts", ["--task", "gridworld"], "no expert for task 'gridworld'"),
         ("experts", ["--task", "ant", "--set", "colour=red"], "unknown field 'colour'"),
         ("experts", ["--task", "ant", "--set", "target_entropy_per_dim=x"], "'x' is not a float"),
         ("experts", ["--task", "ant", "--set", "n_envs=7"], "n_envs=7 must be positive"),
@@ -403,7 +400,7 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     monkeypatch.setattr(runner, "compile_fns", shared_fns)
     full, cut = tmp_path / "full", tmp_path / "cut"
     assert experts.main([*EXPERT, "--out", str(full)]) == 0
-    assert experts.main([*EXPERT, "--out", str(cut), "--max-wall", "0"]) == 0
+    assert experts.main([*EXPERT, "--out", str(cut), "--max-wall", "0"]) == 75
     first = json.loads((cut / "summary.json").read_text())
     assert first["stopped_by"] == "max_wall" and first["env_steps_done"] == 32
     assert Checkpointer(cut / experts.CHECKPOINTS).steps() == [1]
@@ -422,7 +419,7 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     # one-seed run (snapshots, episodes and evaluations bitwise; the vmapped program sums the
     # chunk's losses in another order), seed 1 is another run, the top summary names the best.
     two = tmp_path / "two"
-    assert experts.main([*EXPERT, "--seeds", "2", "--out", str(two), "--max-wall", "0"]) == 0
+    assert experts.main([*EXPERT, "--seeds", "2", "--out", str(two), "--max-wall", "0"]) == 75
     assert experts.main([*EXPERT, "--seeds", "2", "--out", str(two), "--resume"]) == 0
     assert sorted(p.name for p in two.iterdir()) == [
         experts.CHECKPOINTS, experts.CONFIG, "seed0", "seed1", "summary.json"

@@ -1,0 +1,59 @@
+"""``pail-jax config --task hopper [--method pail] [--dataset M] [--set F=V ...]``: every field
+``--set`` takes, with the value the preset gives it (after the overrides) and its type.
+
+The per-task defaults live in ``pail_jax.presets``, so a run's defaults depend on the task,
+method and dataset; this prints them for one choice, in three groups: ``TrainConfig`` (static:
+a change recompiles), ``Hyperparams`` (traced: ``pail-jax sweep`` vmaps them) and the teacher's
+parameters (``teacher.<field>``).
+"""
+
+import dataclasses
+import sys
+
+from pail_jax.cli import ConfigArgs, module_main
+from pail_jax.config import apply_overrides
+from pail_jax.presets import PRESETS
+
+
+def _rows(obj, prefix: str = "") -> list[tuple[str, str, str]]:
+    rows = []
+    for f in dataclasses.fields(obj):
+        if f.name == "teacher":
+            continue
+        value = getattr(obj, f.name)
+        value = float(value) if hasattr(value, "dtype") else value
+        kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+        rows.append((prefix + f.name, repr(value), kind))
+    return rows
+
+
+def execute(args: ConfigArgs, argv: list[str]) -> int:
+    """Print the configuration ``args`` names; 2 for an override that does not apply."""
+    try:
+        cfg, hp = apply_overrides(*PRESETS[args.task](args.method, args.dataset), args.set)
+        cfg.validate()
+        hp.validate()
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    groups = {
+        "TrainConfig (static)": _rows(cfg),
+        "Hyperparams (traced)": _rows(hp),
+        "teacher": _rows(hp.teacher, "teacher."),
+    }
+    width = max(len(name) for rows in groups.values() for name, _, _ in rows)
+    print(f"# {args.task} {args.method} {args.dataset}" + "".join(f" --set {s}" for s in args.set))
+    for title, rows in groups.items():
+        print(f"\n{title}")
+        for name, value, kind in rows:
+            print(f"  {name:<{width}}  {value}  ({kind})")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m experiments.show_config``: the flags of ``pail-jax config``."""
+    return module_main("config", argv, execute)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,255 @@
+"""The command line: ``pail-jax run | experts | sweep | demos | config`` (tyro over the
+dataclasses below).
+
+Each subcommand is also a module (``python -m experiments.run`` takes the same flags as
+``pail-jax run``). This module imports neither jax nor the simulators: the arguments are parsed
+first and the command's module is imported after, so ``--help`` and a bad flag answer at once.
+Every value is typed: a task, dataset or method outside the lists, or a number that does not
+parse, is an error (exit 2) before anything compiles. Configuration fields, including the
+teacher's (``teacher.mistake_prob``), are set with ``--set FIELD=VALUE``, typed by the field
+(``pail_jax.config.apply_overrides``); ``pail-jax config --task T`` lists them with the
+preset's values.
+"""
+
+import dataclasses
+import importlib
+import inspect
+import sys
+from collections.abc import Callable, Sequence
+from typing import Annotated, Literal, TypeVar
+
+import tyro
+from tyro.constructors import PrimitiveConstructorSpec
+
+from pail_jax.algorithms.methods import METHOD_SPECS
+from pail_jax.tasks import DMC_TASKS, MUJOCO_TASKS, TASKS
+
+METHODS = tuple(METHOD_SPECS)
+Task = Literal[TASKS]  # type: ignore[valid-type]
+ExpertTask = Literal[(*MUJOCO_TASKS, *DMC_TASKS)]  # type: ignore[valid-type]
+Method = Literal[METHODS]  # type: ignore[valid-type]
+Dataset = Literal["L", "M", "H"]
+
+
+def comma_list(item: Callable[[str], object], choices: Sequence[str] | None = None, what=""):
+    """A tyro constructor for ``A,B,C`` (or ``A B C``): a tuple of ``item(x)``, each in
+    ``choices`` when given; an unknown or unparsable entry is an error naming the valid ones."""
+
+    def parse(args: list[str]) -> tuple:
+        parts = [p for a in args for p in a.split(",") if p]
+        if choices is not None:
+            bad = [p for p in parts if p not in choices]
+            if bad:
+                raise ValueError(
+                    f"unknown {what} {', '.join(bad)}; valid {what}s: {', '.join(choices)}"
+                )
+        return tuple(item(p) for p in parts)
+
+    return PrimitiveConstructorSpec(
+        nargs="*",
+        metavar="{" + ",".join(choices) + "},..." if choices else "X,Y,...",
+        instance_from_str=parse,
+        is_instance=lambda x: isinstance(x, tuple),
+        str_from_instance=lambda x: [",".join(map(str, x))],
+    )
+
+
+# ``--set a=1 --set b=2``: repeated, applied in order.
+Overrides = Annotated[
+    tuple[str, ...], tyro.conf.UseAppendAction, tyro.conf.arg(metavar="FIELD=VALUE")
+]
+
+
+@dataclasses.dataclass
+class RunArgs:
+    """Train PAIL and its baselines on a task, all seeds of a method in one compiled program;
+    writes results/<task>[-<dataset>]/. Exit 0 done, 2 bad input, 3 a non-finite loss, 4 rows
+    missing for the summary, 75 stopped by --max-wall, 128+N after signal N (checkpointed:
+    rerun with --resume)."""
+
+    task: Task
+    """the task"""
+    dataset: Dataset = "M"
+    """demonstration quality (GridWorld and the DMC tasks have M only)"""
+    demos: str | None = None
+    """a demonstration .npz instead of the dataset"""
+    methods: Annotated[tuple[str, ...], comma_list(str, METHODS, "method")] = ()
+    """methods, each its own program (default: pail,mce_irl on gridworld, else pail)"""
+    seeds: int = 5
+    """seeds 0..N-1, vmapped"""
+    steps: int | None = None
+    """env steps per seed (None: the preset's)"""
+    out: str | None = None
+    """results directory (None: results/<task> or results/<task>-<dataset>)"""
+    resume: bool = False
+    """continue from the latest checkpoint in --out"""
+    overwrite: bool = False
+    """move a run already in --out aside (to <out>.old-<date>-<time>) instead of refusing"""
+    checkpoint_every: int = 1
+    """chunks between checkpoints"""
+    keep: int = 3
+    """checkpoints kept per method"""
+    max_wall: float | None = None
+    """seconds: stop (checkpointed, exit 75) before a chunk that would end past this"""
+    save_actors: bool = False
+    """save every seed's actor after each chunk to <out>/actors/<method>/<env_steps>/"""
+    set: Overrides = ()
+    """FIELD=VALUE, e.g. beta=10 or teacher.mistake_prob=0.1 (pail-jax config lists them)"""
+    wandb: str | None = None
+    """also log to this Weights & Biases project (needs the wandb package)"""
+    labeller: Literal["step", "oracle-host", "human"] = "step"
+    """the scripted teacher in the step or on the host, or a person on the page (GridWorld)"""
+    labels: str | None = None
+    """answer every query from this labels.jsonl of an earlier run (rerun it without the person)"""
+    port: int = 8765
+    """--labeller human: the labelling page's port on 127.0.0.1 (0: any free one)"""
+    solver: str | None = None
+    """MJX solver caps ITER:LS, or 'model' (None: the task's)"""
+    no_progress: bool = False
+    """a JSON line per chunk instead of the progress bar"""
+
+
+@dataclasses.dataclass
+class ExpertsArgs:
+    """Train SAC experts on a locomotion task's true reward, saving policy snapshots for the
+    demonstration datasets; writes experts/<task>/. Exit codes as run's."""
+
+    task: ExpertTask
+    """a locomotion task (GridWorld's demonstrations are scripted)"""
+    steps: int | None = None
+    """env steps (None: the preset's)"""
+    seed: int = 0
+    """the first seed"""
+    seeds: int = 1
+    """train seeds --seed .. --seed+N-1 together (vmapped); each in <out>/seed<s>/"""
+    out: str | None = None
+    """run directory (None: experts/<task>)"""
+    chunk: int | None = None
+    """iterations per chunk (one snapshot each)"""
+    solver: str | None = None
+    """MJX solver caps ITER:LS, or 'model'"""
+    max_wall: float | None = None
+    """seconds: stop (checkpointed) before a chunk that would end past this"""
+    set: Overrides = ()
+    """FIELD=VALUE: override a field of the expert preset, e.g. target_entropy_per_dim=-0.5"""
+    resume: bool = False
+    """continue the run in --out from its checkpoint (same arguments otherwise)"""
+    overwrite: bool = False
+    """move a run already in --out aside instead of refusing"""
+    checkpoint_every: int = 1
+    """chunks between whole-state checkpoints (one is also written on an early stop)"""
+    no_progress: bool = False
+    """a line per chunk instead of the progress bar"""
+
+
+@dataclasses.dataclass
+class SweepArgs:
+    """Sweep one traced hyperparameter, every value (and seed) vmapped in one program; appends
+    to results/sweeps/<task>-<method>-<field>.jsonl."""
+
+    field: str
+    """a traced Hyperparams field, e.g. beta"""
+    values: Annotated[tuple[float, ...], comma_list(float)]
+    """the values, e.g. 3,10,30"""
+    task: Task = "gridworld"
+    method: Method = "pail"
+    dataset: Dataset = "M"
+    seeds: Annotated[tuple[int, ...], comma_list(int)] = ()
+    """one seed per value (empty: 0 for each)"""
+    set: Overrides = ()
+    """FIELD=VALUE: override a config or hyperparameter field"""
+
+
+@dataclasses.dataclass
+class DemosArgs:
+    """Build a task's L/M/H demonstration datasets (GridWorld: scripted; the others: from
+    expert snapshots); writes experiments/data/<task>_<dataset>.npz and their cards."""
+
+    task: Task
+    seed: int = 0
+    experts: str | None = None
+    """expert run directory (None: the shipped snapshots, else experts/<task>)"""
+    episodes: int | None = None
+    """episodes per snapshot (None: 16, or the cards' count for shipped snapshots)"""
+    pool: int = 30
+    """trajectories kept per dataset"""
+    solver: str | None = None
+    """MJX solver caps ITER:LS, or 'model'"""
+    ship_every: int | None = None
+    """ship every K-th snapshot of --experts to experiments/data/experts/<task>, build from it"""
+
+
+@dataclasses.dataclass
+class ConfigArgs:
+    """Print the configuration a run would use: every TrainConfig, Hyperparams and teacher
+    field, with the preset's value and type, after --set."""
+
+    task: Task
+    method: Method = "pail"
+    dataset: Dataset = "M"
+    set: Overrides = ()
+    """FIELD=VALUE overrides, as run takes them"""
+
+
+# subcommand -> (arguments, the module whose ``execute(args, argv)`` runs it)
+COMMANDS: dict[str, tuple[type, str]] = {
+    "run": (RunArgs, "experiments.run"),
+    "experts": (ExpertsArgs, "experiments.experts"),
+    "sweep": (SweepArgs, "experiments.sweep"),
+    "demos": (DemosArgs, "experiments.make_demos"),
+    "config": (ConfigArgs, "experiments.show_config"),
+}
+_TYRO_CONFIG = (tyro.conf.FlagCreatePairsOff,)
+A = TypeVar("A")
+
+
+def parse(cls: type[A], argv: Sequence[str] | None, prog: str) -> A:
+    """``argv`` (default ``sys.argv[1:]``) parsed into ``cls``; a bad value raises
+    ``SystemExit(2)`` after printing why, ``--help`` raises ``SystemExit(0)``."""
+    return tyro.cli(
+        cls,
+        args=list(sys.argv[1:] if argv is None else argv),
+        prog=prog,
+        description=inspect.cleandoc(cls.__doc__ or ""),
+        config=_TYRO_CONFIG,
+    )
+
+
+def module_main(name: str, argv: Sequence[str] | None, execute: Callable[..., int]) -> int:
+    """A command module's ``main``: parse ``argv`` as ``pail-jax <name>`` does, then
+    ``execute(args, argv)``; returns the exit status (2 for arguments that do not parse)."""
+    cls, module = COMMANDS[name]
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        args = parse(cls, argv, f"python -m {module}")
+    except SystemExit as e:
+        return int(e.code or 0)
+    return execute(args, argv)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``pail-jax <command> ...``: the ``[project.scripts]`` entry point."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] not in COMMANDS:
+        try:  # the top-level help, or the error for an unknown command
+            tyro.extras.subcommand_cli_from_dict(
+                {name: cls for name, (cls, _) in COMMANDS.items()},
+                args=argv,
+                prog="pail-jax",
+                description="PAIL and its baselines in JAX: " + ", ".join(COMMANDS),
+                config=_TYRO_CONFIG,
+            )
+        except SystemExit as e:
+            return int(e.code or 0)
+        return 2
+    name, rest = argv[0], argv[1:]
+    cls, module = COMMANDS[name]
+    try:
+        args = parse(cls, rest, f"pail-jax {name}")
+    except SystemExit as e:
+        return int(e.code or 0)
+    return importlib.import_module(module).execute(args, rest)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,92 @@
+"""The typed command line (``pail_jax.cli``): choices and defaults in ``--help``, errors for
+values that do not parse, no jax before the arguments parse. Nothing here compiles."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from pail_jax import cli
+from pail_jax.algorithms.methods import METHOD_SPECS
+from pail_jax.tasks import TASKS
+
+
+def test_the_cli_module_imports_no_jax():
+    """``--help`` is quick because parsing happens before jax, brax or MuJoCo import."""
+    code = (
+        "import sys, pail_jax.cli; "
+        "print(sorted(m for m in ('jax', 'brax', 'mujoco', 'flax', 'envs') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_help_lists_choices_and_defaults(capsys):
+    assert cli.main(["run", "--help"]) == 0
+    out = capsys.readouterr().out
+    for name in (*TASKS, *METHOD_SPECS, "oracle-host"):
+        assert name in out
+    assert "(default: 5)" in out and "--max-wall" in out and "FIELD=VALUE" in out
+    assert cli.main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert all(name in out for name in cli.COMMANDS)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["run", "--task", "hopperx"], "invalid choice 'hopperx'"),
+        (["run", "--task", "gridworld", "--methods", "pail,x"], "valid methods: pail, mce_irl"),
+        (["run", "--task", "gridworld", "--seeds", "two"], "--seeds"),
+        (["run", "--task", "gridworld", "--max-wall", "soon"], "--max-wall"),
+        (["run", "--task", "gridworld", "--labeller", "me"], "invalid choice 'me'"),
+        (["run", "--task", "gridworld", "--colour", "red"], "--colour"),
+        (["experts", "--task", "gridworld"], "invalid choice 'gridworld'"),
+        (["sweep", "--field", "beta", "--values", "1,a"], "could not convert string to float"),
+        (["sweep", "--field", "beta", "--values", "1,2", "--seeds", "0,x"], "--seeds"),
+        (["demos", "--task", "gridworld", "--pool", "3.5"], "--pool"),
+        (["train"], "train"),
+    ],
+)
+def test_a_value_that_does_not_parse_is_an_error(argv, message, capsys):
+    assert cli.main(argv) == 2
+    err = " ".join(capsys.readouterr().err.split())  # the message box may wrap
+    assert message in err and "Traceback" not in err
+
+
+def test_parsed_values_are_typed():
+    args = cli.parse(
+        cli.RunArgs,
+        [
+            "--task",
+            "hopper",
+            "--methods",
+            "pail,sac",
+            "--set",
+            "beta=3",
+            "--set",
+            "x=1",
+            "--steps",
+            "1000",
+            "--resume",
+        ],
+        "t",
+    )
+    assert args.methods == ("pail", "sac") and args.set == ("beta=3", "x=1")
+    assert args.steps == 1000 and args.resume and args.max_wall is None and args.seeds == 5
+    sweep = cli.parse(cli.SweepArgs, ["--field", "beta", "--values", "3,10", "--seeds", "0,1"], "t")
+    assert sweep.values == (3.0, 10.0) and sweep.seeds == (0, 1)
+
+
+def test_config_lists_the_preset_with_overrides(capsys):
+    """``pail-jax config``: every ``--set`` field, the teacher's included, at the preset's
+    value after the overrides; a bad override is the same one sentence as ``run``'s."""
+    argv = ["config", "--task", "gridworld", "--set", "beta=3", "--set", "teacher.mistake_prob=0.1"]
+    assert cli.main(argv) == 0
+    lines = capsys.readouterr().out.splitlines()
+    row = {ln.split()[0]: ln.split()[1] for ln in lines if ln.startswith("  ")}
+    assert row["beta"] == "3.0" and row["teacher.mistake_prob"] == "0.1"
+    assert row["task"] == "'gridworld'" and row["n_envs"] == json.dumps(10)
+    assert cli.main(["config", "--task", "gridworld", "--set", "auto_alpha=ture"]) == 2
+    assert "'ture' is not a bool" in capsys.readouterr().err
