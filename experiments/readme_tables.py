@@ -38,9 +38,10 @@ GRIDWORLD_RUNS = [
     ("pail", "gridworld-btlabelled", ""),
     ("mce_irl", "gridworld", ""),
     ("pebble", "gridworld-pebble", ""),
-    # run before the sessions queried D^d too (fixed 2026-12-16): its pool was the ring only
-    ("bc_pebble", "gridworld-bc_pebble", "queries from recent episodes only"),
+    ("bc_pebble", "gridworld-bc_pebble", ""),
     ("bc_pebble", "gridworld-bc_pebble-nounsup", "no unsupervised phase"),
+    # run before the sessions queried D^d too (fixed 2026-12-16): its pool was the ring only
+    ("bc_pebble", "gridworld-bc_pebble-ringonly", "queries from recent episodes only"),
     ("sail_sac", "gridworld-sail_sac", ""),
 ]
 
