@@ -95,6 +95,11 @@ class BraxTask:
         self.action_size = int(env.action_size)
         self.dt = float(env.dt)
 
+    @property
+    def mj_model(self):
+        """The task's ``mujoco.MjModel`` (at this task's solver settings), for rendering."""
+        return self._env.sys.mj_model
+
     def _wrap(self, bstate, t, terminated) -> EnvState:
         limit = (t >= self.episode_length).astype(jnp.float32)
         return EnvState(

@@ -56,6 +56,7 @@ from pail_jax.labelling.labellers import (
     LabelsMissing,
     RoundInterrupted,
     check_drawable,
+    make_drawer,
     record_round,
 )
 from pail_jax.metrics import (
@@ -265,6 +266,7 @@ def _labellers(args, out: pathlib.Path, interrupt: Interrupt):
     scripted teacher), with the labelling page served while it lasts (``--labeller human``)."""
     store = LabelStore(out / LABELS)
     server = LabelServer(args.port) if args.labeller == "human" else None
+    made = []
     if server is not None:
         print(f"labelling page: {server.url}", file=sys.stderr, flush=True)
 
@@ -273,12 +275,17 @@ def _labellers(args, out: pathlib.Path, interrupt: Interrupt):
             return FileLabeller(args.labels, prefix=f"{method}/")
         if server is not None:
             stop = lambda: bool(interrupt)
-            return HumanLabeller(env, server, store, prefix=f"{method}/", stop=stop)
+            made.append(
+                HumanLabeller(make_drawer(env), server, store, prefix=f"{method}/", stop=stop)
+            )
+            return made[-1]
         return None
 
     try:
         yield labeller
     finally:
+        for human in made:
+            human.close()
         if server is not None:
             server.close()
 

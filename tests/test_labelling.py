@@ -6,6 +6,7 @@ run with the scripted teacher answering on the host (``--labeller oracle-host``)
 ``labels.jsonl`` also tells the bots the oracle's answer to each pair.
 """
 
+import io
 import json
 import os
 import pathlib
@@ -17,6 +18,7 @@ import time
 import urllib.error
 import urllib.request
 
+import numpy as np
 import pytest
 
 from pail_jax.labelling import LabelServer, LabelStore, RoundView
@@ -206,3 +208,32 @@ def test_a_person_killed_mid_round_resumes_without_asking_twice(tmp_path):
     proc = _start(replay, "--labels", str(human / "labels.jsonl"))
     assert proc.wait(timeout=900) == 0, proc.communicate()
     assert _metric_rows(replay) == _metric_rows(ref)
+
+
+def _has_egl() -> bool:
+    import ctypes.util
+
+    return ctypes.util.find_library("EGL") is not None
+
+
+@pytest.mark.skipif(
+    not _has_egl() and not os.environ.get("PAIL_JAX_REQUIRE_BROWSER"),
+    reason="needs EGL (Debian: libegl1 libegl-mesa0; make test installs them as root)",
+)
+def test_a_hopper_round_is_rendered_and_served():
+    """Hopper's first round (15 pairs of 100 steps, here from its M dataset) is rendered on the
+    CPU and served: a bot answers every pair after fetching its two clips (JPEG strips of
+    every second step) and the answers come back as labels."""
+    from PIL import Image
+
+    from experiments.bench_labelling import label_round
+
+    got = label_round("hopper", "M", n_pairs=15, length=100)
+    assert got["label"].shape == (1, 15) and (got["label"] == 0).all() and got["answered"].all()
+    assert len(got["lines"]) == 15 and len(got["clips"]) == 30
+    for kind, body in got["clips"]:
+        image = Image.open(io.BytesIO(body))
+        assert kind == "image/jpeg" and image.format == "JPEG"
+        assert image.height == 112 and image.width % 112 == 0 and image.width // 112 <= 50
+        assert np.asarray(image).std() > 5  # not a blank frame
+    assert got["ready_s"] < got["rendered_s"]  # the page opened before the last clip was drawn

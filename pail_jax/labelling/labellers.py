@@ -4,6 +4,7 @@ through the page (``HumanLabeller``) or an earlier run's label file (``FileLabel
 import dataclasses
 import hashlib
 import sys
+import threading
 import time
 from collections.abc import Callable
 
@@ -29,11 +30,13 @@ class RoundView:
     (``s<seed>-q<query number>``: the query's index in its seed's preference buffer, the same
     after a resume), ``seed``, ``query``, ``digest`` (of the two segments' observations and
     masks: an answer is reused only for the very pair it was given for) and ``left`` /
-    ``right`` (what the scene draws). ``shape`` is ``(seeds, queries)``."""
+    ``right`` (what the scene draws). ``shape`` is ``(seeds, queries)``; ``todo`` the clips
+    still to render, in the order the page asks for them."""
 
     scene: dict
     pairs: list[dict]
     shape: tuple[int, int]
+    todo: list = dataclasses.field(default_factory=list)  # (URL, observations) to render
 
 
 def _digest(*arrays: np.ndarray) -> str:
@@ -43,60 +46,103 @@ def _digest(*arrays: np.ndarray) -> str:
     return h.hexdigest()[:16]
 
 
-def gridworld_scene(env) -> dict:
-    """What the page needs to draw GridWorld: the square, the boundary circle, the arrival
-    radius."""
-    c = env.config
-    return {
-        "kind": "gridworld",
-        "width": c.width,
-        "height": c.height,
-        "radius": c.radius,
-        "arrive_radius": c.arrive_radius,
-        "instructions": "The blue agent should reach the green target and stay there, "
-        "without ever leaving the circle (the red area is out).",
-    }
+class GridWorldDrawer:
+    """GridWorld on the page: the square, the boundary circle, the target and its arrival
+    radius, and the agent's path, drawn by the page itself (SVG) from the positions."""
+
+    def __init__(self, env):
+        c = env.config
+        self.scene = {
+            "kind": "gridworld",
+            "width": c.width,
+            "height": c.height,
+            "radius": c.radius,
+            "arrive_radius": c.arrive_radius,
+            "instructions": "The blue agent should reach the green target and stay there, "
+            "without ever leaving the circle (the red area is out).",
+        }
+
+    def segment(self, obs: np.ndarray, url: str) -> tuple[dict, np.ndarray | None]:
+        """A segment's valid steps ``[T, O]`` (observation = (position, target)) as the page
+        draws it; nothing to render."""
+        return {
+            "path": np.round(obs[:, :2], 4).tolist(),
+            "target": np.round(obs[0, 2:4], 4).tolist(),
+        }, None
+
+    def render(self, todo: list[tuple[str, np.ndarray]]) -> dict[str, bytes]:
+        return {}
+
+    def close(self) -> None:
+        pass
 
 
-def gridworld_segment(obs: np.ndarray, mask: np.ndarray) -> dict:
-    """A GridWorld segment for the page: the agent's positions ``[[x, y], ...]`` over the valid
-    steps and the target (the observation is ``(position, target)``)."""
-    valid = obs[mask.astype(bool)]
-    return {
-        "path": np.round(valid[:, :2], 4).tolist(),
-        "target": np.round(valid[0, 2:4], 4).tolist() if len(valid) else None,
-    }
+MOVES = {
+    "hopper": "hop forward (to the right) as fast as it can without falling",
+    "walker2d": "walk forward (to the right) as fast as it can without falling",
+    "halfcheetah": "run forward (to the right) as fast as it can",
+    "ant": "walk forward as fast as it can",
+    "humanoid": "walk forward as fast as it can without falling",
+}
 
 
-SCENES: dict[str, tuple[Callable, Callable]] = {"gridworld": (gridworld_scene, gridworld_segment)}
+class MujocoDrawer:
+    """A brax MuJoCo task on the page: each segment a clip (a JPEG strip of frames, rendered
+    by ``render.ClipRenderer`` and served at the segment's URL)."""
+
+    def __init__(self, env, **render_kwargs):
+        from pail_jax.labelling.render import ClipRenderer
+
+        self.clips = ClipRenderer(env, **render_kwargs)
+        self.scene = {
+            "kind": "clip",
+            "size": self.clips.size,
+            "frame_ms": round(1000 * env.dt * self.clips.stride * 2),  # half speed
+            "instructions": f"The {env.name} should {MOVES[env.name]}.",
+        }
+
+    def segment(self, obs: np.ndarray, url: str) -> tuple[dict, np.ndarray]:
+        frames = -(-len(obs) // self.clips.stride)
+        return {"sprite": url, "frames": frames}, obs
+
+    def render(self, todo: list[tuple[str, np.ndarray]]) -> dict[str, bytes]:
+        strips = self.clips.strips([obs for _, obs in todo])
+        return {url: jpeg for (url, _), (jpeg, _) in zip(todo, strips, strict=True)}
+
+    def close(self) -> None:
+        self.clips.close()
 
 
 def check_drawable(env) -> None:
     """Raise ``ValueError`` (one sentence) for a task the page cannot draw."""
-    if env.name not in SCENES:
+    from pail_jax.labelling.render import EXCLUDED
+
+    if env.name != "gridworld" and env.name not in EXCLUDED:
         raise ValueError(
-            f"the labelling page draws {', '.join(SCENES)} only: {env.name} needs replay of "
-            "qpos/qvel, which trajectories do not store yet (use --labeller oracle-host or "
-            "--labels FILE there)"
+            f"the labelling page draws gridworld and {', '.join(EXCLUDED)}: {env.name}'s "
+            "observations do not give its poses (use --labeller oracle-host or --labels FILE)"
         )
 
 
-def round_view(proposal, state, env=None, prefix: str = "") -> RoundView:
+def make_drawer(env, **render_kwargs):
+    """The page's drawer of ``env``'s segments (``check_drawable`` first)."""
+    check_drawable(env)
+    return GridWorldDrawer(env) if env.name == "gridworld" else MujocoDrawer(env, **render_kwargs)
+
+
+def round_view(proposal, state, drawer=None, prefix: str = "") -> RoundView:
     """The ``RoundView`` of a seed-batched ``proposal`` (``phases.Proposal``, leaves ``[S, n,
     ...]``) made from ``state`` (the query numbers start at each seed's preference-buffer
-    count; ids start with ``prefix``, e.g. the method). Without ``env`` the pairs carry ids and
-    digests only (a label file needs no more)."""
+    count; ids start with ``prefix``, e.g. the method). With a ``drawer`` each pair also has
+    what the page shows of its ``left`` and ``right`` segments, and ``view.todo`` the clips
+    still to render (URL, valid observations); without, ids and digests only (all a label file
+    needs)."""
     pairs = jax.device_get(proposal.pairs)
     obs0, obs1 = np.asarray(pairs.obs0), np.asarray(pairs.obs1)
-    mask0, mask1 = np.asarray(pairs.mask0), np.asarray(pairs.mask1)
+    mask0, mask1 = np.asarray(pairs.mask0).astype(bool), np.asarray(pairs.mask1).astype(bool)
     first = np.asarray(jax.device_get(state.pref.buffer.ptr)).reshape(-1)
     S, n = mask0.shape[:2]
-    scene, segment = (None, None)
-    if env is not None:
-        check_drawable(env)
-        make_scene, segment = SCENES[env.name]
-        scene = make_scene(env)
-    out = []
+    out, todo = [], []
     for s in range(S):
         for i in range(n):
             q = int(first[s]) + i
@@ -106,11 +152,14 @@ def round_view(proposal, state, env=None, prefix: str = "") -> RoundView:
                 "query": q,
                 "digest": _digest(obs0[s, i], mask0[s, i], obs1[s, i], mask1[s, i]),
             }
-            if segment is not None:
-                pair["left"] = segment(obs0[s, i], mask0[s, i])
-                pair["right"] = segment(obs1[s, i], mask1[s, i])
+            if drawer is not None:
+                for side, obs, mask in (("left", obs0, mask0), ("right", obs1, mask1)):
+                    url = f"/clip/{pair['id']}-{side}.jpg"
+                    pair[side], raw = drawer.segment(obs[s, i][mask[s, i]], url)
+                    if raw is not None:
+                        todo.append((url, raw))
             out.append(pair)
-    return RoundView(scene or {}, out, (S, n))
+    return RoundView(drawer.scene if drawer is not None else {}, out, (S, n), todo)
 
 
 def _arrays(view: RoundView, choices: dict[str, str]) -> tuple[jax.Array, jax.Array]:
@@ -178,14 +227,16 @@ def record_round(store: LabelStore, proposal, state, label, answered, prefix: st
 class HumanLabeller:
     """A person answers each round on the page of ``server``; every answer goes to ``store``
     as it is given. Pairs already answered in ``store`` (same id and digest: a run killed
-    mid-round and resumed recomputes the same round) are not asked again. ``stop()`` is polled
-    while waiting: when true, ``RoundInterrupted`` is raised (the answers so far stay in the
-    file). ``log`` gets one line per round (its URL, size and how long it took to be ready);
-    ids start with ``prefix``."""
+    mid-round and resumed recomputes the same round) are not asked again. The page opens as
+    soon as the first pair to ask is drawn (``drawer``, ``make_drawer``); the other clips are
+    rendered behind it, in the order they are asked. ``stop()`` is polled while waiting: when
+    true, ``RoundInterrupted`` is raised (the answers so far stay in the file). ``log`` gets one
+    line per round (its URL, size and how long it took to be ready); ids start with
+    ``prefix``."""
 
     def __init__(
         self,
-        env,
+        drawer,
         server: LabelServer,
         store: LabelStore,
         *,
@@ -193,23 +244,27 @@ class HumanLabeller:
         stop: Callable[[], bool] = lambda: False,
         log: Callable[[str], None] = lambda line: print(line, file=sys.stderr, flush=True),
     ):
-        check_drawable(env)
-        self.env, self.server, self.store, self.stop, self.log = env, server, store, stop, log
+        self.drawer, self.server, self.store, self.stop, self.log = drawer, server, store, stop, log
         self.prefix = prefix
         self.rounds = 0
-        self.ready_s: list[float] = []  # per round: proposal in hand -> page ready
+        self.ready_s: list[float] = []  # per round: proposal in hand -> first pair on the page
+        self.rendered_s: list[float] = []  # per round: proposal in hand -> every clip rendered
 
     def __call__(self, proposal, state) -> tuple[jax.Array, jax.Array]:
         t0 = time.perf_counter()
-        view = round_view(proposal, state, self.env, self.prefix)
+        view = round_view(proposal, state, self.drawer, self.prefix)
         stored = self.store.answers()
         given = {
             p["id"]: stored[p["id"]]["choice"]
             for p in view.pairs
             if p["id"] in stored and stored[p["id"]].get("digest") == p["digest"]
         }
+        asked = {f"/clip/{p['id']}-{side}.jpg" for p in view.pairs if p["id"] not in given
+                 for side in ("left", "right")}  # fmt: skip
+        todo = [(url, obs) for url, obs in view.todo if url in asked]
+        first, rest = todo[:2], todo[2:]  # the first pair to ask, then the others
         self.rounds += 1
-        self.server.open_round(self.rounds, view, given, self.store)
+        self.server.open_round(self.rounds, view, given, self.store, self.drawer.render(first))
         self.ready_s.append(time.perf_counter() - t0)
         left = len(view.pairs) - len(given)
         if left:
@@ -217,10 +272,25 @@ class HumanLabeller:
                 f"query round {self.rounds}: {left} of {len(view.pairs)} pairs to label at "
                 f"{self.server.url} (ready in {self.ready_s[-1]:.2f} s)"
             )
+        worker = threading.Thread(target=self._render, args=(rest, t0), daemon=True)
+        worker.start()
         choices = self.server.wait_round(self.stop)
+        self._abandon = choices is None
+        worker.join()
         if choices is None:
             raise RoundInterrupted(
                 f"stopped during query round {self.rounds}; its answers so far are in "
                 f"{self.store.path}"
             )
         return _arrays(view, choices)
+
+    def _render(self, todo: list, t0: float, batch: int = 4) -> None:
+        self._abandon = False
+        for k in range(0, len(todo), batch):
+            if self._abandon:
+                return
+            self.server.add_assets(self.drawer.render(todo[k : k + batch]))
+        self.rendered_s.append(time.perf_counter() - t0)
+
+    def close(self) -> None:
+        self.drawer.close()

@@ -1,10 +1,11 @@
 """The labelling page: ``http.server`` on 127.0.0.1, in a thread beside the training loop.
 
 ``GET /`` is the page (``page.html``); ``GET /api/round`` the open round as JSON (``{"status":
-"waiting"}`` between rounds); ``POST /api/label`` with ``{"id": ..., "choice": "left" | "right"
-| "equal" | "skip"}`` answers one pair. A malformed body (400), a pair not in the open round
-(404) and a second answer to a pair, or an answer with no round open (409), get one sentence
-(``{"error": ...}``) and change nothing.
+"waiting"}`` between rounds; a pair is ``ready`` once its clips are rendered);
+``GET /clip/<pair id>-<side>.jpg`` a clip; ``POST /api/label`` with ``{"id": ..., "choice":
+"left" | "right" | "equal" | "skip"}`` answers one pair. A malformed body (400), a pair not
+in the open round (404) and a second answer to a pair, or an answer with no round open (409),
+get one sentence (``{"error": ...}``) and change nothing.
 """
 
 import http.server
@@ -28,6 +29,7 @@ class LabelServer:
         self._round: dict | None = None
         self._choices: dict[str, str] = {}
         self._store: LabelStore | None = None
+        self._assets: dict[str, bytes] = {}
         self._closed = False
         server = self
 
@@ -51,6 +53,8 @@ class LabelServer:
                     self._send(200, PAGE.read_bytes(), "text/html; charset=utf-8")
                 elif self.path == "/api/round":
                     self._json(200, server.round_json())
+                elif (clip := server.asset(self.path)) is not None:
+                    self._send(200, clip, "image/jpeg")
                 else:
                     self._json(404, {"error": f"no page {self.path}"})
 
@@ -79,6 +83,11 @@ class LabelServer:
         self._thread = threading.Thread(target=self._http.serve_forever, daemon=True)
         self._thread.start()
 
+    def asset(self, path: str) -> bytes | None:
+        """A rendered clip of the open round (``GET /clip/...``), if there is one."""
+        with self._cond:
+            return self._assets.get(path)
+
     def round_json(self) -> dict:
         """What ``GET /api/round`` answers."""
         with self._cond:
@@ -86,7 +95,7 @@ class LabelServer:
                 return {"status": "waiting"}
             pairs = [
                 {k: v for k, v in p.items() if k != "digest"}
-                | {"choice": self._choices.get(p["id"])}
+                | {"choice": self._choices.get(p["id"]), "ready": self._ready(p)}
                 for p in self._round["pairs"]
             ]
             return {
@@ -126,10 +135,19 @@ class LabelServer:
             self._cond.notify_all()
             return 200, {"answered": len(self._choices), "total": len(self._round["pairs"])}
 
-    def open_round(self, number: int, view, given: dict[str, str], store: LabelStore) -> None:
+    def open_round(
+        self,
+        number: int,
+        view,
+        given: dict[str, str],
+        store: LabelStore,
+        assets: dict[str, bytes] | None = None,
+    ) -> None:
         """Serve ``view`` (a ``RoundView``) as round ``number``; ``given`` (``id -> choice``)
-        are answered already (not asked again); new answers go to ``store``."""
+        are answered already (not asked again); new answers go to ``store``; ``assets`` (URL
+        -> JPEG) are the clips rendered so far (``add_assets`` the others)."""
         with self._cond:
+            self._assets = dict(assets or {})
             self._round = {
                 "round": number,
                 "scene": view.scene,
@@ -139,6 +157,18 @@ class LabelServer:
             self._choices = dict(given)
             self._store = store
             self._cond.notify_all()
+
+    def add_assets(self, assets: dict[str, bytes]) -> None:
+        """More rendered clips of the open round."""
+        with self._cond:
+            self._assets.update(assets)
+
+    def _ready(self, pair: dict) -> bool:
+        return all(
+            pair[side].get("sprite", "") in self._assets or "sprite" not in pair[side]
+            for side in ("left", "right")
+            if side in pair
+        )
 
     def wait_round(self, stop: Callable[[], bool], poll_s: float = 0.2) -> dict[str, str] | None:
         """Block until every pair of the open round is answered, then close the round and

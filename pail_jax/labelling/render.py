@@ -1,0 +1,166 @@
+"""Clips of the brax MuJoCo tasks for the labelling page, rendered on the CPU.
+
+A segment holds observations, not simulator states; for the brax tasks the observation starts
+with ``qpos`` less the root's ground position (x, and y for ant and humanoid) followed by
+``qvel``, so the pose is read back from it and the ground position integrated from the root's
+velocity (the camera tracks the torso, so only the floor's motion shows it). Frames come from
+MuJoCo's renderer through EGL (Mesa's software renderer where there is no GPU: Debian's
+``libegl1`` and ``libegl-mesa0``), every ``stride``-th step of a segment, one JPEG strip per
+segment.
+
+MuJoCo chooses its OpenGL platform when it is first imported, which in a training process is
+long before a query round (by brax, without a platform: GLFW, which needs a display). So the
+frames are drawn in worker processes started with ``MUJOCO_GL=egl``: ``python -m
+pail_jax.labelling.render`` reads the model and the segments (an ``.npz`` on stdin) and writes
+the JPEG strips (an ``.npz`` on stdout); ``ClipRenderer`` starts ``workers`` of them once and
+splits each round between them.
+"""
+
+import io
+import os
+import struct
+import subprocess
+import sys
+
+import numpy as np
+
+# Root coordinates that the observation leaves out (brax's exclude_current_positions).
+EXCLUDED = {"hopper": 1, "walker2d": 1, "halfcheetah": 1, "ant": 2, "humanoid": 2}
+
+
+def qpos_from_obs(obs: np.ndarray, nq: int, excluded: int, dt: float) -> np.ndarray:
+    """``[T, nq]`` poses of a segment's observations ``[T, O]``: the root's ground position
+    integrated from its velocity (from 0), the rest as observed."""
+    k = excluded
+    rest = obs[:, : nq - k]
+    root_vel = obs[:, nq - k : nq]  # qvel's first k entries: the root's ground velocity
+    ground = np.concatenate([np.zeros((1, k)), np.cumsum(root_vel[:-1] * dt, 0)])
+    return np.concatenate([ground, rest], axis=1)
+
+
+def _send(stream, arrays: dict) -> None:
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    payload = buf.getvalue()
+    stream.write(struct.pack("<Q", len(payload)) + payload)
+    stream.flush()
+
+
+def _receive(stream) -> dict | None:
+    head = stream.read(8)
+    if len(head) < 8:
+        return None
+    (size,) = struct.unpack("<Q", head)
+    return dict(np.load(io.BytesIO(stream.read(size))))
+
+
+class ClipRenderer:
+    """``workers`` rendering processes of one brax task (``env.name`` in ``EXCLUDED``), started
+    once (their imports and OpenGL set-up take seconds), each drawing its share of a round."""
+
+    def __init__(self, env, *, size: int = 112, stride: int = 2, workers: int = 2):
+        self.size, self.stride = size, stride
+        init = {
+            "model": np.frombuffer(model_bytes(env), np.uint8),
+            "meta": np.array([EXCLUDED[env.name], size, stride], np.int64),
+            "dt": np.float64(env.dt),
+        }
+        env_vars = {**os.environ, "MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"}
+        self.procs = []
+        for _ in range(workers):
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "pail_jax.labelling.render"],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.DEVNULL,
+                env=env_vars,
+            )
+            _send(proc.stdin, init)
+            self.procs.append(proc)
+
+    def strips(self, segments: list[np.ndarray]) -> list[tuple[bytes, int]]:
+        """Each segment's valid observations ``[T_i, O]`` as ``(JPEG strip, frame count)``."""
+        shares = [list(range(w, len(segments), len(self.procs))) for w in range(len(self.procs))]
+        for proc, idx in zip(self.procs, shares, strict=True):
+            _send(proc.stdin, {f"seg{j}": segments[i] for j, i in enumerate(idx)})
+        out: list = [None] * len(segments)
+        for proc, idx in zip(self.procs, shares, strict=True):
+            got = _receive(proc.stdout)
+            if got is None:
+                raise RuntimeError(
+                    "a clip-rendering process ended (is EGL there? Debian: libegl1 libegl-mesa0)"
+                )
+            for j, i in enumerate(idx):
+                out[i] = (got[f"jpeg{j}"].tobytes(), int(got[f"frames{j}"]))
+        return out
+
+    def close(self) -> None:
+        for proc in self.procs:
+            proc.stdin.close()
+            proc.wait(timeout=30)
+
+
+def _worker() -> int:
+    """A rendering process: the model first, then segments in and JPEG strips out, each an
+    ``.npz`` with a length in front, on stdin and stdout (MuJoCo's own prints go to stderr)."""
+    proto_out = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)
+    proto_in = sys.stdin.buffer
+    import mujoco
+    from PIL import Image
+
+    init = _receive(proto_in)
+    excluded, size, stride = (int(x) for x in init["meta"])
+    dt = float(init["dt"])
+    path = f"/tmp/pail-jax-render-{os.getpid()}.mjb"
+    with open(path, "wb") as f:
+        f.write(init["model"].tobytes())
+    try:
+        model = mujoco.MjModel.from_binary_path(path)
+    finally:
+        os.remove(path)
+    model.vis.quality.offsamples = 0  # no multisampling: about 3x faster in software
+    mj = mujoco.MjData(model)
+    renderer = mujoco.Renderer(model, size, size)
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+    camera.trackbodyid = 1
+    camera.distance = 3.0 if excluded == 1 else 4.5
+    camera.elevation = -12.0
+    camera.azimuth = 90.0  # from the side: the tasks move along +x
+    off = (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
+           mujoco.mjtRndFlag.mjRND_SKYBOX, mujoco.mjtRndFlag.mjRND_HAZE)  # fmt: skip
+    while (request := _receive(proto_in)) is not None:
+        result = {}
+        for j in range(len(request)):
+            frames = []
+            for q in qpos_from_obs(request[f"seg{j}"], model.nq, excluded, dt)[::stride]:
+                mj.qpos[:] = q
+                mujoco.mj_kinematics(model, mj)  # poses, then what the tracking camera and
+                mujoco.mj_comPos(model, mj)  # the lights follow (mj_forward's first steps)
+                mujoco.mj_camlight(model, mj)
+                renderer.update_scene(mj, camera=camera)
+                for flag in off:
+                    renderer.scene.flags[flag] = 0
+                frames.append(renderer.render())
+            buf = io.BytesIO()
+            Image.fromarray(np.concatenate(frames, axis=1)).save(buf, format="JPEG", quality=80)
+            result[f"jpeg{j}"] = np.frombuffer(buf.getvalue(), np.uint8)
+            result[f"frames{j}"] = np.int64(len(frames))
+        _send(proto_out, result)
+    renderer.close()
+    return 0
+
+
+def model_bytes(env) -> bytes:
+    """A brax task's ``mujoco.MjModel`` as MJB bytes (for ``render_strips``)."""
+    import mujoco
+
+    model = env.mj_model
+    buf = np.zeros(mujoco.mj_sizeModel(model), np.uint8)
+    mujoco.mj_saveModel(model, None, buf)
+    return buf.tobytes()
+
+
+if __name__ == "__main__":
+    sys.exit(_worker())
