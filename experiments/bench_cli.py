@@ -50,6 +50,7 @@ def main(argv: list[str] | None = None) -> int:
                     "max_s": round(max(times), 3),
                     "repeats": args.repeats,
                     "machine": machine,
+                    "load_avg_1min": round(os.getloadavg()[0], 2),  # other work on the machine
                     "date": datetime.date.today().isoformat(),
                 }
                 f.write(json.dumps(row) + "\n")

@@ -134,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         "rendered_s": round(got["rendered_s"], 2),
         "clip_mb": round(sum(len(b) for _, b in got["clips"]) / 1e6, 2),
         "machine": f"{platform.machine()}, {os.cpu_count()} cpus, {platform.platform()}",
+        "load_avg_1min": round(os.getloadavg()[0], 2),  # other work on the machine
         "date": datetime.date.today().isoformat(),
     }
     out = pathlib.Path(args.out)

@@ -74,6 +74,23 @@ def test_run_writes_outputs_and_checkpoints(uninterrupted):
     assert steps == [2, 3, 4]  # the last three are kept
 
 
+def test_reward_correlation_scores_a_runs_preference_reward(uninterrupted, capsys):
+    """Table 4's tool on the run: Pearson r of the preference ensemble's mean reward against
+    the oracle reward, on the run's demonstrations and on its replay, per seed."""
+    from experiments.reward_correlation import main as corr_main
+    from experiments.reward_correlation import pearson
+
+    x = np.arange(5.0)
+    assert pearson(x, 2 * x + 1) == pytest.approx(1) and pearson(x, -x) == pytest.approx(-1)
+    assert np.isnan(pearson(x, np.ones(5)))
+    for how in ("demos", "replay"):
+        assert corr_main(["--run", str(uninterrupted), "--eval", how]) == 0
+    rows = read_jsonl(uninterrupted / "reward_correlation.jsonl")
+    assert [r["eval"].split(" ")[0] for r in rows] == ["demos", "replay"]
+    assert all(len(r["pearson"]) == 2 and all(-1 <= v <= 1 for v in r["pearson"]) for r in rows)
+    assert "pail reward vs oracle on demos: r = " in capsys.readouterr().out
+
+
 def _tensorboard_scalars(folder: pathlib.Path) -> dict[str, list[tuple[int, float]]]:
     """Every scalar of the TensorBoard event files in ``folder``, read back from the records
     (length, crc, Event proto, crc)."""
