@@ -272,6 +272,7 @@ class HumanLabeller:
                 f"query round {self.rounds}: {left} of {len(view.pairs)} pairs to label at "
                 f"{self.server.url} (ready in {self.ready_s[-1]:.2f} s)"
             )
+        self._abandon = False
         worker = threading.Thread(target=self._render, args=(rest, t0), daemon=True)
         worker.start()
         choices = self.server.wait_round(self.stop)
@@ -285,7 +286,6 @@ class HumanLabeller:
         return _arrays(view, choices)
 
     def _render(self, todo: list, t0: float, batch: int = 4) -> None:
-        self._abandon = False
         for k in range(0, len(todo), batch):
             if self._abandon:
                 return
