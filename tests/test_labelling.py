@@ -101,6 +101,31 @@ def test_bad_requests_get_one_sentence_and_change_nothing(tmp_path):
         server.close()
 
 
+def test_a_label_file_answers_its_own_pairs_only(tmp_path):
+    """``--labels FILE``: ``record_round`` keeps a round's answers under the pairs' ids and
+    digests, ``FileLabeller`` gives them back for that round, and a pair the file has no answer
+    for, or whose segments differ, stops the run with one sentence naming the pair."""
+    from experiments.bench_labelling import dataset_proposal
+    from pail_jax.labelling import FileLabeller
+    from pail_jax.labelling.labellers import LabelsMissing, record_round
+
+    proposal, state = dataset_proposal("gridworld", "M", 4, 20, seed=1)
+    label = np.array([[0.0, 1.0, 0.5, 0.0]], np.float32)
+    answered = np.array([[True, True, True, False]])
+    store = LabelStore(tmp_path / "labels.jsonl")
+    assert record_round(store, proposal, state, label, answered, prefix="pail/") == 4
+    assert record_round(store, proposal, state, label, answered, prefix="pail/") == 0  # kept once
+    assert [r["choice"] for r in read_jsonl(store.path)] == ["left", "right", "equal", "skip"]
+    got_label, got_answered = FileLabeller(store.path, prefix="pail/")(proposal, state)
+    np.testing.assert_array_equal(got_label, label)
+    np.testing.assert_array_equal(got_answered, answered)
+    other, _ = dataset_proposal("gridworld", "M", 4, 20, seed=2)  # same ids, other segments
+    with pytest.raises(LabelsMissing, match="an answer to another pair for pair pail/s0-q0"):
+        FileLabeller(store.path, prefix="pail/")(other, state)
+    with pytest.raises(LabelsMissing, match="no answer for pair sac/s0-q0"):
+        FileLabeller(store.path, prefix="sac/")(proposal, state)
+
+
 def _start(out: pathlib.Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-m", "experiments.run", *RUN, "--out", str(out), *extra],
@@ -180,8 +205,7 @@ def test_a_person_killed_mid_round_resumes_without_asking_twice(tmp_path):
     """The reference: the scripted teacher on the host. Then the page: a bot answers 5 of the
     first round's 8 pairs and the runner is killed (SIGKILL); resumed, Chromium is shown only
     the pairs not answered yet and clicks the oracle's answers to the end. The run equals the
-    reference (every metric, every chunk), its label file holds each pair once, and a rerun
-    from that file (``--labels``) equals it too."""
+    reference (every metric, every chunk) and its label file holds each pair once."""
     ref = tmp_path / "oracle"
     proc = _start(ref, "--labeller", "oracle-host")
     assert proc.wait(timeout=900) == 0, proc.communicate()
@@ -203,11 +227,6 @@ def test_a_person_killed_mid_round_resumes_without_asking_twice(tmp_path):
     assert sorted(r["id"] for r in given) == sorted(oracle)  # each pair once, none lost
     assert {r["id"]: r["choice"] for r in given} == oracle
     assert _metric_rows(human) == _metric_rows(ref)
-
-    replay = tmp_path / "replay"
-    proc = _start(replay, "--labels", str(human / "labels.jsonl"))
-    assert proc.wait(timeout=900) == 0, proc.communicate()
-    assert _metric_rows(replay) == _metric_rows(ref)
 
 
 def _has_egl() -> bool:
