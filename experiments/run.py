@@ -59,6 +59,7 @@ from pail_jax.labelling.labellers import (
     make_drawer,
     record_round,
 )
+from pail_jax.labelling.server import PortTaken, check_port
 from pail_jax.metrics import (
     WANDB_MISSING,
     JsonlWriter,
@@ -129,6 +130,7 @@ def build(args) -> tuple[dict, dict]:
     env = envs.make(args.task, args.solver)
     if args.labeller == "human":
         check_drawable(env)
+        check_port(args.port)
     trainers, record = {}, {}
     for method in methods:
         cfg, hp = PRESETS[args.task](method, args.dataset)
@@ -256,8 +258,12 @@ def execute(args: RunArgs, argv: list[str]) -> int:
         metrics_path.write_text("")
         (out / "timing.jsonl").write_text("")
 
-    with Interrupt() as interrupt, _labellers(args, out, interrupt) as labeller_for:
-        return _train_all(args, argv, out, trainers, run, interrupt, labeller_for)
+    try:
+        with Interrupt() as interrupt, _labellers(args, out, interrupt) as labeller_for:
+            return _train_all(args, argv, out, trainers, run, interrupt, labeller_for)
+    except PortTaken as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
 
 
 @contextlib.contextmanager

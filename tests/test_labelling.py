@@ -101,6 +101,22 @@ def test_bad_requests_get_one_sentence_and_change_nothing(tmp_path):
         server.close()
 
 
+def test_a_taken_port_is_one_sentence():
+    import socket
+
+    from pail_jax.labelling.server import PortTaken, check_port
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        sock.listen()
+        port = sock.getsockname()[1]
+        with pytest.raises(PortTaken, match=f"cannot listen on 127.0.0.1:{port}"):
+            check_port(port)
+        with pytest.raises(PortTaken, match="Choose another --port"):
+            LabelServer(port=port)
+    check_port(0)
+
+
 def test_a_label_file_answers_its_own_pairs_only(tmp_path):
     """``--labels FILE``: ``record_round`` keeps a round's answers under the pairs' ids and
     digests, ``FileLabeller`` gives them back for that round, and a pair the file has no answer

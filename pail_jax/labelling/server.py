@@ -20,6 +20,25 @@ PAGE = pathlib.Path(__file__).with_name("page.html")
 MAX_BODY = 4096
 
 
+class PortTaken(ValueError):
+    """The page's port is in use (or not allowed)."""
+
+
+def check_port(port: int, host: str = "127.0.0.1") -> None:
+    """Raise ``PortTaken`` (one sentence) now if the page could not listen on ``port``, so a
+    run can refuse before it writes or compiles anything (port 0 always works)."""
+    import socket
+
+    with socket.socket() as sock:
+        try:
+            sock.bind((host, port))
+        except OSError as e:
+            raise PortTaken(
+                f"the labelling page cannot listen on {host}:{port} ({e.strerror}): is another "
+                "run's page there? Choose another --port (0: any free one)"
+            ) from e
+
+
 class LabelServer:
     """Serves one round at a time (``open_round``, then ``wait_round``) at ``url``; ``port=0``
     takes a free port. ``close()`` stops it."""
@@ -76,6 +95,7 @@ class LabelServer:
                 code, answer = server.answer(body)
                 self._json(code, answer)
 
+        check_port(port, host)
         self._http = http.server.ThreadingHTTPServer((host, port), Handler)
         self._http.daemon_threads = True
         self.host, self.port = host, self._http.server_address[1]
