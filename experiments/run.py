@@ -83,7 +83,7 @@ from pail_jax.runner import (
 )
 from pail_jax.train import make_train
 
-LABELS = "labels.jsonl"  # every answer of --labeller human (or copied from --labels)
+LABELS = "labels.jsonl"  # every host-side round's answers: a person's, a file's, the teacher's
 # What a run writes into its folder: any of them there means the folder holds a run.
 RUN_FILES = (
     "run_config.json",
