@@ -63,16 +63,18 @@ test: $(STAMP) browser
 
 # The labelling page's tests drive Debian's Chromium through chromedriver and render MuJoCo
 # clips through EGL (Mesa's software renderer): installed here when missing and apt-get is
-# usable (root); otherwise those tests are skipped (unless PAIL_JAX_REQUIRE_BROWSER=1, as
+# usable (root, or sudo without a password); otherwise those tests are skipped (unless PAIL_JAX_REQUIRE_BROWSER=1, as
 # .ci/run sets it).
 BROWSER_PKGS := chromium chromium-driver libegl1 libegl-mesa0 libgl1-mesa-dri
 browser:
 	@if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null || \
-		! ldconfig -p | grep -q libEGL_mesa; then \
-		if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		! { ldconfig -p 2>/dev/null || /sbin/ldconfig -p; } | grep -q libEGL_mesa; then \
+		if [ "$$(id -u)" = 0 ]; then SUDO=; elif sudo -n true 2>/dev/null; then SUDO=sudo; \
+		else SUDO=none; fi; \
+		if [ "$$SUDO" != none ] && command -v apt-get >/dev/null; then \
 			echo "installing $(BROWSER_PKGS) for the labelling page's tests"; \
-			apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-				--no-install-recommends $(BROWSER_PKGS) >/dev/null; \
+			$$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install \
+				-y -qq --no-install-recommends $(BROWSER_PKGS) >/dev/null; \
 		else echo "note: no chromium/chromedriver/EGL ($(BROWSER_PKGS)): the page's tests are skipped"; fi; \
 	fi
 
