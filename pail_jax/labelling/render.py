@@ -11,9 +11,9 @@ segment.
 MuJoCo chooses its OpenGL platform when it is first imported, which in a training process is
 long before a query round (by brax, without a platform: GLFW, which needs a display). So the
 frames are drawn in worker processes started with ``MUJOCO_GL=egl``: ``python -m
-pail_jax.labelling.render`` reads the model and the segments (an ``.npz`` on stdin) and writes
-the JPEG strips (an ``.npz`` on stdout); ``ClipRenderer`` starts ``workers`` of them once and
-splits each round between them.
+pail_jax.labelling.render`` reads the model, then segments, and writes the JPEG strips, each
+message a length-prefixed ``.npz`` on stdin or stdout; ``ClipRenderer`` starts ``workers`` of
+them once and splits each round between them.
 """
 
 import io
@@ -153,7 +153,7 @@ def _worker() -> int:
 
 
 def model_bytes(env) -> bytes:
-    """A brax task's ``mujoco.MjModel`` as MJB bytes (for ``render_strips``)."""
+    """A brax task's ``mujoco.MjModel`` as MJB bytes (for ``ClipRenderer``)."""
     import mujoco
 
     model = env.mj_model
