@@ -4,10 +4,11 @@ train-step test reuses (CPU compiles are slow on the 2-core CI machine)."""
 import dataclasses
 import os
 import tempfile
+from collections.abc import Callable
 
 # One persistent XLA compilation cache for the whole test run, shared by the pytest-xdist
-# workers (one id per run) and inherited by the subprocess tests (test_resume, test_sharding),
-# which compile the same GridWorld programs again.
+# workers (one id per run) and inherited by the subprocess tests (test_resume, test_train,
+# test_labelling), which compile the same GridWorld programs again.
 os.environ.setdefault(
     "JAX_COMPILATION_CACHE_DIR",
     os.path.join(tempfile.gettempdir(), "pail-jax-xla-" + os.environ["PYTEST_XDIST_TESTRUNUID"])
@@ -106,3 +107,40 @@ def tiny_two_seed_run(tiny_trainer, tiny_vmapped):
         history.append(m)
     stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *history)
     return state, stacked
+
+
+def share_compiles(
+    monkeypatch, module, program: Callable[[TrainConfig], TrainConfig] = lambda cfg: cfg
+) -> tuple[dict, dict, dict]:
+    """Let the CLI runs a test makes in one process share what a long-lived process would:
+    ``envs.make`` one env per (task, solver), ``module.make_train`` one trainer per (config,
+    hyperparameters) and ``runner.compile_fns`` one set of jitted functions per program,
+    ``program(trainer.config)`` (CI time: building the env, tracing and loading the programs
+    took 5-40 s a run). Returns the caches ``(envs, trainers, jitted)`` to inspect."""
+    import envs
+    from pail_jax import runner
+
+    made, trainers, jitted = {}, {}, {}
+    make_env, make_train, compile_fns = envs.make, module.make_train, runner.compile_fns
+
+    def shared_env(name, solver=None):
+        if (name, solver) not in made:
+            made[name, solver] = make_env(name, solver)
+        return made[name, solver]
+
+    def shared_train(cfg, env, demos, hp):
+        key = (cfg, repr(hp))
+        if key not in trainers:
+            trainers[key] = make_train(cfg, env, demos, hp)
+        return trainers[key]
+
+    def shared_fns(trainer, sharding=None):
+        key = (program(trainer.config), sharding)
+        if key not in jitted:
+            jitted[key] = compile_fns(trainer, sharding)
+        return jitted[key]
+
+    monkeypatch.setattr(envs, "make", shared_env)
+    monkeypatch.setattr(module, "make_train", shared_train)
+    monkeypatch.setattr(runner, "compile_fns", shared_fns)
+    return made, trainers, jitted

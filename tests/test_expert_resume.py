@@ -5,6 +5,7 @@ Apart from ``test_resume.py`` so that pytest-xdist's ``--dist loadfile`` can run
 (hopper's MJX programs) beside that file's GridWorld runs.
 """
 
+import dataclasses
 import json
 
 import jax
@@ -13,6 +14,7 @@ import numpy as np
 from experiments import experts, make_demos
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.metrics import read_jsonl
+from tests.conftest import share_compiles
 
 EXPERT = [
     "--task", "hopper", "--steps", "64", "--chunk", "4", "--set", "n_envs=8",
@@ -31,28 +33,14 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     ``--resume`` refuses a changed configuration or a folder without a run, runs a finished
     expert on to a larger ``--steps`` exactly as a run started with it, and leaves a finished
     run as it is when there is nothing left to train."""
-    from pail_jax import runner
-
-    # The three runs share one trainer and its jitted functions (CI time: tracing and loading
-    # the program took ~40 s a run); the chunk's compile cache then holds one program only if
-    # the restored state is laid out like a fresh one.
-    trainers, jitted = {}, {}
-    make_train, compile_fns = experts.make_train, runner.compile_fns
-
-    def shared_train(cfg, env, demos, hp):
-        key = (cfg, repr(hp))
-        if key not in trainers:
-            trainers[key] = make_train(cfg, env, demos, hp)
-        return trainers[key]
-
-    def shared_fns(trainer, sharding=None):
-        key = (id(trainer), sharding)
-        if key not in jitted:
-            jitted[key] = compile_fns(trainer, sharding)
-        return jitted[key]
-
-    monkeypatch.setattr(experts, "make_train", shared_train)
-    monkeypatch.setattr(runner, "compile_fns", shared_fns)
+    # The runs share one environment, one trainer per configuration and one set of jitted
+    # functions per program; the chunk's compile cache then holds one program only if the
+    # restored state is laid out like a fresh one. The ``--steps 96`` runs differ from the
+    # others only in the run's length, which an expert's chunk does not read (its lowered
+    # program is the 64-step one's but for function names), so they run the 64-step program:
+    # one compile less.
+    program = lambda cfg: dataclasses.replace(cfg, total_env_steps=0, aug_every_env_steps=0)
+    _, trainers, jitted = share_compiles(monkeypatch, experts, program)
     full, cut = tmp_path / "full", tmp_path / "cut"
     assert experts.main([*EXPERT, "--out", str(full)]) == 0
     assert experts.main([*EXPERT, "--out", str(cut), "--max-wall", "0"]) == 75
@@ -129,3 +117,5 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     assert {p.name: p.read_bytes() for p in full.iterdir() if p.is_file()} == before
     assert experts.main([*EXPERT, "--out", str(full), "--resume"]) == 2
     assert "config.total_env_steps (stored 96, given 64)" in capsys.readouterr().err
+    # every run went through one jitted chunk: one program for one seed, one for two
+    assert len(jitted) == 1 and next(iter(jitted.values()))[1]._cache_size() == 2

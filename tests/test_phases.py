@@ -115,24 +115,34 @@ def test_method_specs_are_checked():
 def test_sail_with_every_weight_at_one_is_mce_irl_with_the_gradient_penalty(
     tiny_env, tiny_demos, tiny_hparams
 ):
-    """SAIL's selection before its warm-up ends (all weights 1) leaves the MCE-IRL step with
-    the same gradient penalty, output and weighting: the discriminators agree after a chunk."""
-    from pail_jax.train import make_train
-
+    """SAIL's selection before its warm-up ends (all weights 1) leaves MCE-IRL's discriminator
+    phase with the same gradient penalty, output and weighting: from the same state, replay and
+    key, the two methods' discriminator updates end at the same parameters."""
     common = dict(disc_grad_penalty=10.0, disc_output="sigmoid", reward_bound=5.0)
     hp = tiny_hparams.replace(sail_t0=1e9, disc_weight_decay=0.0)
-    sail = make_train(tiny_config(method="sail_sac", **common), tiny_env, tiny_demos, hp)
-    mce = make_train(tiny_config(method="mce_irl", **common), tiny_env, tiny_demos, hp)
-    # tiny_demos all last 20 steps, so weights by length are mce_irl's uniform weights
-    s0 = jax.jit(sail.init)(jax.random.PRNGKey(0))
-    np.testing.assert_allclose(s0.demos.weights[:8], 1 / 8, rtol=1e-6)
+    rng = np.random.default_rng(0)
+    agent = Transition(
+        jnp.asarray(rng.uniform(-1, 1, (64, 4)), jnp.float32),
+        jnp.asarray(rng.uniform(-1, 1, (64, 2)), jnp.float32),
+        jnp.zeros(64),
+        jnp.asarray(rng.uniform(-1, 1, (64, 4)), jnp.float32),
+        jnp.zeros(64),
+    )
     out = {}
-    for name, tr in (("sail", sail), ("mce", mce)):
-        s = jax.jit(tr.init)(jax.random.PRNGKey(0))
-        s, m = jax.jit(tr.chunk)(s, jnp.int32(1))  # chunk 1: past the warm-up, updates run
-        out[name] = (s.disc.params, m)
-    np.testing.assert_allclose(out["sail"][1]["train/sail_weight_mean"], 1.0)
-    for a, b in zip(*(jax.tree_util.tree_leaves(out[k][0]) for k in ("sail", "mce")), strict=True):
+    for method in ("sail_sac", "mce_irl"):
+        parts = make_parts(tiny_config(method=method, **common), tiny_env)
+        hp_m = parts.method.hyperparams(hp).as_arrays()
+        st = init(parts, _as_batch(tiny_demos), jax.random.PRNGKey(0), hp_m)
+        # tiny_demos all last 20 steps, so weights by length are mce_irl's uniform weights
+        np.testing.assert_allclose(st.demos.weights[:8], 1 / 8, rtol=1e-6)
+        replay = parts.replay.add(st.collect.replay, agent)
+        update = jax.jit(functools.partial(phases.discriminator_updates, parts))
+        out[method] = update(st.disc, replay, st.demos, hp_m, jax.random.PRNGKey(3), jnp.int32(99))
+    np.testing.assert_allclose(out["sail_sac"][2]["train/sail_weight_mean"], 1.0)
+    sail, mce = (jax.tree_util.tree_leaves(out[k][0].params) for k in ("sail_sac", "mce_irl"))
+    start = jax.tree_util.tree_leaves(st.disc.params)
+    assert any(not np.allclose(a, b) for a, b in zip(mce, start, strict=True))  # it trained
+    for a, b in zip(sail, mce, strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
 
 

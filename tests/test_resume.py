@@ -14,14 +14,14 @@ import sys
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from experiments import experts
+from experiments import experts, run
 from experiments.run import main
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.metrics import read_jsonl
+from tests.conftest import share_compiles
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 TINY = [
@@ -56,6 +56,13 @@ def _wait_for_checkpoint(out: pathlib.Path, step: int, proc: subprocess.Popen) -
         assert proc.poll() is None, proc.communicate()
         assert time.time() < deadline, "no checkpoint appeared"
         time.sleep(0.2)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def shared_compiles():
+    """The in-process runs of this file share their env, trainers and compiled functions."""
+    with pytest.MonkeyPatch.context() as mp:
+        yield share_compiles(mp, run)
 
 
 @pytest.fixture(scope="module")
@@ -232,23 +239,27 @@ def test_sigkill_loses_at_most_one_chunk(uninterrupted, tmp_path):
     assert _rows(tmp_path) == _rows(uninterrupted)
 
 
-def test_truncated_checkpoint_falls_back_to_previous(tiny_trainer, tiny_vmapped, tmp_path):
-    init, chunk = tiny_vmapped
-    keys = jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)])
-    state = init(keys, tiny_trainer.default_hparams)
-    ckpt = Checkpointer(tmp_path, keep=3)
-    ckpt.save(1, state)
-    expected = [np.asarray(x).copy() for x in jax.tree_util.tree_leaves(state)]
-    state2, _ = chunk(state, jnp.int32(0))  # donates (deletes) state
-    ckpt.save(2, state2)
-    like = jax.eval_shape(init, keys, tiny_trainer.default_hparams)
-    files = [p for p in (tmp_path / "2").rglob("*") if p.is_file() and p.stat().st_size > 64]
+def test_truncated_checkpoint_falls_back_to_previous(uninterrupted, tmp_path):
+    """A newest checkpoint cut short (its files a third of their size) is passed over: the
+    state restored is the previous checkpoint's, bit for bit."""
+    from experiments.inspect_demos import restore_run
+
+    cut, gone = tmp_path / "cut", tmp_path / "gone"
+    for copy in (cut, gone):
+        shutil.copytree(uninterrupted, copy)
+    shutil.rmtree(gone / "checkpoints" / "pail" / "4")  # the reference: checkpoint 3 is newest
+    files = [p for p in (cut / "checkpoints" / "pail" / "4").rglob("*") if p.is_file()]
+    files = [p for p in files if p.stat().st_size > 64]
+    assert files
     for p in files:
         p.write_bytes(p.read_bytes()[: p.stat().st_size // 3])
-    step, restored = Checkpointer(tmp_path).restore_latest(like)
-    assert step == 1
-    for a, b in zip(jax.tree_util.tree_leaves(restored), expected, strict=True):
-        np.testing.assert_array_equal(np.asarray(a), b)
+    _, chunks, restored = restore_run(cut, "pail")
+    _, expected_chunks, expected = restore_run(gone, "pail")
+    assert chunks == expected_chunks == 3
+    for a, b in zip(
+        jax.tree_util.tree_leaves(restored), jax.tree_util.tree_leaves(expected), strict=True
+    ):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
 def test_planted_nan_stops_with_message(tmp_path, capsys):

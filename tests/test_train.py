@@ -1,4 +1,11 @@
-"""The combined train step on a tiny GridWorld: phases, determinism, vmap, tracing."""
+"""The combined train step on a tiny GridWorld: phases, determinism, vmap, tracing, the seed
+axis sharded over devices, and the query rounds answered on the host (``host_queries``)."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
 
 import jax
 import jax.numpy as jnp
@@ -6,7 +13,8 @@ import numpy as np
 import pytest
 
 from pail_jax.config import Hyperparams
-from pail_jax.runner import take_seed
+from pail_jax.runner import run_seeds, take_seed
+from pail_jax.train import make_train
 from tests.conftest import tiny_config
 
 
@@ -175,3 +183,87 @@ def test_target_entropy_per_dim_reaches_the_temperature_update(
     state = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
     jax.eval_shape(trainer.chunk, state, jnp.int32(0))
     assert seen and set(seen) == {(-0.5 * tiny_env.action_size, True)}
+
+
+def test_host_rounds_with_the_scripted_teacher_equal_the_in_step_run(
+    tiny_env, tiny_demos, tiny_hparams, tiny_trainer, tiny_two_seed_run
+):
+    """The chunk cut into its steps, the round and its end (``run_seeds`` of a ``host_queries``
+    trainer, the scripted teacher answering on the host with the in-step teacher's keys) gives
+    the in-step run of the same seeds: every chunk's metrics and the final state."""
+    state, in_step = tiny_two_seed_run
+    host = make_train(tiny_config(host_queries=True), tiny_env, tiny_demos, tiny_hparams)
+    rounds = []
+    on_labels = lambda proposal, _state, label, answered: rounds.append(answered.shape)
+    hs, history, timing = run_seeds(host, [0, 1], progress=False, on_labels=on_labels)
+    assert timing["devices"] == 1  # one local device: nothing to shard over
+    cfg = host.config
+    # the first round after init (none inside it), then one after each augmentation
+    assert rounds == [(2, cfg.queries_initial)] + [(2, cfg.queries_per_round)] * cfg.n_aug_rounds
+    assert len(history) == cfg.n_chunks
+    for c, m in enumerate(history):
+        assert m.keys() == in_step.keys()
+        for k, v in m.items():
+            np.testing.assert_allclose(v, in_step[k][c], rtol=1e-5, atol=1e-6, err_msg=f"{c} {k}")
+    for a, b in zip(jax.tree_util.tree_leaves(hs), jax.tree_util.tree_leaves(state), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(hs.pref.buffer.pairs.label, state.pref.buffer.pairs.label)
+
+
+def test_host_queries_refuse_the_in_step_paths(tiny_env, tiny_demos):
+    host = make_train(tiny_config(host_queries=True), tiny_env, tiny_demos)
+    with pytest.raises(ValueError, match="need the host loop"):
+        jax.eval_shape(host.train, jax.random.PRNGKey(0))
+    with pytest.raises(ValueError, match="PEBBLE's sessions"):
+        tiny_config(method="pebble", host_queries=True, unsup_env_steps=40).validate()
+
+
+SHARDED = textwrap.dedent(
+    """
+    import json, sys
+    import jax, numpy as np
+    sys.path.insert(0, "tests")
+    from conftest import TINY_ENV, tiny_config
+    from envs.gridworld import GridWorld
+    from pail_jax.config import Hyperparams
+    from pail_jax.rollout import rollout
+    from pail_jax.runner import run_seeds
+    from pail_jax.train import make_train
+
+    assert jax.device_count() == 2, jax.devices()
+    env = GridWorld(TINY_ENV)
+    act = lambda obs, k: jax.random.uniform(k, (obs.shape[0], 2), minval=-1, maxval=1)
+    demos, _ = rollout(env, act, jax.random.PRNGKey(123), 8)
+    hp = Hyperparams(beta=1.0, alpha=0.05, lr_reward=1e-3)  # conftest's tiny_hparams
+    trainer = make_train(tiny_config(), env, demos, hp)
+    state, hist, timing = run_seeds(trainer, [0, 1], progress=False)
+    print(json.dumps({
+        "devices": timing["devices"],
+        "placement": len(jax.tree_util.tree_leaves(state.sac.actor)[0].sharding.device_set),
+        "metrics": {k: np.stack([h[k] for h in hist]).tolist() for k in hist[0]},
+    }))
+    """
+)
+
+
+def test_sharded_seeds_equal_the_unsharded_run(tiny_two_seed_run):
+    """The seed axis sharded over 2 (forced host) devices, one seed each, gives the one-device
+    run of the same seeds (``tiny_two_seed_run``)."""
+    env = {
+        **os.environ,
+        "XLA_FLAGS": "--xla_force_host_platform_device_count=2",
+        "JAX_PLATFORMS": "cpu",
+    }
+    proc = subprocess.run(
+        [sys.executable, "-c", SHARDED], capture_output=True, text=True, env=env, timeout=900
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    sharded = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert sharded["devices"] == 2 and sharded["placement"] == 2
+    _, plain = tiny_two_seed_run
+    assert sharded["metrics"].keys() == plain.keys()
+    # Same computation per seed; a device holding 1 seed instead of 2 may pick other CPU kernels
+    # (float summation order), so values agree to float precision, as vmapped vs sequential
+    # seeds do above.
+    for k, v in plain.items():
+        np.testing.assert_allclose(sharded["metrics"][k], v, rtol=2e-3, atol=1e-5, err_msg=k)
