@@ -11,12 +11,14 @@ import flax.struct
 import jax.numpy as jnp
 
 from pail_jax.algorithms.methods import METHOD_SPECS, method_spec
+from pail_jax.networks import DISC_OUTPUTS
 from pail_jax.teacher import TeacherParams
 
 METHODS = tuple(METHOD_SPECS)
 QUERY_SAMPLERS = ("uniform", "disagreement", "entropy")
 QUERY_POOLS = ("all", "augmented")
 REWARD_ACTIVATIONS = ("tanh", "relu", "leaky_relu", "linear")  # pail_jax.networks.ACTIVATIONS
+DISC_OBJECTIVES = ("mce_irl", "logistic")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,9 +54,14 @@ class TrainConfig:
     disc_state_only: bool = False  # AIRL-style r(s): used for GridWorld's heat maps (Sec. 5.2)
     reward_bound: float = 1.0  # |r_d| < reward_bound: the bounded part of psi
     disc_grad_penalty: float = 0.0  # DAC's gradient-penalty weight; 0 skips computing it
-    # The discriminator's output: reward_bound * tanh(f) (ours), or reward_bound * sigmoid(f)
-    # (SAIL's 5 sigmoid(f) at reward_bound = 5).
+    # The discriminator's output: reward_bound * tanh(f) (ours), reward_bound * sigmoid(f)
+    # (SAIL's 5 sigmoid(f) at reward_bound = 5), or the logit f ("linear", AILP's).
     disc_output: str = "tanh"
+    # Its objective: Eq. 7's linear MCE-IRL loss ("mce_irl"), or the logistic loss of
+    # adversarial imitation on the logits ("logistic", GAIL's; AILP's density-ratio view).
+    disc_objective: str = "mce_irl"
+    # AILP: answered query pairs in the preference term of each discriminator update.
+    disc_pref_batch: int = 32
     sail_weights: str = "soft"  # SAIL's "soft" or "hard" selection (method sail_sac)
     # Demonstration pairs scored for SAIL's threshold at each update (0: all of D^d; see
     # phases.sail_demo_weights).
@@ -174,8 +181,27 @@ class TrainConfig:
             if value not in REWARD_ACTIVATIONS:
                 valid = ", ".join(REWARD_ACTIVATIONS)
                 raise ValueError(f"unknown {name} {value!r}; valid: {valid}")
-        if self.disc_output not in ("tanh", "sigmoid"):
-            raise ValueError(f"disc_output must be 'tanh' or 'sigmoid', got {self.disc_output!r}")
+        if self.disc_output not in DISC_OUTPUTS:
+            raise ValueError(f"disc_output must be one of {DISC_OUTPUTS}, got {self.disc_output!r}")
+        if self.disc_objective not in DISC_OBJECTIVES:
+            raise ValueError(
+                f"disc_objective must be one of {DISC_OBJECTIVES}, got {self.disc_objective!r}"
+            )
+        if self.disc_objective == "mce_irl" and self.disc_output == "linear":
+            raise ValueError(
+                "disc_output='linear' needs disc_objective='logistic': Eq. 7 is linear in r_d "
+                "and diverges without the bounded output"
+            )
+        if self.disc_objective == "logistic" and method.sail_selection:
+            raise ValueError("SAIL's selection weighs Eq. 7 (disc_objective='mce_irl') only")
+        if method.preference_model == "discriminator":
+            if self.query_sampler != "uniform":
+                raise ValueError(
+                    f"query_sampler={self.query_sampler!r}: method {self.method!r} has no "
+                    "reward ensemble to rank candidates by; use 'uniform'"
+                )
+            if self.disc_pref_batch < 1:
+                raise ValueError(f"disc_pref_batch={self.disc_pref_batch} must be >= 1")
         if self.sail_weights not in ("soft", "hard"):
             raise ValueError(f"sail_weights must be 'soft' or 'hard', got {self.sail_weights!r}")
         if self.bt_epoch_steps not in ("labelled", "capacity"):
@@ -266,6 +292,8 @@ class Hyperparams:
     sail_horizon: jnp.ndarray | float = 1e6
     sail_power: jnp.ndarray | float = 3.0
     sail_alpha: jnp.ndarray | float = 2.718281828459045  # soft weights 1 / (1 + alpha^(k - r))
+    # AILP's lambda_p: the weight of the preference term in the discriminator's loss.
+    pref_weight: jnp.ndarray | float = 1.0
     teacher: TeacherParams = dataclasses.field(default_factory=TeacherParams)
 
     def validate(self) -> None:

@@ -112,6 +112,9 @@ def make_critic(obs_size: int, action_size: int, hidden: Sequence[int]) -> Netwo
     return Network(init, twin.apply)
 
 
+DISC_OUTPUTS = ("tanh", "sigmoid", "linear")
+
+
 def make_discriminator(
     obs_size: int,
     action_size: int,
@@ -126,9 +129,14 @@ def make_discriminator(
     ``apply(params, obs [..., O], action [..., A]) -> [...]``. The output is
     ``reward_bound * tanh(f(x))``: the bounded part of the regulariser psi, which keeps the linear
     maximum-causal-entropy objective from diverging; ``output="sigmoid"`` gives
-    ``reward_bound * sigmoid(f(x))`` (SAIL's ``5 sigmoid(f)``).
+    ``reward_bound * sigmoid(f(x))`` (SAIL's ``5 sigmoid(f)``) and ``output="linear"`` the
+    unbounded logit ``f(x)`` itself (the logistic discriminator of AILP; ``reward_bound`` unused).
     """
-    squash = {"tanh": jnp.tanh, "sigmoid": jax.nn.sigmoid}[output]
+    if output not in DISC_OUTPUTS:
+        raise ValueError(f"discriminator output must be one of {DISC_OUTPUTS}, got {output!r}")
+    if output == "linear":
+        reward_bound = 1.0
+    squash = {"tanh": jnp.tanh, "sigmoid": jax.nn.sigmoid, "linear": lambda x: x}[output]
     mlp = MLP(tuple(hidden), 1)
     in_size = obs_size if state_only else obs_size + action_size
 

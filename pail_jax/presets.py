@@ -29,7 +29,44 @@ def method_preset(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyper
         hp = hp.replace(disc_weight_decay=0.0, lr_disc=3e-4, sail_t0=0.1 * T, sail_horizon=T)
     if cfg.method in ("pebble", "bc_pebble"):
         cfg, hp = pebble_schedule(cfg, hp)
+    if cfg.method == "ailp":
+        cfg = ailp_schedule(cfg)
     return cfg, method_spec(cfg.method).hyperparams(hp)
+
+
+def ailp_schedule(cfg: TrainConfig) -> TrainConfig:
+    """AILP (Taranovic et al., ICLR 2023; no public code, and PAIL says only that it ran its own
+    implementation with AILP's appendix's values): SAC against a logistic discriminator whose
+    logit phi is the policy's reward, its loss plus ``pref_weight`` (lambda_p, traced: 1) times
+    the Bradley-Terry loss of the answered queries with phi summed over each segment.
+
+    Ours, where AILP's values could not be read: PAIL's query budget in ten sessions of uniform
+    pairs over the ring of the latest ``aug_recent`` episodes (there is no ensemble to rank
+    candidates by), the first at the end of the warm-up, then one every tenth of the run
+    (GridWorld: 50 at 2 000 env steps, then every 10 000; locomotion: 6 at 20 000, then every
+    100 000, PAIL's augmentation period); answered pairs in each discriminator update's
+    preference term: 32 on locomotion (6 400 segment steps beside the batch's 10 000 pairs), 8
+    on GridWorld (its 100-step segments would otherwise cost 12x its 512-pair batch); the task's
+    discriminator size, batch, learning rate and weight decay, and its reward offset (the logit
+    plus 1 on locomotion, as PAIL's r_d). Sessions fall on chunk ends, so chunks are 2 000 env
+    steps on GridWorld and 20 000 elsewhere, and the locomotion warm-up is 20 000 env steps
+    (PAIL's 10 000 is not a whole number of 32-env chunks)."""
+    budget = dataclasses.replace(cfg, method="pail").total_queries
+    per_session = max(budget // 10, 1)
+    chunk = 2_000 if cfg.task == "gridworld" else 20_000
+    return dataclasses.replace(
+        cfg,
+        disc_objective="logistic",
+        disc_output="linear",
+        disc_pref_batch=8 if cfg.task == "gridworld" else 32,
+        iterations_per_chunk=chunk // cfg.n_envs,
+        warmup_env_steps=max(cfg.warmup_env_steps, chunk),
+        query_every_env_steps=cfg.total_env_steps // 10,
+        queries_initial=per_session,
+        queries_per_round=per_session,
+        query_budget=budget,
+        query_sampler="uniform",
+    )
 
 
 def pebble_schedule(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyperparams]:

@@ -279,7 +279,7 @@ def learn(
     disc, metrics = state.disc, {}
     if parts.method.discriminator:
         disc, key, metrics = phases.discriminator_updates(
-            parts, disc, replay, state.demos, hp, key, state.collect.env_steps
+            parts, disc, replay, state.demos, hp, key, state.collect.env_steps, state.pref.buffer
         )
 
     def policy(sac, explore):

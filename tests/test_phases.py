@@ -96,9 +96,17 @@ def test_discriminator_phase_moves_only_the_discriminator(mce_parts_state):
 
 
 def test_method_specs_are_checked():
-    assert set(METHOD_SPECS) == {"pail", "mce_irl", "sac", "sail_sac", "pebble", "bc_pebble"}
+    assert set(METHOD_SPECS) == {
+        "pail",
+        "mce_irl",
+        "sac",
+        "sail_sac",
+        "ailp",
+        "pebble",
+        "bc_pebble",
+    }
     assert method_spec("mce_irl").hyperparams(Hyperparams()).beta == float("inf")
-    valid = "valid methods: pail, mce_irl, sail_sac, pebble, bc_pebble, sac"
+    valid = "valid methods: pail, mce_irl, sail_sac, ailp, pebble, bc_pebble, sac"
     with pytest.raises(ValueError, match=valid):
         method_spec("gail")
     with pytest.raises(ValueError, match="needs the discriminator phase"):

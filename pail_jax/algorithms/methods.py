@@ -9,6 +9,7 @@ import math
 REWARD_SOURCES = ("discriminator", "preference", "oracle")
 DEMO_WEIGHTINGS = ("preference", "uniform", "length")
 QUERY_SOURCES = ("demos", "ring", "demos+ring")
+PREFERENCE_MODELS = ("ensemble", "discriminator")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,6 +38,10 @@ class MethodSpec:
     demonstration slots kept for good (BC-PEBBLE). ``bc_pretrain``: the actor is first fitted to
     the demonstrations by behaviour cloning (``bc_steps`` steps of the tanh-Gaussian NLL).
     ``demos_in_replay``: every demonstration transition is written into the replay at init.
+    ``preference_model``: what the answered queries train: the Bradley-Terry ensemble
+    (``ensemble``), or the discriminator itself, through a preference term in its loss whose
+    per-step reward is the discriminator's output (``discriminator``, AILP; no ensemble is fitted
+    and nothing is reweighted).
     """
 
     name: str
@@ -52,6 +57,7 @@ class MethodSpec:
     critic_reset: bool = False
     bc_pretrain: bool = False
     demos_in_replay: bool = False
+    preference_model: str = "ensemble"
     label: str = ""  # the name in tables and figures (the paper's spelling)
 
     def __post_init__(self):
@@ -59,18 +65,24 @@ class MethodSpec:
             object.__setattr__(self, "label", self.name)
         if self.policy_reward not in REWARD_SOURCES:
             raise ValueError(f"policy_reward must be one of {REWARD_SOURCES}")
+        if self.preference_model not in PREFERENCE_MODELS:
+            raise ValueError(f"preference_model must be one of {PREFERENCE_MODELS}")
+        if self.preference_model == "discriminator" and not (
+            self.discriminator and self.preferences
+        ):
+            raise ValueError(f"{self.name}: preferences in the discriminator need both phases")
         if self.policy_reward == "discriminator" and not self.discriminator:
             raise ValueError(f"{self.name}: a discriminator reward needs the discriminator phase")
-        if self.augmentation and not self.preferences:
-            raise ValueError(f"{self.name}: augmentation ranks the ring by the preference model")
+        if self.augmentation and not self.fits_ensemble:
+            raise ValueError(f"{self.name}: augmentation ranks the ring by the reward ensemble")
         if self.demo_weighting not in DEMO_WEIGHTINGS:
             raise ValueError(f"demo_weighting must be one of {DEMO_WEIGHTINGS}")
-        if self.discriminator and (self.demo_weighting == "preference") != self.preferences:
-            raise ValueError(f"{self.name}: preference weights need the preference phases")
+        if self.discriminator and (self.demo_weighting == "preference") != self.fits_ensemble:
+            raise ValueError(f"{self.name}: preference weights need the reward ensemble")
         if not self.discriminator and self.demo_weighting == "preference":
             raise ValueError(f"{self.name}: preference weights weigh the discriminator's batch")
-        if self.policy_reward == "preference" and not self.preferences:
-            raise ValueError(f"{self.name}: a preference reward needs the preference phases")
+        if self.policy_reward == "preference" and not self.fits_ensemble:
+            raise ValueError(f"{self.name}: a preference reward needs the reward ensemble")
         if self.query_source not in QUERY_SOURCES:
             raise ValueError(f"query_source must be one of {QUERY_SOURCES}")
         if self.query_source != "demos" and self.augmentation:
@@ -79,6 +91,16 @@ class MethodSpec:
             raise ValueError(f"{self.name}: the unsupervised phase ends at the first session")
         if self.sail_selection and not self.discriminator:
             raise ValueError(f"{self.name}: SAIL's selection weighs the discriminator's loss")
+
+    @property
+    def fits_ensemble(self) -> bool:
+        """Whether answered queries fit the Bradley-Terry ensemble (Eq. 3-4)."""
+        return self.preferences and self.preference_model == "ensemble"
+
+    @property
+    def discriminator_preferences(self) -> bool:
+        """Whether the discriminator's loss has AILP's preference term."""
+        return self.preferences and self.preference_model == "discriminator"
 
     @property
     def needs_demos(self) -> bool:
@@ -162,6 +184,21 @@ METHOD_SPECS: dict[str, MethodSpec] = {
             demo_weighting="length",
             sail_selection=True,
             label="SAIL-SAC",
+        ),
+        MethodSpec(
+            "ailp",
+            "AILP (Taranovic, Kupcsik, Freymuth and Neumann 2023): adversarial imitation with a "
+            "logistic discriminator whose loss also fits the answered queries, the "
+            "discriminator's logit summed over each segment as its Bradley-Terry return; "
+            "uniform queries over recent episodes, SAC on the logit",
+            discriminator=True,
+            preferences=True,
+            augmentation=False,
+            policy_reward="discriminator",
+            demo_weighting="uniform",
+            query_source="ring",
+            preference_model="discriminator",
+            label="AILP",
         ),
         PEBBLE,
         BC_PEBBLE,

@@ -53,6 +53,7 @@ from pail_jax.buffers import (
     TrajectoryStore,
     TrajectoryStoreState,
     Transition,
+    sample_index,
 )
 from pail_jax.config import Hyperparams, TrainConfig
 from pail_jax.networks import policy_action
@@ -238,9 +239,12 @@ def incorporate_labels(
 ) -> PreferenceModel:
     """The second half of a query round: add the answered pairs (``label [n]``: P[segment 1
     preferred]; ``answered [n]`` bool) to the preference buffer and refit the ensemble
-    (Eq. 3-4)."""
+    (Eq. 3-4; methods whose discriminator learns from the buffer fit nothing here)."""
     cfg = parts.cfg
     buffer = parts.pref_buf.add(pref.buffer, proposal.pairs.replace(label=label), answered)
+    if not parts.method.fits_ensemble:  # AILP: the discriminator's updates use the buffer
+        stats = {**pref.stats, "pref/queries": buffer.ptr.astype(jnp.float32)}
+        return pref.replace(buffer=buffer, stats=stats)
     params, opt, stats = bt_fit(
         parts.nets.reward,
         pref.params,
@@ -382,11 +386,15 @@ def discriminator_updates(
     hp: Hyperparams,
     key: jax.Array,
     env_steps: jax.Array,
+    prefs: PreferenceState | None = None,
 ) -> tuple[DiscState, jax.Array, Metrics]:
-    """``n_disc_updates`` steps of Eq. 7 (plus DAC's gradient penalty when its weight is set):
-    agent batch ``[disc_batch]`` uniform from the replay, demonstration batch drawn from D^d by
-    rho (a trajectory by rho, then a uniform valid step); with ``sail_selection`` each
-    demonstration pair is weighted by SAIL's schedule at ``env_steps``.
+    """``n_disc_updates`` steps of Eq. 7 (or the logistic loss, ``disc_objective``; plus DAC's
+    gradient penalty when its weight is set): agent batch ``[disc_batch]`` uniform from the
+    replay, demonstration batch drawn from D^d by rho (a trajectory by rho, then a uniform valid
+    step); with ``sail_selection`` each demonstration pair is weighted by SAIL's schedule at
+    ``env_steps``; with ``discriminator_preferences`` (AILP) ``hp.pref_weight`` times the
+    Bradley-Terry loss of ``[disc_pref_batch]`` answered pairs of ``prefs`` drawn uniformly (no
+    term before the first answer).
 
     Returns the new state, the key the last update handed on (the policy phase continues from
     it, as the step did before it was split into phases) and the last update's metrics."""
@@ -395,6 +403,16 @@ def discriminator_updates(
     def step(carry, _):
         params, opt, key = carry
         key, k_agent, k_demo, k_gp = jax.random.split(key, 4)
+        pref_args = {}
+        if parts.method.discriminator_preferences:
+            k_pref = jax.random.fold_in(k_gp, 2)
+            answered = prefs.valid.astype(jnp.float32)
+            idx = sample_index(k_pref, answered, (cfg.disc_pref_batch,))
+            pref_args = dict(
+                pref_pairs=jax.tree_util.tree_map(lambda x: x[idx], prefs.pairs),
+                pref_valid=prefs.valid[idx],
+                pref_weight=hp.pref_weight,
+            )
         agent = parts.replay.sample(replay, k_agent, cfg.disc_batch)
         d_obs, d_act = parts.demo_store.sample_steps(
             demos.store, k_demo, demos.weights, cfg.disc_batch
@@ -415,6 +433,8 @@ def discriminator_updates(
             weight_decay=hp.disc_weight_decay,
             grad_penalty=cfg.disc_grad_penalty,
             demo_weight=w,
+            objective=cfg.disc_objective,
+            **pref_args,
         )
         if w is not None:
             m = {**m, "train/sail_weight_mean": jnp.mean(w)}

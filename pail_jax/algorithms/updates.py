@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import optax
 
 from pail_jax import losses
-from pail_jax.buffers.preference import PreferenceState
+from pail_jax.buffers.preference import PreferenceState, SegmentPair
 from pail_jax.buffers.replay import Transition
 from pail_jax.buffers.trajectory import sample_index
 from pail_jax.networks import (
@@ -152,18 +152,45 @@ def disc_update(
     weight_decay: jax.Array,
     grad_penalty: float,
     demo_weight: jax.Array | None = None,
+    objective: str = "mce_irl",
+    pref_pairs: SegmentPair | None = None,
+    pref_valid: jax.Array | None = None,
+    pref_weight: jax.Array | float = 0.0,
 ):
-    """One step of the discriminator objective of Eq. 7 (``losses.mce_irl_discriminator_loss``),
-    plus ``grad_penalty`` times the gradient penalty on agent/demo interpolates (DAC);
-    ``demo_weight [B_e]`` weighs the demonstration term (SAIL)."""
+    """One step of the discriminator objective: Eq. 7 (``objective="mce_irl"``,
+    ``losses.mce_irl_discriminator_loss``) or the logistic loss of adversarial imitation
+    (``"logistic"``, ``losses.gail_discriminator_loss`` on the logits, plus the same weight
+    decay), plus ``grad_penalty`` times the gradient penalty on agent/demo interpolates (DAC);
+    ``demo_weight [B_e]`` weighs the demonstration term (SAIL). With ``pref_pairs`` (``[B_p, H,
+    ...]`` segment pairs, ``pref_valid [B_p]``) AILP's preference term
+    ``pref_weight * losses.discriminator_preference_loss`` on the discriminator's outputs is
+    added."""
     obs_size = agent_obs.shape[-1]
 
     def loss_fn(p):
         r_agent = disc_fn(p, agent_obs, agent_action)
         r_demo = disc_fn(p, demo_obs, demo_action)
-        loss = losses.mce_irl_discriminator_loss(
-            r_agent, r_demo, params=p, weight_decay=weight_decay, demo_weight=demo_weight
-        )
+        if objective == "mce_irl":
+            loss = losses.mce_irl_discriminator_loss(
+                r_agent, r_demo, params=p, weight_decay=weight_decay, demo_weight=demo_weight
+            )
+        elif objective == "logistic":
+            if demo_weight is not None:
+                raise ValueError("demo_weight (SAIL) weighs Eq. 7's demonstration term only")
+            loss = losses.gail_discriminator_loss(r_agent, r_demo)
+            loss = loss + weight_decay * losses.l2_penalty(p)
+        else:
+            raise ValueError(f"objective must be 'mce_irl' or 'logistic', got {objective!r}")
+        pref = jnp.zeros(())
+        if pref_pairs is not None:
+            pref = losses.discriminator_preference_loss(
+                disc_fn(p, pref_pairs.obs0, pref_pairs.action0),
+                disc_fn(p, pref_pairs.obs1, pref_pairs.action1),
+                pref_pairs.mask0,
+                pref_pairs.mask1,
+                pref_pairs.label,
+                pref_valid,
+            )
         gp = jnp.zeros(())
         if grad_penalty:  # static: the penalty's vmapped gradients cost as much as the step
             point = lambda x: disc_fn(p, x[None, :obs_size], x[None, obs_size:])[0]
@@ -173,20 +200,20 @@ def disc_update(
                 jnp.concatenate([demo_obs, demo_action], -1),
                 key,
             )
-        return loss + grad_penalty * gp, (loss, gp, jnp.mean(r_agent), jnp.mean(r_demo))
+        total = loss + pref_weight * pref + grad_penalty * gp
+        return total, (loss, gp, pref, jnp.mean(r_agent), jnp.mean(r_demo))
 
-    (_, (loss, gp, ra, rd)), grads = jax.value_and_grad(loss_fn, has_aux=True)(params)
+    (_, (loss, gp, pref, ra, rd)), grads = jax.value_and_grad(loss_fn, has_aux=True)(params)
     params, opt_state = apply_grads(params, opt_state, grads)
-    return (
-        params,
-        opt_state,
-        {
-            "train/disc_loss": loss,
-            "train/disc_grad_penalty": gp,
-            "train/disc_agent_reward": ra,
-            "train/disc_demo_reward": rd,
-        },
-    )
+    metrics = {
+        "train/disc_loss": loss,
+        "train/disc_grad_penalty": gp,
+        "train/disc_agent_reward": ra,
+        "train/disc_demo_reward": rd,
+    }
+    if pref_pairs is not None:
+        metrics["train/disc_preference_loss"] = pref
+    return params, opt_state, metrics
 
 
 def bt_fit(

@@ -12,6 +12,7 @@ from pail_jax.buffers.trajectory import (
     TrajectoryStore,
     TrajectoryStoreState,
     make_trajectory_store,
+    sample_index,
 )
 
 __all__ = [
@@ -27,4 +28,5 @@ __all__ = [
     "make_preference_buffer",
     "make_replay_buffer",
     "make_trajectory_store",
+    "sample_index",
 ]

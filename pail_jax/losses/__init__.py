@@ -21,6 +21,7 @@ from pail_jax.losses.exploration import (
 from pail_jax.losses.preference import (
     bt_loss,
     bt_probability,
+    discriminator_preference_loss,
     ensemble_disagreement,
     segment_return,
 )
@@ -31,6 +32,7 @@ __all__ = [
     "bc_loss",
     "bt_loss",
     "bt_probability",
+    "discriminator_preference_loss",
     "ensemble_disagreement",
     "gail_discriminator_loss",
     "gradient_penalty",

@@ -48,3 +48,24 @@ def ensemble_disagreement(return0: jax.Array, return1: jax.Array) -> jax.Array:
     ``return0, return1``: ``[N_members, B]`` segment returns per member. Returns ``[B]``.
     """
     return jnp.std(bt_probability(return0, return1), axis=0)
+
+
+def discriminator_preference_loss(
+    logits0: jax.Array,
+    logits1: jax.Array,
+    mask0: jax.Array,
+    mask1: jax.Array,
+    label: jax.Array,
+    valid: jax.Array,
+) -> jax.Array:
+    """AILP's preference term (Taranovic et al., ICLR 2023): the Bradley-Terry cross-entropy of
+    Eq. 4 with the discriminator's per-step logit phi(s, a) ~ log p_D / p_pi as the reward, i.e.
+    ``E_R[BT(sum_t phi(sigma^0_t), sum_t phi(sigma^1_t); y)]`` over answered pairs.
+
+    ``logits0, logits1, mask0, mask1``: ``[B, H]``; ``label``: ``[B]`` P[segment 1 preferred];
+    ``valid``: ``[B]`` which pairs count (answered queries). Returns the mean over valid pairs
+    (0 when none is valid).
+    """
+    per = bt_loss(logits0, logits1, mask0, mask1, label)
+    w = valid.astype(per.dtype)
+    return jnp.sum(per * w) / jnp.maximum(jnp.sum(w), 1.0)
