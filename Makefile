@@ -59,7 +59,7 @@ demos: $(STAMP)
 # pytest-xdist workers, one test file each at a time: XLA's CPU compiles (most of the suite's
 # time) use about one core each, so two workers halve the wall time on the 2-core CI machine.
 test: $(STAMP) browser
-	$(PYTHON) -m pytest tests -n $(TEST_WORKERS) --dist loadfile --durations=20
+	$(PYTHON) -m pytest tests -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder --durations=20
 
 # The labelling page's tests drive Debian's Chromium through chromedriver and render MuJoCo
 # clips through EGL (Mesa's software renderer): installed here when missing and apt-get is

@@ -28,6 +28,35 @@ from pail_jax.rollout import rollout
 
 TINY_ENV = GridWorldConfig(episode_length=20)
 
+# Worker-seconds per test file in a full run (``--durations=0``, summed per file; 2-core CPU,
+# 2026-12-17, docs/testing.md). ``make test`` hands whole files to its two workers
+# (``--dist loadfile``) in collection order (``--no-loadscope-reorder``), so the dearest go
+# first and the cheap ones fill in at the end: the longest-first rule. xdist's own order (most
+# tests first) left test_expert_resume's one 210 s test for last, ~90 s after the other worker
+# had finished. A file not listed counts 0 (it goes after these, in pytest's order).
+FILE_SECONDS = {
+    "test_envs.py": 590,
+    "test_train.py": 273,
+    "test_expert_resume.py": 211,
+    "test_resume.py": 160,
+    "test_pebble.py": 151,
+    "test_hopper.py": 137,
+    "test_labelling.py": 114,
+    "test_learning.py": 77,
+    "test_dmc_equivalence.py": 68,
+    "test_phases.py": 60,
+    "test_ailp.py": 60,
+    "test_queries.py": 22,
+    "test_buffers.py": 16,
+    "test_teacher.py": 14,
+}
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Order the files by ``FILE_SECONDS``, dearest first (a stable sort: each file's tests keep
+    their order)."""
+    items.sort(key=lambda item: -FILE_SECONDS.get(item.path.name, 0))
+
 
 def tiny_config(**overrides) -> TrainConfig:
     """60 iterations of 4 envs, 3 chunks, 2 augmentation rounds inside training."""

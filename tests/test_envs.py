@@ -24,7 +24,11 @@ def random_run(name: str):
     env.reset_pool = 4  # fewer start states than a run's 256: CI time (cheetah settles 200 steps)
     vec = VecEnv(env, N)
 
-    @jax.jit
+    # XLA:CPU's fusion emitters off: this program compiled in 13 s instead of 20 s for hopper,
+    # 19 instead of 30 for humanoid, 23 instead of 27 for cheetah_run, and ran as fast (2-core
+    # CPU, 2026-12-17, docs/testing.md). Not for the train step's programs: the tiny GridWorld
+    # init compiled in 23 s instead of 13 with them off.
+    @functools.partial(jax.jit, compiler_options={"xla_cpu_use_fusion_emitters": False})
     def run(key):
         state = vec.reset(key)
 
