@@ -43,7 +43,24 @@ GRIDWORLD_RUNS = [
     # run before the sessions queried D^d too (fixed 2026-12-16): its pool was the ring only
     ("bc_pebble", "gridworld-bc_pebble-ringonly", "queries from recent episodes only"),
     ("sail_sac", "gridworld-sail_sac", ""),
+    ("ailp", "gridworld-ailp", ""),
 ]
+
+
+def method_wall_s(run_dir: pathlib.Path, method: str) -> float:
+    """Seconds ``method`` trained in ``run_dir``, summed over the run's invocations, from
+    ``timing.jsonl`` (whose ``wall_s`` counts from each invocation's start, across the methods
+    it ran one after another)."""
+    rows = [json.loads(line) for line in (run_dir / "timing.jsonl").read_text().splitlines()]
+    total = 0.0
+    for inv in sorted({r["invocation"] for r in rows}):
+        mine = [r for r in rows if r["invocation"] == inv]
+        first = next((i for i, r in enumerate(mine) if r["method"] == method), None)
+        if first is None:
+            continue
+        start = mine[first - 1]["wall_s"] if first else 0.0
+        total += max(r["wall_s"] for r in mine if r["method"] == method) - start
+    return total
 
 
 def gridworld_table(results: pathlib.Path, paper: dict) -> str:
@@ -57,6 +74,7 @@ def gridworld_table(results: pathlib.Path, paper: dict) -> str:
         f"| Demo (imp) | {100 * card['arrival_rate']:.2f} | {100 * card['out_rate']:.2f} | "
         f"{p['demo']['arrival']:.2f} | {p['demo']['out']:.2f} | |",
     ]
+    walls: dict[tuple[str, str], float] = {}
     for method, run, variant in GRIDWORLD_RUNS:
         path = results / run / "summary.json"
         if not path.exists():
@@ -70,9 +88,18 @@ def gridworld_table(results: pathlib.Path, paper: dict) -> str:
         theirs = (
             " | ".join(_pm(*p[method][k]) for k in ("arrival", "out")) if paper_row else "- | -"
         )
-        where = f"[`{run}`](results/{run}/) ({len(s['seeds'])} seeds, {s['date']})"
+        walls[run, method] = method_wall_s(results / run, method)
+        minutes = walls[run, method] / 60
+        where = (
+            f"[`{run}`](results/{run}/) ({len(s['seeds'])} seeds, {s['date']}, {minutes:.0f} min)"
+        )
         label = method_spec(method).label + (f", {variant}" if variant else "")
         lines.append(f"| {label} | {ours} | {theirs} | {where} |")
+    lines += [
+        "",
+        f"The {len(walls)} runs above trained for {sum(walls.values()) / 3600:.1f} h of 2-core CPU "
+        "in all (from each run's `timing.jsonl`, as it ran: some beside other jobs).",
+    ]
     return "\n".join(lines)
 
 

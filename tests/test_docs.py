@@ -1,5 +1,6 @@
 """The README is for users: short, current, and it points at nothing a user does not have."""
 
+import json
 import pathlib
 import subprocess
 
@@ -49,3 +50,19 @@ def test_readme_example_traces():
     scope: dict = {}
     exec(compile(code, "README.md", "exec"), scope)
     assert scope["metrics"]["eval/arrival_rate"].shape == (5, scope["cfg"].n_chunks)
+
+
+def test_a_methods_wall_time_sums_its_own_chunks_over_invocations(tmp_path):
+    """``wall_s`` counts from each invocation's start across the methods it ran in turn."""
+    rows = [
+        (1, "pail", 10.0),
+        (1, "pail", 30.0),
+        (1, "mce_irl", 45.0),
+        (1, "mce_irl", 70.0),
+        (2, "mce_irl", 20.0),  # resumed: the rest of mce_irl
+    ]
+    lines = [json.dumps({"invocation": i, "method": m, "wall_s": w}) for i, m, w in rows]
+    (tmp_path / "timing.jsonl").write_text("\n".join(lines) + "\n")
+    assert readme_tables.method_wall_s(tmp_path, "pail") == 30.0
+    assert readme_tables.method_wall_s(tmp_path, "mce_irl") == 40.0 + 20.0
+    assert readme_tables.method_wall_s(tmp_path, "sac") == 0.0
