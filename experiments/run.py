@@ -47,6 +47,7 @@ from experiments.demos import (
     missing_dataset_message,
 )
 from experiments.experts import save_actor
+from pail_jax import ssrr
 from pail_jax.algorithms.methods import method_spec
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.cli import RunArgs, module_main
@@ -79,8 +80,10 @@ from pail_jax.runner import (
     early_exit,
     restore_latest,
     run_seeds,
+    seed_keys,
     take_seed,
 )
+from pail_jax.ssrr import SSRRConfig
 from pail_jax.train import make_train
 
 LABELS = "labels.jsonl"  # every host-side round's answers: a person's, a file's, the teacher's
@@ -115,6 +118,9 @@ def build(args) -> tuple[dict, dict]:
             f"{', '.join(DATASETS[args.task])}"
         )
     methods = list(args.methods) or (["pail", "mce_irl"] if args.task == "gridworld" else ["pail"])
+    if "ssrr" in methods and "airl" not in methods[: methods.index("ssrr")]:
+        # SSRR's reward comes from the AIRL run before it (pail_jax.ssrr)
+        methods.insert(methods.index("ssrr"), "airl")
     if args.seeds < 1:
         raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
     if args.checkpoint_every < 1 or args.keep < 1:
@@ -161,13 +167,50 @@ def build(args) -> tuple[dict, dict]:
     return trainers, run
 
 
+def ssrr_start(
+    trainer,
+    airl_trainer,
+    airl_state,
+    seeds: list[int],
+    out: pathlib.Path,
+    scfg: SSRRConfig | None = None,
+):
+    """SSRR's stages 2-4 (``pail_jax.ssrr.regress_reward``) from the AIRL run's final state,
+    all seeds vmapped: a fresh state of ``trainer`` (method ``ssrr``) holding the regressed
+    reward nets. Each seed's report goes to ``ssrr_reward.jsonl``. ``scfg``: the stages'
+    settings (default ``SSRRConfig()``, SSRR's)."""
+    scfg = scfg or SSRRConfig()
+    env, nets = trainer.env, trainer.networks
+    scfg.validate(env.episode_length)
+    keys = seed_keys(seeds)
+    state = jax.jit(jax.vmap(trainer.init, in_axes=(0, None)))(keys, trainer.default_hparams)
+    # the AIRL run's actor and discriminator under that run's networks; each seed's stage key
+    # is a fold-in of its run key
+    airl_nets = airl_trainer.networks
+    stage = jax.vmap(
+        lambda a, d, r, k: ssrr.regress_reward(
+            env, nets._replace(actor=airl_nets.actor, disc=airl_nets.disc), scfg, a, d, r, k
+        )
+    )
+    params, report = jax.jit(stage)(
+        airl_state.sac.actor,
+        airl_state.disc.params,
+        state.pref.params,
+        jax.vmap(lambda k: jax.random.fold_in(k, 5))(keys),
+    )
+    rows = ssrr.report_rows(jax.device_get(report), scfg)
+    (out / "ssrr_reward.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    return state.replace(pref=state.pref.replace(params=params))
+
+
 def learned_reward(trainer, state) -> Callable:
     """``(obs [N, O], action [N, A]) -> [N]``: the reward a run's policy learned from, at one
-    seed's final state (the discriminator's r_d, or the preference ensemble's mean r-hat)."""
+    seed's final state (the discriminator's r_d, AIRL's g(s), or the mean of the preference
+    ensemble or of SSRR's regressed nets)."""
     nets = trainer.networks
-    if method_spec(trainer.config.method).policy_reward == "preference":
+    if method_spec(trainer.config.method).policy_reward in ("preference", "regression"):
         return lambda o, a: jnp.mean(nets.reward.apply(state.pref.params, o, a), axis=0)
-    return lambda o, a: nets.disc.apply(state.disc.params, o, a)
+    return lambda o, a: nets.disc.apply(state.disc.params, o, a)  # AIRL: its g(s)
 
 
 def read_run(run_dir: pathlib.Path, method: str) -> dict:
@@ -310,7 +353,7 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_fo
         "hardware": hardware(),
         "date": datetime.date.today().isoformat(),
     }
-    timings, final_states = {}, {}
+    timings, final_states, full_states = {}, {}, {}
     label_store = LabelStore(out / LABELS)  # every host-side round's answers, whoever gave them
     t_start = time.perf_counter()
     out_of_time = WallBudget(args.max_wall, t_start)
@@ -328,6 +371,9 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_fo
                 if r.get("method") != method or r["chunk"] < start
             ]
             metrics_path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+
+        if state is None and method_spec(method).policy_reward == "regression":
+            state = ssrr_start(trainer, trainers["airl"], full_states["airl"], seeds, out)
 
         loggers = [
             TensorBoardWriter(
@@ -403,6 +449,7 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_fo
             return status
         timings[method] = timing
         final_states[method] = (trainer, take_seed(state, 0))
+        full_states[method] = state
     wall = time.perf_counter() - t_start
     try:
         write_summary(args, argv, out, trainers, run, final_states, timings, wall)

@@ -18,7 +18,7 @@ METHODS = tuple(METHOD_SPECS)
 QUERY_SAMPLERS = ("uniform", "disagreement", "entropy")
 QUERY_POOLS = ("all", "augmented")
 REWARD_ACTIVATIONS = ("tanh", "relu", "leaky_relu", "linear")  # pail_jax.networks.ACTIVATIONS
-DISC_OBJECTIVES = ("mce_irl", "logistic")
+DISC_OBJECTIVES = ("mce_irl", "logistic", "airl")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,8 +57,10 @@ class TrainConfig:
     # The discriminator's output: reward_bound * tanh(f) (ours), reward_bound * sigmoid(f)
     # (SAIL's 5 sigmoid(f) at reward_bound = 5), or the logit f ("linear", AILP's).
     disc_output: str = "tanh"
-    # Its objective: Eq. 7's linear MCE-IRL loss ("mce_irl"), or the logistic loss of
-    # adversarial imitation on the logits ("logistic", GAIL's; AILP's density-ratio view).
+    # Its objective: Eq. 7's linear MCE-IRL loss ("mce_irl"), the logistic loss of adversarial
+    # imitation on the logits ("logistic", GAIL's; AILP's density-ratio view), or AIRL's
+    # state-only g(s) + gamma h(s') - h(s) against log pi ("airl", SSRR's first stage: two
+    # disc_hidden ReLU nets, disc_output and disc_state_only unused).
     disc_objective: str = "mce_irl"
     # AILP: answered query pairs in the preference term of each discriminator update.
     disc_pref_batch: int = 32
@@ -74,6 +76,7 @@ class TrainConfig:
     reward_hidden_activation: str = "tanh"
     reward_output_activation: str = "linear"
     n_reward_members: int = 3
+    reward_state_only: bool = False  # each member scores r(s) alone (SSRR's reward nets)
     bt_batch: int = 128
     bt_max_epochs: int = 100
     bt_target_accuracy: float = 0.97  # early stop, as in B-Pref
@@ -192,8 +195,10 @@ class TrainConfig:
                 "disc_output='linear' needs disc_objective='logistic': Eq. 7 is linear in r_d "
                 "and diverges without the bounded output"
             )
-        if self.disc_objective == "logistic" and method.sail_selection:
+        if self.disc_objective != "mce_irl" and method.sail_selection:
             raise ValueError("SAIL's selection weighs Eq. 7 (disc_objective='mce_irl') only")
+        if self.disc_objective == "airl" and method.discriminator_preferences:
+            raise ValueError("disc_objective='airl' has no preference term (AILP's is logistic)")
         if method.preference_model == "discriminator":
             if self.query_sampler != "uniform":
                 raise ValueError(

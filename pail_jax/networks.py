@@ -150,6 +150,34 @@ def make_discriminator(
     return Network(init, apply)
 
 
+class AIRLNetwork(NamedTuple):
+    """AIRL's state-only discriminator: ``apply(params, obs, action) -> g(s)`` (the reward,
+    ``action`` unused) and ``potential(params, obs) -> h(s)`` (the shaping term)."""
+
+    init: Callable[..., Params]
+    apply: Callable[..., Any]
+    potential: Callable[..., Any]
+
+
+def make_airl_discriminator(obs_size: int, hidden: Sequence[int]) -> AIRLNetwork:
+    """AIRL's ``g(s)`` and ``h(s)``, two MLPs of ``hidden`` ReLU layers on the observation
+    (SSRR's state-only AIRL); ``[..., O] -> [...]`` each, unbounded (the logistic loss)."""
+    g, h = MLP(tuple(hidden), 1), MLP(tuple(hidden), 1)
+
+    def init(key: jax.Array) -> Params:
+        k_g, k_h = jax.random.split(key)
+        x = jnp.zeros((1, obs_size))
+        return {"g": g.init(k_g, x), "h": h.init(k_h, x)}
+
+    def apply(params: Params, obs: jax.Array, action: jax.Array) -> jax.Array:
+        return g.apply(params["g"], obs)[..., 0]
+
+    def potential(params: Params, obs: jax.Array) -> jax.Array:
+        return h.apply(params["h"], obs)[..., 0]
+
+    return AIRLNetwork(init, apply, potential)
+
+
 ACTIVATIONS: dict[str, Callable[[jax.Array], jax.Array]] = {
     "tanh": nn.tanh,
     "relu": nn.relu,
@@ -166,6 +194,7 @@ def make_reward_ensemble(
     n_members: int,
     hidden_activation: str = "tanh",
     output_activation: str = "linear",
+    state_only: bool = False,
 ) -> EnsembleNetwork:
     """Bradley-Terry preference reward ensemble ``{r^p_phi_i}`` (Table 7: 3 members, 3x256).
 
@@ -176,7 +205,8 @@ def make_reward_ensemble(
     ``[N]`` axis.
     ``apply(params, obs [..., O], action [..., A]) -> [N, ...]``: every member's reward.
     ``apply_each(params, obs [N, ..., O], action [N, ..., A]) -> [N, ...]``.
-    The preference reward of the paper is the mean over members.
+    The preference reward of the paper is the mean over members. ``state_only``: each member
+    scores the observation alone (``action`` is ignored; SSRR's ``r(s)``).
     """
     for name in (hidden_activation, output_activation):
         if name not in ACTIVATIONS:
@@ -184,14 +214,17 @@ def make_reward_ensemble(
     mlp = MLP(tuple(hidden), 1, activation=ACTIVATIONS[hidden_activation])
     out_fn = ACTIVATIONS[output_activation]
 
+    in_size = obs_size if state_only else obs_size + action_size
+
     def init_one(key: jax.Array) -> Params:
-        return mlp.init(key, jnp.zeros((1, obs_size + action_size)))
+        return mlp.init(key, jnp.zeros((1, in_size)))
 
     def init(key: jax.Array) -> Params:
         return jax.vmap(init_one)(jax.random.split(key, n_members))
 
     def apply_one(params: Params, obs: jax.Array, action: jax.Array) -> jax.Array:
-        return out_fn(mlp.apply(params, jnp.concatenate([obs, action], axis=-1))[..., 0])
+        x = obs if state_only else jnp.concatenate([obs, action], axis=-1)
+        return out_fn(mlp.apply(params, x)[..., 0])
 
     def apply(params: Params, obs: jax.Array, action: jax.Array) -> jax.Array:
         return jax.vmap(apply_one, in_axes=(0, None, None))(params, obs, action)

@@ -16,6 +16,12 @@ def method_preset(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyper
     """A task preset's values changed where ``cfg.method`` differs from PAIL, then the method's
     fixed hyperparameters (``MethodSpec.hyperparams``).
 
+    AIRL (SSRR's first stage; SSRR runs it with TRPO, a 32x32 policy and 10 discriminator steps
+    per 1e4 env steps): state-only g and h of the task's discriminator size, SAC and schedule as
+    PAIL's, demonstration transitions uniform over pairs. SSRR's last stage: three state-only
+    2x256 ReLU reward nets (SSRR's), SAC as PAIL's for the same 1e6 env steps (SSRR's own runs
+    are 1-2e6 steps with per-task alpha and gamma).
+
     SAIL-SAC (SAIL's code, ``yunke-wang/SAIL``): reward ``5 sigmoid(f)`` (no offset), gradient
     penalty 10, no weight decay, discriminator lr 3e-4, soft weights with the cubic threshold
     schedule from ``t0 = 0.1 T`` (SAIL's "10 % warm-up") over the run's ``T`` env steps. Ours:
@@ -31,6 +37,17 @@ def method_preset(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyper
         cfg, hp = pebble_schedule(cfg, hp)
     if cfg.method == "ailp":
         cfg = ailp_schedule(cfg)
+    if cfg.method == "airl":
+        cfg = dataclasses.replace(cfg, disc_objective="airl")
+    if cfg.method == "ssrr":
+        cfg = dataclasses.replace(
+            cfg,
+            reward_state_only=True,
+            reward_hidden=(256, 256),
+            reward_hidden_activation="relu",
+            reward_output_activation="linear",
+            n_reward_members=3,
+        )
     return cfg, method_spec(cfg.method).hyperparams(hp)
 
 

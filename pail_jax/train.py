@@ -279,7 +279,15 @@ def learn(
     disc, metrics = state.disc, {}
     if parts.method.discriminator:
         disc, key, metrics = phases.discriminator_updates(
-            parts, disc, replay, state.demos, hp, key, state.collect.env_steps, state.pref.buffer
+            parts,
+            disc,
+            replay,
+            state.demos,
+            hp,
+            key,
+            state.collect.env_steps,
+            state.pref.buffer,
+            state.sac.actor,
         )
 
     def policy(sac, explore):

@@ -6,7 +6,7 @@ the method's ``MethodSpec`` names; nothing else in the step depends on the metho
 import dataclasses
 import math
 
-REWARD_SOURCES = ("discriminator", "preference", "oracle")
+REWARD_SOURCES = ("discriminator", "preference", "regression", "oracle")
 DEMO_WEIGHTINGS = ("preference", "uniform", "length")
 QUERY_SOURCES = ("demos", "ring", "demos+ring")
 PREFERENCE_MODELS = ("ensemble", "discriminator")
@@ -20,7 +20,8 @@ class MethodSpec:
     against the demonstrations. ``preferences``: Bradley-Terry ensemble, queries, teacher and the
     softmax reweighting of Eq. 6. ``augmentation``: Eq. 10 adds ring trajectories to D^d (then a
     query round). ``policy_reward``: what SAC maximises (``REWARD_SOURCES``; ``preference`` is the
-    ensemble-mean r-hat of the Bradley-Terry model, relabelled at sample time).
+    ensemble-mean r-hat of the Bradley-Terry model, relabelled at sample time; ``regression``
+    the mean ``r(s')`` of reward nets fitted before the run and held fixed, SSRR's last stage).
     ``demo_weighting``: how the discriminator's demonstration batch is drawn: by rho of Eq. 6
     (``preference``), uniformly over trajectories (``uniform``: beta = inf) or uniformly over
     state-action pairs (``length``: rho proportional to the length). ``sail_selection``: SAIL's
@@ -199,6 +200,28 @@ METHOD_SPECS: dict[str, MethodSpec] = {
             query_source="ring",
             preference_model="discriminator",
             label="AILP",
+        ),
+        MethodSpec(
+            "airl",
+            "AIRL (Fu, Luo and Levine 2018), state-only: g(s) + gamma h(s') - h(s) against log "
+            "pi, SAC on it; SSRR's first stage",
+            discriminator=True,
+            preferences=False,
+            augmentation=False,
+            policy_reward="discriminator",
+            demo_weighting="length",
+            label="AIRL",
+        ),
+        MethodSpec(
+            "ssrr",
+            "SSRR (Chen, Paleja and Gombolay 2020): SAC on the reward regressed from AIRL's "
+            "noise-injected rollouts; the last stage of experiments.ssrr",
+            discriminator=False,
+            preferences=False,
+            augmentation=False,
+            policy_reward="regression",
+            demo_weighting="uniform",
+            label="SSRR",
         ),
         PEBBLE,
         BC_PEBBLE,

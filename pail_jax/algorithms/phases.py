@@ -38,6 +38,7 @@ from pail_jax.algorithms.updates import (
     Networks,
     SACParams,
     adam,
+    airl_update,
     apply_grads,
     bt_fit,
     disc_update,
@@ -387,6 +388,7 @@ def discriminator_updates(
     key: jax.Array,
     env_steps: jax.Array,
     prefs: PreferenceState | None = None,
+    actor_params=None,
 ) -> tuple[DiscState, jax.Array, Metrics]:
     """``n_disc_updates`` steps of Eq. 7 (or the logistic loss, ``disc_objective``; plus DAC's
     gradient penalty when its weight is set): agent batch ``[disc_batch]`` uniform from the
@@ -394,11 +396,37 @@ def discriminator_updates(
     step); with ``sail_selection`` each demonstration pair is weighted by SAIL's schedule at
     ``env_steps``; with ``discriminator_preferences`` (AILP) ``hp.pref_weight`` times the
     Bradley-Terry loss of ``[disc_pref_batch]`` answered pairs of ``prefs`` drawn uniformly (no
-    term before the first answer).
+    term before the first answer). ``disc_objective="airl"``: AIRL's update on replay and
+    demonstration transitions instead (``updates.airl_update``, needing ``actor_params`` for
+    log pi).
 
     Returns the new state, the key the last update handed on (the policy phase continues from
     it, as the step did before it was split into phases) and the last update's metrics."""
     cfg = parts.cfg
+
+    def airl_step(carry, _):
+        params, opt, key = carry
+        key, k_agent, k_demo = jax.random.split(key, 3)
+        agent = parts.replay.sample(replay, k_agent, cfg.disc_batch)
+        d_obs, d_act, d_next = parts.demo_store.sample_transitions(
+            demos.store, k_demo, demos.weights, cfg.disc_batch
+        )
+        log_pi = lambda obs, act: losses.tanh_gaussian_log_prob(
+            *parts.nets.actor.apply(actor_params, obs), act
+        )
+        params, opt, m = airl_update(
+            parts.nets.disc,
+            params,
+            opt,
+            agent,
+            log_pi(agent.obs, agent.action),
+            d_obs,
+            d_next,
+            log_pi(d_obs, d_act),
+            discount=cfg.discount,
+            weight_decay=hp.disc_weight_decay,
+        )
+        return (params, opt, key), m
 
     def step(carry, _):
         params, opt, key = carry
@@ -441,16 +469,31 @@ def discriminator_updates(
         return (params, opt, key), m
 
     (params, opt, key), m = repeat_updates(
-        step, (disc.params, disc.opt, key), cfg.n_disc_updates, cfg.scan_updates
+        airl_step if cfg.disc_objective == "airl" else step,
+        (disc.params, disc.opt, key),
+        cfg.n_disc_updates,
+        cfg.scan_updates,
     )
     return DiscState(params, opt), key, m
 
 
 def policy_reward(parts: Parts, disc_params, reward_params, batch: Transition) -> jax.Array:
     """The ``[B]`` reward SAC maximises on a replay batch, relabelled at sample time: the
-    discriminator's r_d (plus ``reward_offset``), the ensemble-mean r-hat of the preference
-    model (PEBBLE), or the oracle reward."""
+    discriminator's r_d (plus ``reward_offset``; AIRL's ``f(s, s')``), the ensemble-mean r-hat
+    of the preference model (PEBBLE), SSRR's regressed ``r(s')`` (mean of its nets), or the
+    oracle reward."""
     source = parts.method.policy_reward
+    if source == "discriminator" and parts.cfg.disc_objective == "airl":
+        disc = parts.nets.disc
+        g, h, h_next = (
+            disc.apply(disc_params, batch.obs, None),
+            disc.potential(disc_params, batch.obs),
+            disc.potential(disc_params, batch.next_obs),
+        )
+        f = losses.airl_shaped_reward(g, h, h_next, batch.terminated, discount=parts.cfg.discount)
+        return f + parts.cfg.reward_offset
+    if source == "regression":  # SSRR: the learned r(s') of the frozen reward nets
+        return jnp.mean(parts.nets.reward.apply(reward_params, batch.next_obs, None), axis=0)
     if source == "discriminator":
         # Eq. 7 is unchanged by a constant shift of r_d; the offset only sets the sign of the
         # per-step reward the policy sees (a survival bonus where tasks end).

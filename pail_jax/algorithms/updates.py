@@ -17,9 +17,11 @@ from pail_jax.buffers.preference import PreferenceState, SegmentPair
 from pail_jax.buffers.replay import Transition
 from pail_jax.buffers.trajectory import sample_index
 from pail_jax.networks import (
+    AIRLNetwork,
     EnsembleNetwork,
     Network,
     make_actor,
+    make_airl_discriminator,
     make_critic,
     make_discriminator,
     make_reward_ensemble,
@@ -30,7 +32,7 @@ from pail_jax.networks import (
 class Networks(NamedTuple):
     actor: Network
     critic: Network
-    disc: Network
+    disc: Network | AIRLNetwork
     reward: EnsembleNetwork
 
 
@@ -39,7 +41,9 @@ def make_networks(cfg, obs_size: int, action_size: int) -> Networks:
     return Networks(
         actor=make_actor(obs_size, action_size, cfg.actor_hidden),
         critic=make_critic(obs_size, action_size, cfg.critic_hidden),
-        disc=make_discriminator(
+        disc=make_airl_discriminator(obs_size, cfg.disc_hidden)
+        if cfg.disc_objective == "airl"
+        else make_discriminator(
             obs_size,
             action_size,
             cfg.disc_hidden,
@@ -54,6 +58,7 @@ def make_networks(cfg, obs_size: int, action_size: int) -> Networks:
             n_members=cfg.n_reward_members,
             hidden_activation=cfg.reward_hidden_activation,
             output_activation=cfg.reward_output_activation,
+            state_only=cfg.reward_state_only,
         ),
     )
 
@@ -213,6 +218,49 @@ def disc_update(
     }
     if pref_pairs is not None:
         metrics["train/disc_preference_loss"] = pref
+    return params, opt_state, metrics
+
+
+def airl_update(
+    disc: AIRLNetwork,
+    params,
+    opt_state,
+    agent: Transition,
+    agent_log_pi: jax.Array,
+    demo_obs: jax.Array,
+    demo_next_obs: jax.Array,
+    demo_log_pi: jax.Array,
+    *,
+    discount: float,
+    weight_decay: jax.Array,
+):
+    """One step of AIRL's state-only discriminator (``losses.airl_discriminator_loss`` on
+    ``f = g(s) + gamma h(s') - h(s)``, plus weight decay): replay transitions ``agent [B]``
+    against demonstration transitions ``[B_e]``, each with the current policy's
+    ``log pi(a|s)``. Demonstration transitions never terminate (their last steps are not
+    drawn)."""
+
+    def f(p, obs, nxt, terminated):
+        g, h, h_next = disc.apply(p, obs, None), disc.potential(p, obs), disc.potential(p, nxt)
+        return losses.airl_shaped_reward(g, h, h_next, terminated, discount=discount)
+
+    def loss_fn(p):
+        f_agent = f(p, agent.obs, agent.next_obs, agent.terminated)
+        f_demo = f(p, demo_obs, demo_next_obs, jnp.zeros(demo_obs.shape[0]))
+        loss = losses.airl_discriminator_loss(f_agent, agent_log_pi, f_demo, demo_log_pi)
+        return loss + weight_decay * losses.l2_penalty(p), (
+            loss,
+            jnp.mean(f_agent),
+            jnp.mean(f_demo),
+        )
+
+    (_, (loss, fa, fd)), grads = jax.value_and_grad(loss_fn, has_aux=True)(params)
+    params, opt_state = apply_grads(params, opt_state, grads)
+    metrics = {
+        "train/disc_loss": loss,
+        "train/disc_agent_reward": fa,
+        "train/disc_demo_reward": fd,
+    }
     return params, opt_state, metrics
 
 

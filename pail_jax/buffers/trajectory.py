@@ -53,6 +53,7 @@ class TrajectoryStore(NamedTuple):
     sample_steps: Callable[..., tuple[jax.Array, jax.Array]]
     capacity: int
     max_len: int
+    sample_transitions: Callable[..., tuple[jax.Array, jax.Array, jax.Array]]
 
 
 def make_trajectory_store(
@@ -110,4 +111,20 @@ def make_trajectory_store(
         t = jnp.minimum(t, length - 1)
         return state.trajs.obs[traj, t], state.trajs.action[traj, t]
 
-    return TrajectoryStore(init, add, sample_steps, capacity, max_len)
+    def sample_transitions(
+        state: TrajectoryStoreState, key: jax.Array, weights: jax.Array, batch_size: int
+    ) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """Draw ``[batch_size]`` (obs, action, next obs) transitions: trajectory ~ ``weights``,
+        then a uniform step with a next observation in the trajectory (every step but its
+        last; trajectories of one step give their only step as its own next)."""
+        k_traj, k_t = jax.random.split(key)
+        traj = sample_index(k_traj, jnp.where(state.valid, weights, 0.0), (batch_size,))
+        n = jnp.maximum(state.trajs.length[traj] - 1, 1)
+        t = jnp.minimum(
+            jnp.floor(jax.random.uniform(k_t, (batch_size,)) * n).astype(jnp.int32), n - 1
+        )
+        nxt = jnp.minimum(t + 1, jnp.maximum(state.trajs.length[traj] - 1, 0))
+        obs = state.trajs.obs
+        return obs[traj, t], state.trajs.action[traj, t], obs[traj, nxt]
+
+    return TrajectoryStore(init, add, sample_steps, capacity, max_len, sample_transitions)

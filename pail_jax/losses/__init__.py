@@ -5,6 +5,8 @@ paper equation it implements. Callers reduce per-element values where a loss ret
 """
 
 from pail_jax.losses.adversarial import (
+    airl_discriminator_loss,
+    airl_shaped_reward,
     gail_discriminator_loss,
     gradient_penalty,
     l2_penalty,
@@ -26,9 +28,12 @@ from pail_jax.losses.preference import (
     segment_return,
 )
 from pail_jax.losses.sac import sac_actor_loss, sac_alpha_loss, sac_critic_loss, sac_target
+from pail_jax.losses.ssrr import noise_sigmoid, snippet_regression_loss, snippet_target
 
 __all__ = [
     "RunningMoments",
+    "airl_discriminator_loss",
+    "airl_shaped_reward",
     "bc_loss",
     "bt_loss",
     "bt_probability",
@@ -39,6 +44,7 @@ __all__ = [
     "knn_state_entropy",
     "l2_penalty",
     "mce_irl_discriminator_loss",
+    "noise_sigmoid",
     "running_moments",
     "sac_actor_loss",
     "sac_alpha_loss",
@@ -47,5 +53,7 @@ __all__ = [
     "sail_threshold",
     "sail_weights",
     "segment_return",
+    "snippet_regression_loss",
+    "snippet_target",
     "tanh_gaussian_log_prob",
 ]

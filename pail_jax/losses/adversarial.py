@@ -120,3 +120,26 @@ def sail_weights(
     else:
         raise ValueError(f"SAIL weights are 'soft' or 'hard', got {mode!r}")
     return jax.lax.stop_gradient(jnp.where(t < t0, 1.0, w))
+
+
+def airl_shaped_reward(
+    g: jax.Array,
+    h: jax.Array,
+    h_next: jax.Array,
+    terminated: jax.Array,
+    *,
+    discount: float,
+) -> jax.Array:
+    """AIRL's state-only ``f(s, s') = g(s) + gamma h(s') - h(s)`` (Fu, Luo and Levine 2018,
+    Eq. 4 with a state-only reward), with no ``h(s')`` after a termination. All ``[B]``."""
+    return g + discount * (1.0 - terminated) * h_next - h
+
+
+def airl_discriminator_loss(
+    agent_f: jax.Array, agent_log_pi: jax.Array, demo_f: jax.Array, demo_log_pi: jax.Array
+) -> jax.Array:
+    """AIRL's discriminator ``D = exp f / (exp f + pi(a|s))``, i.e. the logistic loss of GAIL on
+    the logit ``f - log pi`` (``gail_discriminator_loss``). ``agent_*``: ``[B]``, ``demo_*``:
+    ``[B_e]``; ``log_pi`` is the current policy's, treated as a constant. Returns a scalar."""
+    sg = jax.lax.stop_gradient
+    return gail_discriminator_loss(agent_f - sg(agent_log_pi), demo_f - sg(demo_log_pi))
