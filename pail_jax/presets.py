@@ -18,7 +18,10 @@ def method_preset(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyper
 
     AIRL (SSRR's first stage; SSRR runs it with TRPO, a 32x32 policy and 10 discriminator steps
     per 1e4 env steps): state-only g and h of the task's discriminator size, SAC and schedule as
-    PAIL's, demonstration transitions uniform over pairs. SSRR's last stage: three state-only
+    PAIL's but with the automatic temperature (AIRL's logit f - log pi: with GridWorld's fixed
+    alpha = 0.01 the policy's entropy fell to -99 within 40 000 env steps, its log pi
+    outgrew f and the discriminator's loss reached 5e6), demonstration transitions uniform over
+    pairs. SSRR's last stage: three state-only
     2x256 ReLU reward nets (SSRR's), SAC as PAIL's for the same 1e6 env steps (SSRR's own runs
     are 1-2e6 steps with per-task alpha and gamma).
 
@@ -38,7 +41,7 @@ def method_preset(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyper
     if cfg.method == "ailp":
         cfg = ailp_schedule(cfg)
     if cfg.method == "airl":
-        cfg = dataclasses.replace(cfg, disc_objective="airl")
+        cfg = dataclasses.replace(cfg, disc_objective="airl", auto_alpha=True)
     if cfg.method == "ssrr":
         cfg = dataclasses.replace(
             cfg,

@@ -46,6 +46,7 @@ FILE_SECONDS = {
     "test_dmc_equivalence.py": 68,
     "test_phases.py": 60,
     "test_ailp.py": 60,
+    "test_ssrr.py": 90,
     "test_queries.py": 22,
     "test_buffers.py": 16,
     "test_teacher.py": 14,
