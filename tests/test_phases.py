@@ -102,11 +102,13 @@ def test_method_specs_are_checked():
         "sac",
         "sail_sac",
         "ailp",
+        "airl",
+        "ssrr",
         "pebble",
         "bc_pebble",
     }
     assert method_spec("mce_irl").hyperparams(Hyperparams()).beta == float("inf")
-    valid = "valid methods: pail, mce_irl, sail_sac, ailp, pebble, bc_pebble, sac"
+    valid = "valid methods: pail, mce_irl, sail_sac, ailp, airl, ssrr, pebble, bc_pebble, sac"
     with pytest.raises(ValueError, match=valid):
         method_spec("gail")
     with pytest.raises(ValueError, match="needs the discriminator phase"):

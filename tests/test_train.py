@@ -121,7 +121,7 @@ def test_mce_irl_and_sac_methods_build(tiny_env, tiny_demos, tiny_hparams):
     [
         (
             dict(method="gail2"),
-            "valid methods: pail, mce_irl, sail_sac, ailp, pebble, bc_pebble, sac",
+            "valid methods: pail, mce_irl, sail_sac, ailp, airl, ssrr, pebble, bc_pebble, sac",
         ),
         (dict(query_sampler="random"), "valid samplers"),
         (dict(n_envs=7), "n_envs=7 must be positive and divide"),
