@@ -51,7 +51,7 @@ from pail_jax import ssrr
 from pail_jax.algorithms.methods import method_spec
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.cli import RunArgs, module_main
-from pail_jax.config import apply_overrides
+from pail_jax.config import apply_overrides, apply_section_overrides
 from pail_jax.labelling import FileLabeller, HumanLabeller, LabelServer, LabelStore
 from pail_jax.labelling.labellers import (
     LabelsMissing,
@@ -134,6 +134,10 @@ def build(args) -> tuple[dict, dict]:
     if args.labels and not pathlib.Path(args.labels).is_file():
         raise ValueError(f"--labels {args.labels}: no such file")
     env = envs.make(args.task, args.solver)
+    scfg, overrides = ssrr_settings(args)
+    if scfg != SSRRConfig() and "ssrr" not in methods:
+        raise ValueError("--set ssrr.<field> sets SSRR's stages 2-4: add --methods ssrr")
+    scfg.validate(env.episode_length)
     if args.labeller == "human":
         check_drawable(env)
         check_port(args.port)
@@ -142,7 +146,7 @@ def build(args) -> tuple[dict, dict]:
         cfg, hp = PRESETS[args.task](method, args.dataset)
         if args.steps is not None:
             cfg = dataclasses.replace(cfg, total_env_steps=args.steps)
-        cfg, hp = apply_overrides(cfg, hp, args.set)
+        cfg, hp = apply_overrides(cfg, hp, overrides)
         if (args.labeller != "step" or args.labels) and method_spec(method).preferences:
             cfg = dataclasses.replace(cfg, host_queries=True)
         demos = None
@@ -161,10 +165,19 @@ def build(args) -> tuple[dict, dict]:
                 )
             ),
         }
+    if "ssrr" in record:  # stages 2-4's settings, so that --resume refuses other ones
+        record["ssrr"]["stages"] = json.loads(json.dumps(dataclasses.asdict(scfg)))
     run = {"task": args.task, "dataset": args.dataset, "seeds": args.seeds, "methods": record}
     if hasattr(env, "solver"):
         run["solver"] = dataclasses.asdict(env.solver)
     return trainers, run
+
+
+def ssrr_settings(args) -> tuple[SSRRConfig, list[str]]:
+    """SSRR's stages 2-4 settings: ``SSRRConfig()`` changed by the ``--set ssrr.<field>=VALUE``
+    items of ``args.set`` (``ssrr.n_snippets=1000``, ``ssrr.noise_levels=0,0.25,0.5,0.75``),
+    and the other items."""
+    return apply_section_overrides(SSRRConfig(), "ssrr", list(args.set))
 
 
 def ssrr_start(
@@ -198,7 +211,7 @@ def ssrr_start(
         state.pref.params,
         jax.vmap(lambda k: jax.random.fold_in(k, 5))(keys),
     )
-    rows = ssrr.report_rows(jax.device_get(report), scfg)
+    rows = ssrr.report_rows(jax.device_get(report), scfg, seeds)
     (out / "ssrr_reward.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
     return state.replace(pref=state.pref.replace(params=params))
 
@@ -373,7 +386,8 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_fo
             metrics_path.write_text("".join(json.dumps(r) + "\n" for r in rows))
 
         if state is None and method_spec(method).policy_reward == "regression":
-            state = ssrr_start(trainer, trainers["airl"], full_states["airl"], seeds, out)
+            airl = trainers["airl"], full_states["airl"]
+            state = ssrr_start(trainer, *airl, seeds, out, ssrr_settings(args)[0])
 
         loggers = [
             TensorBoardWriter(

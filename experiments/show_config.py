@@ -4,15 +4,17 @@
 The per-task defaults live in ``pail_jax.presets``, so a run's defaults depend on the task,
 method and dataset; this prints them for one choice, in three groups: ``TrainConfig`` (static:
 a change recompiles), ``Hyperparams`` (traced: ``pail-jax sweep`` vmaps them) and the teacher's
-parameters (``teacher.<field>``).
+parameters (``teacher.<field>``); for ``--method ssrr`` also SSRR's stages 2-4
+(``ssrr.<field>``, ``pail_jax.ssrr.SSRRConfig``).
 """
 
 import dataclasses
 import sys
 
 from pail_jax.cli import ConfigArgs, module_main
-from pail_jax.config import apply_overrides
+from pail_jax.config import apply_overrides, apply_section_overrides
 from pail_jax.presets import PRESETS
+from pail_jax.ssrr import SSRRConfig
 
 
 def _rows(obj, prefix: str = "") -> list[tuple[str, str, str]]:
@@ -30,7 +32,10 @@ def _rows(obj, prefix: str = "") -> list[tuple[str, str, str]]:
 def execute(args: ConfigArgs, argv: list[str]) -> int:
     """Print the configuration ``args`` names; 2 for an override that does not apply."""
     try:
-        cfg, hp = apply_overrides(*PRESETS[args.task](args.method, args.dataset), args.set)
+        scfg, overrides = apply_section_overrides(SSRRConfig(), "ssrr", list(args.set))
+        if scfg != SSRRConfig() and args.method != "ssrr":
+            raise ValueError("--set ssrr.<field> sets SSRR's stages 2-4: give --method ssrr")
+        cfg, hp = apply_overrides(*PRESETS[args.task](args.method, args.dataset), overrides)
         cfg.validate()
         hp.validate()
     except ValueError as e:
@@ -41,6 +46,8 @@ def execute(args: ConfigArgs, argv: list[str]) -> int:
         "Hyperparams (traced)": _rows(hp),
         "teacher": _rows(hp.teacher, "teacher."),
     }
+    if args.method == "ssrr":
+        groups["ssrr (stages 2-4, pail_jax.ssrr.SSRRConfig)"] = _rows(scfg, "ssrr.")
     width = max(len(name) for rows in groups.values() for name, _, _ in rows)
     print(f"# {args.task} {args.method} {args.dataset}" + "".join(f" --set {s}" for s in args.set))
     for title, rows in groups.items():

@@ -6,9 +6,9 @@ Each subcommand is also a module (``python -m experiments.run`` takes the same f
 first and the command's module is imported after, so ``--help`` and a bad flag answer at once.
 Every value is typed: a task, dataset or method outside the lists, or a number that does not
 parse, is an error (exit 2) before anything compiles. Configuration fields, including the
-teacher's (``teacher.mistake_prob``), are set with ``--set FIELD=VALUE``, typed by the field
-(``pail_jax.config.apply_overrides``); ``pail-jax config --task T`` lists them with the
-preset's values.
+teacher's (``teacher.mistake_prob``) and SSRR's stages' (``ssrr.n_snippets``), are set with
+``--set FIELD=VALUE``, typed by the field (``pail_jax.config.apply_overrides``);
+``pail-jax config --task T`` lists them with the preset's values.
 """
 
 import dataclasses
@@ -94,7 +94,8 @@ class RunArgs:
     save_actors: bool = False
     """save every seed's actor after each chunk to <out>/actors/<method>/<env_steps>/"""
     set: Overrides = ()
-    """FIELD=VALUE, e.g. beta=10 or teacher.mistake_prob=0.1 (pail-jax config lists them)"""
+    """FIELD=VALUE, e.g. beta=10, teacher.mistake_prob=0.1 or (SSRR) ssrr.n_snippets=1000
+    (pail-jax config lists them)"""
     wandb: str | None = None
     """also log to this Weights & Biases project (needs the wandb package)"""
     labeller: Literal["step", "oracle-host", "human"] = "step"
@@ -182,7 +183,8 @@ class DemosArgs:
 @dataclasses.dataclass
 class ConfigArgs:
     """Print the configuration a run would use: every TrainConfig, Hyperparams and teacher
-    field, with the preset's value and type, after --set."""
+    field (and SSRR's stages 2-4 for --method ssrr), with the preset's value and type, after
+    --set."""
 
     task: Task
     method: Method = "pail"

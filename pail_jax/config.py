@@ -6,6 +6,8 @@ values (the paper's Tables 6-9, and ours where it gives none) are in ``pail_jax.
 """
 
 import dataclasses
+from collections.abc import Callable
+from typing import Any
 
 import flax.struct
 import jax.numpy as jnp
@@ -342,6 +344,45 @@ def _cast(item: str, value: str, cast, kind: str):
         raise ValueError(f"--set {item!r}: {value!r} is not a {kind}") from None
 
 
+def _caster(current) -> Callable[[str], Any]:
+    """The parser of an override for a field whose value is ``current``: ``true``/``false``
+    for a switch, ``A,B,...`` for a tuple (of floats when ``current`` holds one, else of ints:
+    layer sizes), else the value's own type."""
+    kind = type(current)
+    if kind is bool:
+        return _bool
+    if kind is tuple:
+        elem = float if any(isinstance(x, float) for x in current) else int
+        return lambda v: tuple(elem(x) for x in v.split(","))
+    return kind
+
+
+def apply_section_overrides(obj: Any, section: str, items: list[str]) -> tuple[Any, list[str]]:
+    """Apply the overrides named ``<section>.<field>=VALUE`` (e.g. ``ssrr.n_snippets=1000``) to
+    the frozen dataclass ``obj``, each value parsed by its field's type as in
+    ``apply_overrides``.
+
+    Returns ``(obj, the other items)``; raises ``ValueError`` with one sentence for a field
+    ``obj`` lacks or a value that does not parse."""
+    fields = {f.name for f in dataclasses.fields(obj)}
+    rest = []
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not name.startswith(section + "."):
+            rest.append(item)
+            continue
+        field = name.removeprefix(section + ".")
+        if field not in fields:
+            valid = ", ".join(f"{section}.{f.name}" for f in dataclasses.fields(obj))
+            raise ValueError(f"--set: unknown field {name!r}; valid {section} fields: {valid}")
+        if not sep:
+            raise ValueError(f"--set {item!r} must look like FIELD=VALUE")
+        current = getattr(obj, field)
+        cast = _cast(item, value, _caster(current), type(current).__name__)
+        obj = dataclasses.replace(obj, **{field: cast})
+    return obj, rest
+
+
 def override_fields(cfg: "TrainConfig", hp: "Hyperparams") -> list[str]:
     """Every name ``--set`` takes: config fields, hyperparameters, and ``teacher.<field>``."""
     teacher = [f"teacher.{f.name}" for f in dataclasses.fields(hp.teacher)]
@@ -367,14 +408,9 @@ def apply_overrides(
         if not sep:
             raise ValueError(f"--set {item!r} must look like FIELD=VALUE")
         if name in cfg_fields:
-            kind = type(getattr(cfg, name))
-            if kind is bool:
-                cast = _bool
-            elif kind is tuple:  # layer sizes: --set disc_hidden=128,128
-                cast = lambda v: tuple(int(x) for x in v.split(","))
-            else:
-                cast = kind
-            cfg = dataclasses.replace(cfg, **{name: _cast(item, value, cast, kind.__name__)})
+            current = getattr(cfg, name)  # layer sizes: --set disc_hidden=128,128
+            value = _cast(item, value, _caster(current), type(current).__name__)
+            cfg = dataclasses.replace(cfg, **{name: value})
         elif name in hp_fields:
             hp = hp.replace(**{name: _cast(item, value, float, "float")})
         elif name.startswith("teacher.") and name.removeprefix("teacher.") in teacher_fields:

@@ -233,14 +233,18 @@ def regress_reward(
     return params, report
 
 
-def report_rows(report: dict[str, np.ndarray], scfg: SSRRConfig) -> list[dict]:
-    """Host side: one JSON row per seed of a vmapped ``regress_reward`` report."""
+def report_rows(report: dict[str, np.ndarray], scfg: SSRRConfig, seeds: list[int]) -> list[dict]:
+    """Host side: one JSON row per seed of a ``regress_reward`` report vmapped over ``seeds``
+    (in that order: row ``i`` is ``seeds[i]``'s)."""
+    n = np.asarray(report["sigmoid"]).shape[0]
+    if n != len(seeds):
+        raise ValueError(f"the report has {n} seeds, {len(seeds)} seeds given")
     rows = []
-    for s in range(np.asarray(report["sigmoid"]).shape[0]):
+    for s, seed in enumerate(seeds):
         loss = np.asarray(report["fit_loss"][s])
         rows.append(
             {
-                "seed": s,
+                "seed": seed,
                 "noise_levels": list(scfg.noise_levels),
                 "airl_score": np.asarray(report["airl_score"][s]).round(4).tolist(),
                 "oracle_return": np.asarray(report["oracle_return"][s]).round(4).tolist(),

@@ -1,6 +1,9 @@
 """SSRR (``pail_jax.ssrr``, methods ``airl`` and ``ssrr``): the sigmoid fit, the snippet target
 and loss, AIRL's discriminator, the noisy rollouts, and the stages after AIRL on a tiny run."""
 
+import dataclasses
+import re
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -82,6 +85,36 @@ def test_methods_ssrr_trains_airl_first():
     assert list(trainers) == ["airl", "ssrr"] and list(record["methods"]) == ["airl", "ssrr"]
     assert trainers["airl"].config.disc_objective == "airl"
     assert trainers["ssrr"].config.reward_state_only
+
+
+def test_stage_settings_from_the_command_line(capsys):
+    """``--set ssrr.<field>=VALUE`` sets ``SSRRConfig``, typed by the field, and the run's
+    record holds them (so that ``--resume`` refuses others); a typo, a bad value or the
+    setting without SSRR is refused (nothing compiles here)."""
+    given = ("ssrr.n_snippets=100", "ssrr.noise_levels=0,0.25,0.5,0.75", "beta=3")
+    args = run.RunArgs(task="gridworld", methods=("ssrr",), steps=5000, set=given)
+    scfg, rest = run.ssrr_settings(args)
+    assert scfg == ssrr.SSRRConfig(n_snippets=100, noise_levels=(0.0, 0.25, 0.5, 0.75))
+    assert rest == ["beta=3"]
+    trainers, record = run.build(args)
+    assert record["methods"]["ssrr"]["stages"]["n_snippets"] == 100
+    assert "stages" not in record["methods"]["airl"]
+    assert float(trainers["ssrr"].default_hparams.beta) == 3.0
+    for items, message in [
+        (("ssrr.n_snipets=1",), "unknown field 'ssrr.n_snipets'; valid ssrr fields: "),
+        (("ssrr.n_snippets=1.5",), "'1.5' is not a int"),
+        (("ssrr.noise_levels=0,0.5",), "at least 4 noise levels"),
+    ]:
+        with pytest.raises(ValueError, match=re.escape(message)):
+            run.build(dataclasses.replace(args, set=items))
+    with pytest.raises(ValueError, match="add --methods ssrr"):
+        run.build(run.RunArgs(task="gridworld", methods=("airl",), set=("ssrr.lr=1e-3",)))
+    report = {k: np.zeros((2, 3)) for k in ("airl_score", "oracle_return", "fit_loss")}
+    report |= {"sigmoid": np.zeros((2, 4)), "sigmoid_residual": np.zeros(2)}
+    report |= {"reward_return_pearson": np.zeros(2)}
+    assert [r["seed"] for r in ssrr.report_rows(report, scfg, [3, 7])] == [3, 7]
+    with pytest.raises(ValueError, match="2 seeds, 1 seeds given"):
+        ssrr.report_rows(report, scfg, [3])
 
 
 def test_the_stages_after_airl_on_a_tiny_run(tmp_path, tiny_demos, tiny_hparams):
