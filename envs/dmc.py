@@ -311,6 +311,7 @@ class DMCTask:
         self._model_noact = mjx.put_model(m_noact)
         self.solver = Solver(int(m.opt.iterations), int(m.opt.ls_iterations))
         self.n_substeps = round(spec.control_timestep / m.opt.timestep)
+        self.dt = float(spec.control_timestep)  # seconds per env step
         self.episode_length = episode_length
         self.action_size = int(m.nu)
         lo, hi = m.actuator_ctrlrange.T

@@ -272,3 +272,64 @@ def test_a_hopper_round_is_rendered_and_served():
         assert image.height == 112 and image.width % 112 == 0 and image.width // 112 <= 50
         assert np.asarray(image).std() > 5  # not a blank frame
     assert got["ready_s"] < got["rendered_s"]  # the page opened before the last clip was drawn
+
+
+def _dmc_episode(task: str, steps: int):
+    """A dm_control episode of random actions: observations ``[T, O]`` (flattened in the
+    suite's key order, as ours) and the states' qpos ``[T, nq]``, its model and step length."""
+    from dm_control import suite
+
+    from envs.dmc import suite_task
+
+    env = suite.load(*suite_task(task), task_kwargs={"random": 0})
+    env.reset()
+    rng = np.random.default_rng(0)
+    obs, qpos = [], []
+    for _ in range(steps):
+        ts = env.step(rng.uniform(-1, 1, env.action_spec().shape))
+        obs.append(np.concatenate([np.ravel(v) for v in ts.observation.values()]))
+        qpos.append(env.physics.data.qpos.copy())
+    return np.array(obs), np.array(qpos), env.physics.model._model, env.control_timestep()
+
+
+@pytest.mark.parametrize("task", ["cheetah_run", "walker_walk"])
+def test_dmc_poses_are_read_back_from_their_observations(task):
+    """The page's poses of a dm_control segment: every joint but the root's x as the state's
+    (walker: from its bodies' orientations and the torso's height), the root's x integrated
+    from its velocity to within 1 cm over 50 steps; quadruped_walk is refused in one sentence."""
+    from types import SimpleNamespace
+
+    from pail_jax.labelling.labellers import check_drawable
+    from pail_jax.labelling.render import poses
+
+    obs, qpos, model, dt = _dmc_episode(task, 50)
+    got = poses(task, obs, model, dt)
+    x = model.joint("rootx").qposadr[0]
+    others = np.arange(model.nq) != x
+    np.testing.assert_allclose(got[:, others], qpos[:, others], atol=1e-6)
+    assert np.abs(got[:, x] - (qpos[:, x] - qpos[0, x])).max() < 0.01
+    check_drawable(SimpleNamespace(name=task))
+    with pytest.raises(ValueError, match="quadruped_walk's observations do not give its poses"):
+        check_drawable(SimpleNamespace(name="quadruped_walk"))
+
+
+@pytest.mark.skipif(
+    not _has_egl() and not os.environ.get("PAIL_JAX_REQUIRE_BROWSER"),
+    reason="needs EGL (Debian: libegl1 libegl-mesa0; make test installs them as root)",
+)
+def test_a_walker_walk_clip_is_drawn():
+    """dm_control's walker drawn by the page's renderer: one frame per second step of a
+    20-step segment, not blank."""
+    from PIL import Image
+
+    import envs
+    from pail_jax.labelling.render import ClipRenderer
+
+    obs, _, _, _ = _dmc_episode("walker_walk", 20)
+    renderer = ClipRenderer(envs.make("walker_walk"), workers=1)
+    try:
+        ((jpeg, frames),) = renderer.strips([obs.astype(np.float32)])
+    finally:
+        renderer.close()
+    image = np.asarray(Image.open(io.BytesIO(jpeg)))
+    assert frames == 10 and image.shape == (112, 1120, 3) and image.std() > 5

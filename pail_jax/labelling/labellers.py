@@ -83,11 +83,13 @@ MOVES = {
     "halfcheetah": "run forward (to the right) as fast as it can",
     "ant": "walk forward as fast as it can",
     "humanoid": "walk forward as fast as it can without falling",
+    "cheetah_run": "run forward (to the right) as fast as it can",
+    "walker_walk": "walk forward (to the right), upright, at walking speed or faster",
 }
 
 
 class MujocoDrawer:
-    """A brax MuJoCo task on the page: each segment a clip (a JPEG strip of frames, rendered
+    """A MuJoCo task on the page: each segment a clip (a JPEG strip of frames, rendered
     by ``render.ClipRenderer`` and served at the segment's URL)."""
 
     def __init__(self, env, **render_kwargs):
@@ -115,11 +117,11 @@ class MujocoDrawer:
 
 def check_drawable(env) -> None:
     """Raise ``ValueError`` (one sentence) for a task the page cannot draw."""
-    from pail_jax.labelling.render import EXCLUDED
+    from pail_jax.labelling.render import DRAWABLE
 
-    if env.name != "gridworld" and env.name not in EXCLUDED:
+    if env.name != "gridworld" and env.name not in DRAWABLE:
         raise ValueError(
-            f"the labelling page draws gridworld and {', '.join(EXCLUDED)}: {env.name}'s "
+            f"the labelling page draws gridworld and {', '.join(DRAWABLE)}: {env.name}'s "
             "observations do not give its poses (use --labeller oracle-host or --labels FILE)"
         )
 

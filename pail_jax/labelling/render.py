@@ -1,9 +1,11 @@
-"""Clips of the brax MuJoCo tasks for the labelling page, rendered on the CPU.
+"""Clips of the MuJoCo tasks for the labelling page, rendered on the CPU.
 
-A segment holds observations, not simulator states; for the brax tasks the observation starts
-with ``qpos`` less the root's ground position (x, and y for ant and humanoid) followed by
-``qvel``, so the pose is read back from it and the ground position integrated from the root's
-velocity (the camera tracks the torso, so only the floor's motion shows it). Frames come from
+A segment holds observations, not simulator states; for the brax tasks and dm_control's
+cheetah the observation starts with ``qpos`` less the root's ground position (x, and y for ant
+and humanoid) followed by ``qvel``, so the pose is read back from it and the ground position
+integrated from the root's velocity (the camera tracks the torso, so only the floor's motion
+shows it); dm_control's walker gives its bodies' orientations and the torso's height, from
+which ``walker_qpos_from_obs`` reads the joint angles back. Frames come from
 MuJoCo's renderer through EGL (Mesa's software renderer where there is no GPU: Debian's
 ``libegl1`` and ``libegl-mesa0``), every ``stride``-th step of a segment, one JPEG strip per
 segment.
@@ -24,8 +26,21 @@ import sys
 
 import numpy as np
 
-# Root coordinates that the observation leaves out (brax's exclude_current_positions).
-EXCLUDED = {"hopper": 1, "walker2d": 1, "halfcheetah": 1, "ant": 2, "humanoid": 2}
+# Root coordinates that the observation leaves out: brax's exclude_current_positions, and
+# dm_control's cheetah (its "position" is qpos[1:], then "velocity" qvel, as brax's).
+EXCLUDED = {"hopper": 1, "walker2d": 1, "halfcheetah": 1, "ant": 2, "humanoid": 2, "cheetah_run": 1}
+# The tasks the page draws: those above, and dm_control's walker (``walker_qpos_from_obs``).
+# quadruped_walk is not drawn: its observation gives the joints but neither the root's
+# position nor its full orientation.
+DRAWABLE = (*EXCLUDED, "walker_walk")
+
+
+def integrate(v: np.ndarray, dt: float) -> np.ndarray:
+    """Positions ``[T, ...]`` from 0 of the velocities ``[T, ...]`` seen at each step, by the
+    trapezoid rule (on a random dm_control walker episode its x drifted 0.4 cm in 50 steps
+    against 2.8 cm by the velocity before each step)."""
+    steps = 0.5 * (v[:-1] + v[1:]) * dt
+    return np.concatenate([np.zeros_like(v[:1]), np.cumsum(steps, 0)])
 
 
 def qpos_from_obs(obs: np.ndarray, nq: int, excluded: int, dt: float) -> np.ndarray:
@@ -34,8 +49,44 @@ def qpos_from_obs(obs: np.ndarray, nq: int, excluded: int, dt: float) -> np.ndar
     k = excluded
     rest = obs[:, : nq - k]
     root_vel = obs[:, nq - k : nq]  # qvel's first k entries: the root's ground velocity
-    ground = np.concatenate([np.zeros((1, k)), np.cumsum(root_vel[:-1] * dt, 0)])
-    return np.concatenate([ground, rest], axis=1)
+    return np.concatenate([integrate(root_vel, dt), rest], axis=1)
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+def walker_qpos_from_obs(obs: np.ndarray, model, dt: float) -> np.ndarray:
+    """``[T, nq]`` poses of dm_control walker observations ``[T, O]`` (``orientations``: the
+    xx and xz entries of every body's rotation, bodies 1..nbody-1; ``height``: the torso's z;
+    ``velocity``: qvel). The walker is planar: each body turns about the y axis by
+    ``theta = atan2(xz, xx)``, so a hinge's angle is its axis sign times the turn of its body
+    from its parent's (``rooty``'s parent is the world), ``rootz`` is the torso's height less
+    its rest height, and ``rootx`` is integrated from its velocity (from 0)."""
+    nb = model.nbody - 1
+    theta = np.concatenate(
+        [np.zeros((len(obs), 1)), np.arctan2(obs[:, 1 : 2 * nb : 2], obs[:, 0 : 2 * nb : 2])], 1
+    )  # [T, nbody]: the world's, then each body's
+    height, qvel = obs[:, 2 * nb], obs[:, 2 * nb + 1 :]
+    qpos = np.zeros((len(obs), model.nq))
+    for j in range(model.njnt):
+        adr, name = model.jnt_qposadr[j], model.joint(j).name
+        body = model.jnt_bodyid[j]
+        if name == "rootz":
+            qpos[:, adr] = height - model.body_pos[body, 2]
+        elif name == "rootx":
+            qpos[:, adr] = integrate(qvel[:, model.jnt_dofadr[j]], dt)
+        else:  # a hinge about +-y
+            turn = _wrap(theta[:, body] - theta[:, model.body_parentid[body]])
+            qpos[:, adr] = np.sign(model.jnt_axis[j, 1]) * turn
+    return qpos
+
+
+def poses(task: str, obs: np.ndarray, model, dt: float) -> np.ndarray:
+    """``[T, nq]`` poses of a segment of ``task`` (one of ``DRAWABLE``) from its observations."""
+    if task == "walker_walk":
+        return walker_qpos_from_obs(obs, model, dt)
+    return qpos_from_obs(obs, model.nq, EXCLUDED[task], dt)
 
 
 def _send(stream, arrays: dict) -> None:
@@ -55,14 +106,15 @@ def _receive(stream) -> dict | None:
 
 
 class ClipRenderer:
-    """``workers`` rendering processes of one brax task (``env.name`` in ``EXCLUDED``), started
+    """``workers`` rendering processes of one MuJoCo task (``env.name`` in ``DRAWABLE``), started
     once (their imports and OpenGL set-up take seconds), each drawing its share of a round."""
 
     def __init__(self, env, *, size: int = 112, stride: int = 2, workers: int = 2):
         self.size, self.stride = size, stride
         init = {
             "model": np.frombuffer(model_bytes(env), np.uint8),
-            "meta": np.array([EXCLUDED[env.name], size, stride], np.int64),
+            "meta": np.array([size, stride], np.int64),
+            "task": np.frombuffer(env.name.encode(), np.uint8),
             "dt": np.float64(env.dt),
         }
         env_vars = {**os.environ, "MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"}
@@ -110,7 +162,8 @@ def _worker() -> int:
     from PIL import Image
 
     init = _receive(proto_in)
-    excluded, size, stride = (int(x) for x in init["meta"])
+    size, stride = (int(x) for x in init["meta"])
+    task = init["task"].tobytes().decode()
     dt = float(init["dt"])
     path = f"/tmp/pail-jax-render-{os.getpid()}.mjb"
     with open(path, "wb") as f:
@@ -125,7 +178,7 @@ def _worker() -> int:
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
     camera.trackbodyid = 1
-    camera.distance = 3.0 if excluded == 1 else 4.5
+    camera.distance = 4.5 if EXCLUDED.get(task) == 2 else 3.0  # the 3D tasks from further
     camera.elevation = -12.0
     camera.azimuth = 90.0  # from the side: the tasks move along +x
     off = (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
@@ -134,7 +187,7 @@ def _worker() -> int:
         result = {}
         for j in range(len(request)):
             frames = []
-            for q in qpos_from_obs(request[f"seg{j}"], model.nq, excluded, dt)[::stride]:
+            for q in poses(task, request[f"seg{j}"], model, dt)[::stride]:
                 mj.qpos[:] = q
                 mujoco.mj_kinematics(model, mj)  # poses, then what the tracking camera and
                 mujoco.mj_comPos(model, mj)  # the lights follow (mj_forward's first steps)
@@ -153,7 +206,7 @@ def _worker() -> int:
 
 
 def model_bytes(env) -> bytes:
-    """A brax task's ``mujoco.MjModel`` as MJB bytes (for ``ClipRenderer``)."""
+    """A MuJoCo task's ``mujoco.MjModel`` as MJB bytes (for ``ClipRenderer``)."""
     import mujoco
 
     model = env.mj_model
