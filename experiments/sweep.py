@@ -2,7 +2,7 @@
 
 Trains one run per value of a traced hyperparameter, all vmapped in one compiled program (the
 same seed for every value unless ``--seeds`` gives one per value), and appends the evaluation
-after every chunk to ``results/sweeps/<task>-<method>-<field>.jsonl``.
+and the training metrics (``eval/*``, ``train/*``) after every chunk to ``results/sweeps/<task>-<method>-<field>.jsonl``.
 """
 
 import dataclasses
@@ -65,7 +65,7 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
             m = {k: np.asarray(v) for k, v in jax.device_get(m).items()}
             for i, (v, s) in enumerate(zip(values, seeds, strict=True)):
                 row = {**meta, "chunk": c, args.field: v, "seed": s}
-                row.update({k: m[k][i].item() for k in m if k.startswith("eval/")})
+                row.update({k: m[k][i].item() for k in m if k.startswith(("eval/", "train/"))})
                 f.write(json.dumps(row) + "\n")
             if "eval/arrival_rate" in m:
                 what = "arrival/out %"
