@@ -68,6 +68,7 @@ from pail_jax.metrics import (
     WandbWriter,
     command_line,
     hardware,
+    invocations,
     read_jsonl,
     resume_conflict,
     versions,
@@ -246,21 +247,6 @@ def run_env(run: dict):
     return envs.make(
         run["task"], f"{solver['iterations']}:{solver['ls_iterations']}" if solver else None
     )
-
-
-def _invocations(rows: list[dict]) -> list[dict]:
-    """``timing.jsonl`` rows grouped by invocation: its command, hardware, date, the chunks it
-    ran per method and its wall seconds at its last chunk."""
-    out: dict[int, dict] = {}
-    for r in rows:
-        inv = out.setdefault(
-            r["invocation"],
-            {k: r[k] for k in ("invocation", "command", "hardware", "date")} | {"chunks": {}},
-        )
-        first, _ = inv["chunks"].get(r["method"], (r["chunk"], r["chunk"]))
-        inv["chunks"][r["method"]] = (first, r["chunk"])
-        inv["wall_s"] = r["wall_s"]
-    return list(out.values())
 
 
 def _check_health(method: str, seeds: list[int], host: dict[str, np.ndarray]) -> None:
@@ -503,7 +489,7 @@ def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -
         "date": datetime.date.today().isoformat(),
         "wall_s": wall,
         "timing": timings,
-        "invocations": _invocations(read_jsonl(out / "timing.jsonl")),
+        "invocations": invocations(read_jsonl(out / "timing.jsonl")),
         "final": {m: {k: v.tolist() for k, v in f.items()} for m, f in finals.items()},
         "run": run,
     }

@@ -145,8 +145,9 @@ class ExpertsArgs:
 
 @dataclasses.dataclass
 class SweepArgs:
-    """Sweep one traced hyperparameter, every value (and seed) vmapped in one program; appends
-    to results/sweeps/<task>-<method>-<field>.jsonl."""
+    """Sweep one traced hyperparameter, every value (and seed) vmapped in one program; writes
+    results/sweeps/<task>-<method>-<field>/ (checkpointed like run: --resume, --max-wall).
+    Exit 0 done, 2 bad input, 75 stopped by --max-wall, 128+N after signal N."""
 
     field: str
     """a traced Hyperparams field, e.g. beta"""
@@ -159,6 +160,20 @@ class SweepArgs:
     """one seed per value (empty: 0 for each)"""
     set: Overrides = ()
     """FIELD=VALUE: override a config or hyperparameter field"""
+    out: str | None = None
+    """results directory (None: results/sweeps/<task>-<method>-<field>)"""
+    resume: bool = False
+    """continue from the latest checkpoint in --out"""
+    overwrite: bool = False
+    """move a sweep already in --out aside (to <out>.old-<date>-<time>) instead of refusing"""
+    checkpoint_every: int = 1
+    """chunks between checkpoints"""
+    keep: int = 3
+    """checkpoints kept"""
+    max_wall: float | None = None
+    """seconds: stop (checkpointed, exit 75) before a chunk that would end past this"""
+    no_progress: bool = False
+    """no progress bar (a line per chunk is printed either way)"""
 
 
 @dataclasses.dataclass

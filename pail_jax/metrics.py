@@ -59,6 +59,21 @@ def resume_conflict(out: str | pathlib.Path, stored: Any, given: Any) -> str | N
     return f"--resume: {out} was started with another configuration: " + "; ".join(diff)
 
 
+def invocations(rows: list[dict]) -> list[dict]:
+    """``timing.jsonl`` rows grouped by invocation: its command, hardware, date, the chunks
+    ``[first, last]`` it ran per method and its wall seconds at its last chunk."""
+    out: dict[int, dict] = {}
+    for r in rows:
+        inv = out.setdefault(
+            r["invocation"],
+            {k: r[k] for k in ("invocation", "command", "hardware", "date")} | {"chunks": {}},
+        )
+        first, _ = inv["chunks"].get(r["method"], (r["chunk"], r["chunk"]))
+        inv["chunks"][r["method"]] = (first, r["chunk"])
+        inv["wall_s"] = r["wall_s"]
+    return list(out.values())
+
+
 def read_jsonl(path: str | pathlib.Path) -> list[dict]:
     """The rows of a JSONL file (none if it does not exist; blank lines skipped)."""
     path = pathlib.Path(path)
@@ -82,13 +97,21 @@ class JsonlWriter:
             f.writelines(json.dumps(row) + "\n" for row in rows)
 
     def write_chunk(
-        self, chunk: int, metrics: dict[str, np.ndarray], seeds: list[int], **extra: Any
+        self,
+        chunk: int,
+        metrics: dict[str, np.ndarray],
+        seeds: list[int],
+        lanes: list[dict[str, Any]] | None = None,
+        **extra: Any,
     ) -> None:
+        """One row per seed of a chunk's ``[S]`` metrics, with ``extra`` in every row and
+        ``lanes[i]`` (a sweep's value) in row ``i``'s."""
+        lanes = lanes or [{} for _ in seeds]
         self.write(
             *(
-                {"chunk": chunk, "seed": seed, **extra}
+                {"chunk": chunk, **lane, "seed": seed, **extra}
                 | {k: np.asarray(v)[i].item() for k, v in metrics.items()}
-                for i, seed in enumerate(seeds)
+                for i, (seed, lane) in enumerate(zip(seeds, lanes, strict=True))
             )
         )
 

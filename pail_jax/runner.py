@@ -38,15 +38,18 @@ def seed_sharding(n_seeds: int, devices: list | None = None):
     return NamedSharding(mesh, PartitionSpec("seed"))
 
 
-def compile_fns(trainer: Trainer, sharding=None):
+def compile_fns(trainer: Trainer, sharding=None, hparams_per_seed: bool = False):
     """``(init, chunk)`` jitted over a leading seed axis; ``chunk`` donates the state.
+    ``init(keys [S, 2], hp)`` takes one ``Hyperparams`` for every seed, or with
+    ``hparams_per_seed`` one per seed (leaves ``[S]``: a sweep, ``experiments.sweep``).
 
     With ``sharding`` (``seed_sharding``), every output (the state and the metrics, all with a
     leading seed axis) is laid out over the devices along that axis; each device runs its
     seeds and no data crosses devices inside a chunk.
     """
     out = {} if sharding is None else {"out_shardings": sharding}
-    init = jax.jit(jax.vmap(trainer.init, in_axes=(0, None)), **out)
+    hp_axis = 0 if hparams_per_seed else None
+    init = jax.jit(jax.vmap(trainer.init, in_axes=(0, hp_axis)), **out)
     chunk = jax.jit(jax.vmap(trainer.chunk, in_axes=(0, None)), donate_argnums=0, **out)
     return init, chunk
 
@@ -87,12 +90,17 @@ def scripted_labeller(fns: HostFns) -> Labeller:
     return lambda proposal, state: fns.scripted_labels(proposal, state.hparams)
 
 
-def restore_latest(trainer: Trainer, seeds: list[int], ckpt) -> tuple[int, TrainState] | None:
+def restore_latest(
+    trainer: Trainer, seeds: list[int], ckpt, hparams: Hyperparams | None = None
+) -> tuple[int, TrainState] | None:
     """``(chunks done, state)`` from the newest readable checkpoint of ``ckpt`` (a
-    ``pail_jax.checkpoint.Checkpointer``) of ``trainer`` run with ``seeds``; ``None`` if none.
-    The state's shapes come from ``jax.eval_shape`` of the init: nothing is compiled."""
-    init, _ = compile_fns(trainer)
-    return ckpt.restore_latest(jax.eval_shape(init, seed_keys(seeds), trainer.default_hparams))
+    ``pail_jax.checkpoint.Checkpointer``) of ``trainer`` run with ``seeds`` (and, for a sweep,
+    the per-seed ``hparams`` it ran with); ``None`` if none. The state's shapes come from
+    ``jax.eval_shape`` of the init: nothing is compiled."""
+    per_seed = hparams is not None
+    init, _ = compile_fns(trainer, hparams_per_seed=per_seed)
+    hp = hparams.as_arrays() if per_seed else trainer.default_hparams
+    return ckpt.restore_latest(jax.eval_shape(init, seed_keys(seeds), hp))
 
 
 class Interrupt:
@@ -134,8 +142,12 @@ def run_seeds(
     shard: bool = True,
     labeller: Labeller | None = None,
     on_labels: Callable[[Any, TrainState, jax.Array, jax.Array], None] | None = None,
+    hparams_per_seed: bool = False,
 ) -> tuple[TrainState, list[dict[str, np.ndarray]], dict[str, float]]:
     """Train ``len(seeds)`` seeds together; returns ``(state, metrics per chunk, timing)``.
+    ``hparams``: one ``Hyperparams`` for every seed (default: the trainer's), or with
+    ``hparams_per_seed`` leaves ``[S]``, one value per seed (a sweep's lanes; a seed number
+    may then repeat).
 
     Each metrics entry maps a name to a ``[S]`` array. ``timing`` holds ``compile_s`` (first
     init + chunk, compile included) and ``steady_env_steps_per_s`` (total over seeds, chunks
@@ -152,8 +164,10 @@ def run_seeds(
     """
     cfg = trainer.config
     hp = trainer.default_hparams if hparams is None else hparams.as_arrays()
+    if hparams_per_seed and (hparams is None or cfg.host_queries):
+        raise ValueError("hparams_per_seed needs per-seed hparams and the in-step teacher")
     sharding = seed_sharding(len(seeds)) if shard else None
-    init, chunk = compile_fns(trainer, sharding)
+    init, chunk = compile_fns(trainer, sharding, hparams_per_seed)
     host_fns = compile_host_fns(trainer, sharding) if cfg.host_queries else None
     if host_fns is not None:
         ask = labeller or scripted_labeller(host_fns)

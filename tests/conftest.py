@@ -50,6 +50,7 @@ FILE_SECONDS = {
     "test_queries.py": 22,
     "test_buffers.py": 16,
     "test_teacher.py": 14,
+    "test_sweep.py": 40,
 }
 
 
@@ -164,10 +165,10 @@ def share_compiles(
             trainers[key] = make_train(cfg, env, demos, hp)
         return trainers[key]
 
-    def shared_fns(trainer, sharding=None):
-        key = (program(trainer.config), sharding)
+    def shared_fns(trainer, sharding=None, hparams_per_seed=False):
+        key = (program(trainer.config), sharding, hparams_per_seed)
         if key not in jitted:
-            jitted[key] = compile_fns(trainer, sharding)
+            jitted[key] = compile_fns(trainer, sharding, hparams_per_seed)
         return jitted[key]
 
     monkeypatch.setattr(envs, "make", shared_env)
