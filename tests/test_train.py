@@ -94,7 +94,7 @@ def test_step_is_traced_once(tiny_trainer, tiny_vmapped, tiny_two_seed_run):
 def test_hyperparameters_vmap_like_seeds(tiny_trainer):
     """A sweep over beta is one vmap: the traced leaf changes rho, not the program."""
     hp = tiny_trainer.default_hparams
-    sweep = jax.vmap(tiny_trainer.init)(
+    sweep = jax.jit(jax.vmap(tiny_trainer.init))(
         jnp.stack([jax.random.PRNGKey(0)] * 2),
         jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), hp).replace(
             beta=jnp.array([0.1, jnp.inf])
