@@ -18,10 +18,13 @@ def method_preset(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyper
 
     AIRL (SSRR's first stage; SSRR runs it with TRPO, a 32x32 policy and 10 discriminator steps
     per 1e4 env steps): state-only g and h of the task's discriminator size, SAC and schedule as
-    PAIL's but with the automatic temperature (AIRL's logit f - log pi: with GridWorld's fixed
-    alpha = 0.01 the policy's entropy fell to -99 within 40 000 env steps, its log pi
-    outgrew f and the discriminator's loss reached 5e6), demonstration transitions uniform over
-    pairs. SSRR's last stage: three state-only
+    PAIL's but with the automatic temperature from alpha = 1 (AIRL's logit f - log pi: with
+    GridWorld's fixed alpha = 0.01 the policy's entropy fell to -99 within 40 000 env steps,
+    its log pi outgrew f and the discriminator's loss reached 5e6; automatic from 0.01 the
+    entropy fell to -10 to -13 before the temperature caught up and the loss reached 200-24 000,
+    where from 1 it stayed at its target of -2 and the loss at about 2, and the policy arrived
+    at 66.6 % against 42.5 % over seeds 0-2: ``results/sweeps/gridworld-airl-alpha.jsonl``),
+    demonstration transitions uniform over pairs. SSRR's last stage: three state-only
     2x256 ReLU reward nets (SSRR's), SAC as PAIL's for the same 1e6 env steps (SSRR's own runs
     are 1-2e6 steps with per-task alpha and gamma).
 
@@ -42,6 +45,7 @@ def method_preset(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyper
         cfg = ailp_schedule(cfg)
     if cfg.method == "airl":
         cfg = dataclasses.replace(cfg, disc_objective="airl", auto_alpha=True)
+        hp = hp.replace(alpha=1.0)
     if cfg.method == "ssrr":
         cfg = dataclasses.replace(
             cfg,
