@@ -16,7 +16,7 @@ LABELLER ?=
 LABELS  ?=
 TEST_WORKERS ?= 2
 
-.PHONY: setup lock experiment experts demos test browser lint format bench bench-envs clean
+.PHONY: setup lock experiment experts demos table test browser lint format bench bench-envs clean
 
 # The MuJoCo stack of the committed GPU results; everything else as pip resolves it today.
 LOCK_PINS ?= mujoco==4.0.1 mujoco-mjx==3.17.0 dm-control==1.0.52
@@ -55,6 +55,13 @@ experts: $(STAMP)
 
 demos: $(STAMP)
 	$(CLI) demos --task $(TASK)
+
+# Table 2: every cell and method (experiments.table); STATUS=1 only says what is done and left.
+CELLS   ?=
+STATUS  ?=
+table: $(STAMP)
+	$(CLI) table $(if $(STATUS),--status) $(if $(CELLS),--cells $(CELLS)) \
+		$(if $(METHOD),--methods $(METHOD)) $(if $(MAX_WALL),--max-wall $(MAX_WALL))
 
 # pytest-xdist workers, one test file each at a time: XLA's CPU compiles (most of the suite's
 # time) use about one core each, so two workers halve the wall time on the 2-core CI machine.

@@ -105,10 +105,23 @@ def gridworld_table(results: pathlib.Path, paper: dict) -> str:
     return "\n".join(lines)
 
 
+def table2_summary(results: pathlib.Path, task: str, dataset: str, method: str) -> dict | None:
+    """The summary of ``method``'s run of a cell in ``results/table2/`` (``experiments.table``;
+    PEBBLE's one run per task), if it finished."""
+    where = task if method == "pebble" else f"{task}-{dataset}"
+    path = results / "table2" / where / method / "summary.json"
+    if not path.exists():
+        return None
+    s = json.loads(path.read_text())
+    return s if method in s.get("results", {}) else None
+
+
 def locomotion_table(results: pathlib.Path, paper: dict) -> str:
     """Table 2's cells run so far: normalised return, mean of the last 3 evaluations, mean ±
-    std over seeds, beside the paper's."""
-    rows = []
+    std over seeds, beside the paper's. PAIL from ``results/table2/`` where the table ran it,
+    else from the cell's own run (``CANONICAL``); a column per baseline that
+    ``results/table2/`` holds a finished run of (ours / the paper's)."""
+    cells: dict[tuple[str, str], tuple[dict, str]] = {}
     for path in sorted(results.glob("*/summary.json")):
         s = json.loads(path.read_text())
         key = (s.get("task"), s.get("dataset"))
@@ -116,21 +129,37 @@ def locomotion_table(results: pathlib.Path, paper: dict) -> str:
             continue
         if path.parent.name != CANONICAL.get(key, f"{key[0]}-{key[1]}"):
             continue
-        rows.append((TASK_ORDER.index(key[0]), key[1], s, path.parent.name))
-    lines = [
-        "| Task, dataset | Demo (avg / best) | PAIL (ours) | paper: Demo (avg / best) | "
-        "paper: PAIL | run |",
-        "| --- | --- | --- | --- | --- | --- |",
+        cells[key] = (s, path.parent.name)
+    for path in sorted(results.glob("table2/*-*/pail/summary.json")):
+        s = json.loads(path.read_text())
+        if "pail" in s.get("results", {}):
+            cells[s["task"], s["dataset"]] = (s, str(path.parent.relative_to(results)))
+    baselines = [
+        m
+        for m in ("mce_irl", "pebble", "bc_pebble", "sail_sac", "ailp")
+        if any(table2_summary(results, t, d, m) for t, d in cells)
     ]
-    for _, ds, s, run in sorted(rows, key=lambda r: (r[0], "LMH".index(r[1]))):
+    head = ["Task, dataset", "Demo (avg / best)", "PAIL (ours)", "paper: Demo (avg / best)",
+            "paper: PAIL"]  # fmt: skip
+    head += [f"{method_spec(m).label} (ours / paper)" for m in baselines] + ["run"]
+    lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    order = lambda key: (TASK_ORDER.index(key[0]), "LMH".index(key[1]))
+    for task, ds in sorted(cells, key=order):
+        s, run = cells[task, ds]
         r = s["results"]
-        p = paper["table2"][f"{s['task']}/{ds}"]
+        p = paper["table2"][f"{task}/{ds}"]
         ours = _pm(*r["pail"]["final_normalised_return"])
         device = s["hardware"].split(",")[0].split(":")[-1]
+        columns = []
+        for m in baselines:
+            b = table2_summary(results, task, ds, m)
+            mine = _pm(*b["results"][m]["final_normalised_return"]) if b else "-"
+            columns.append(f"{mine} / {_pm(*p[m]) if m in p else '-'}")
         lines.append(
-            f"| {s['task']}, {ds} | {r['demo_avg']:.2f} / {r['demo_best']:.2f} | {ours} | "
+            f"| {task}, {ds} | {r['demo_avg']:.2f} / {r['demo_best']:.2f} | {ours} | "
             f"{p['demo_avg']:.2f} / {p['demo_best']:.2f} | {_pm(*p['pail'])} | "
-            f"[`{run}`](results/{run}/) ({device}, {s['date']}) |"
+            + "".join(f"{c} | " for c in columns)
+            + f"[`{run}`](results/{run}/) ({device}, {s['date']}) |"
         )
     return "\n".join(lines)
 

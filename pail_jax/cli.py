@@ -208,6 +208,38 @@ class ConfigArgs:
     """FIELD=VALUE overrides, as run takes them"""
 
 
+TABLE_METHODS = ("pail", "mce_irl", "pebble", "bc_pebble", "sail_sac", "ailp")
+# Table 2's 18 cells, ``<task>-<dataset>``: the MuJoCo tasks x L/M/H, the DMC tasks x M.
+TABLE_CELLS = (
+    *(f"{t}-{d}" for t in MUJOCO_TASKS for d in ("L", "M", "H")),
+    *(f"{t}-M" for t in DMC_TASKS),
+)
+
+
+@dataclasses.dataclass
+class TableArgs:
+    """Run Table 2's missing runs (one per cell and method, 5 seeds each; PEBBLE one per task)
+    and resume those cut off, into results/table2/, then regenerate the README's tables; or,
+    with --status, say what is done and what is left with the device time it needs. Exit 0
+    done, 75 stopped by --max-wall (rerun to go on), else the failing run's status."""
+
+    status: bool = False
+    """print what is done and what is left (with its estimated device time), run nothing"""
+    cells: Annotated[tuple[str, ...], comma_list(str, TABLE_CELLS, "cell")] = ()
+    """cells <task>-<dataset> (default: all 18)"""
+    methods: Annotated[tuple[str, ...], comma_list(str, TABLE_METHODS, "method")] = ()
+    """methods (default: all six)"""
+    seeds: int = 5
+    """seeds per run"""
+    max_wall: float | None = None
+    """seconds for the whole call: the run in flight stops checkpointed (exit 75) before it
+    would pass them"""
+    out: str = "results/table2"
+    """where the runs go: <out>/<task>-<dataset>/<method>/ (PEBBLE: <out>/<task>/pebble/)"""
+    readme: str | None = "README.md"
+    """the file whose results block is regenerated after a run finishes (None: none)"""
+
+
 # subcommand -> (arguments, the module whose ``execute(args, argv)`` runs it)
 COMMANDS: dict[str, tuple[type, str]] = {
     "run": (RunArgs, "experiments.run"),
@@ -215,6 +247,7 @@ COMMANDS: dict[str, tuple[type, str]] = {
     "sweep": (SweepArgs, "experiments.sweep"),
     "demos": (DemosArgs, "experiments.make_demos"),
     "config": (ConfigArgs, "experiments.show_config"),
+    "table": (TableArgs, "experiments.table"),
 }
 _TYRO_CONFIG = (tyro.conf.FlagCreatePairsOff,)
 A = TypeVar("A")

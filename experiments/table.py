@@ -1,0 +1,237 @@
+"""``python -m experiments.table [--status]`` (``make table [STATUS=1]``): Table 2 in full.
+
+Table 2 is one ``experiments.run`` of 5 seeds (one compiled program) per cell and method: the 18
+cells (``pail_jax.cli.TABLE_CELLS``: the MuJoCo tasks x L/M/H, the DMC tasks x M) times PAIL,
+MCE-IRL, BC-PEBBLE, SAIL-SAC and AILP, and PEBBLE once per task (it ignores the
+demonstrations; its one run stands in each of the task's cells). Each run has its folder,
+``results/table2/<task>-<dataset>/<method>/`` (PEBBLE: ``results/table2/<task>/pebble/``), so
+that a run can be cut off and resumed on its own. A PAIL cell that the README already reports
+from its own run (``results/<task>-<dataset>/``, ``readme_tables.CANONICAL``) counts as done.
+
+Without ``--status`` the missing runs are run in turn, in process, and the ones cut off are
+resumed (``--resume``), PAIL's first; ``--max-wall`` bounds the whole call (the run in flight
+stops checkpointed, exit 75: the same command goes on from there). After each finished run the
+README's results block is regenerated (``experiments.readme_tables``). ``--status`` prints
+every run's state and the device time left, estimated from the finished GPU runs' wall time
+per env step (the same method's on the same task if there is one, else the same method's, else
+PAIL's, else ``DEFAULT_RUN_S`` per run).
+"""
+
+import dataclasses
+import json
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+from pail_jax.cli import TABLE_CELLS, TABLE_METHODS, TableArgs, module_main
+from pail_jax.runner import EXIT_MAX_WALL
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+# Seconds of one 5-seed run of 1e6 env steps where no GPU run has finished yet: hopper M's PAIL
+# took 443-459 s on one H100 or H200 (README).
+DEFAULT_RUN_S = 460.0
+
+
+@dataclasses.dataclass
+class Run:
+    """One run of the table: its cell, method, folder and state (``done``, ``partial`` or
+    ``missing``), the chunks done of all (partial), and the summary it wrote (done)."""
+
+    task: str
+    dataset: str
+    method: str
+    path: pathlib.Path
+    state: str = "missing"
+    chunks: tuple[int, int] | None = None
+    summary: dict | None = None
+    source: pathlib.Path | None = None  # the folder of the summary (the README's run's for PAIL)
+
+    @property
+    def name(self) -> str:
+        where = self.task if self.method == "pebble" else f"{self.task}-{self.dataset}"
+        return f"{where}/{self.method}"
+
+
+def planned(cells: list[str], methods: list[str], out: pathlib.Path) -> list[Run]:
+    """The runs of ``cells`` x ``methods`` (methods first, in ``TABLE_METHODS`` order; PEBBLE
+    once per task, on dataset M)."""
+    runs: list[Run] = []
+    for method in [m for m in TABLE_METHODS if m in methods]:
+        seen = set()
+        for cell in [c for c in TABLE_CELLS if c in cells]:
+            task, dataset = cell.rsplit("-", 1)
+            if method == "pebble":
+                if task in seen:
+                    continue
+                seen.add(task)
+                runs.append(Run(task, "M", method, out / task / "pebble"))
+            else:
+                runs.append(Run(task, dataset, method, out / cell / method))
+    return runs
+
+
+def legacy_dir(task: str, dataset: str, results: pathlib.Path) -> pathlib.Path:
+    """The README's own run of a PAIL cell (``readme_tables.CANONICAL``, else
+    ``results/<task>-<dataset>``)."""
+    from experiments.readme_tables import CANONICAL
+
+    return results / CANONICAL.get((task, dataset), f"{task}-{dataset}")
+
+
+def inspect(run: Run, results: pathlib.Path) -> Run:
+    """``run`` with its state read from its folder (and, for PAIL, the README's run)."""
+    sources = [run.path]
+    if run.method == "pail":
+        sources.append(legacy_dir(run.task, run.dataset, results))
+    for source in sources:
+        summary = _summary(source, run.method)
+        if summary is not None:
+            return dataclasses.replace(run, state="done", summary=summary, source=source)
+    config_path = run.path / "run_config.json"
+    if not config_path.exists():
+        return run
+    cfg = json.loads(config_path.read_text())["methods"][run.method]["config"]
+    total = cfg["total_env_steps"] // (cfg["n_envs"] * cfg["iterations_per_chunk"])
+    ckpts = run.path / "checkpoints" / run.method
+    steps = [int(p.name) for p in ckpts.iterdir() if p.name.isdigit()] if ckpts.exists() else []
+    return dataclasses.replace(run, state="partial", chunks=(max(steps, default=0), total))
+
+
+def _summary(path: pathlib.Path, method: str) -> dict | None:
+    file = path / "summary.json"
+    if not file.exists():
+        return None
+    summary = json.loads(file.read_text())
+    return summary if method in summary.get("final", {}) else None
+
+
+def wall_s(run: Run) -> float | None:
+    """A done run's training seconds over all its invocations (``timing.jsonl``), or for a run
+    from before that file, its compile time plus its env steps at its steady rate; ``None``
+    where neither is known (a summary written by a ``--resume`` that had nothing to train)."""
+    from experiments.readme_tables import method_wall_s
+
+    if (run.source / "timing.jsonl").exists():
+        return method_wall_s(run.source, run.method)
+    timing = run.summary.get("timing", {}).get(run.method, {})
+    if timing.get("steady_env_steps_per_s", 0) <= 0:
+        return None
+    steps = run_steps(run) * len(run.summary["seeds"])
+    return timing["compile_s"] + steps / timing["steady_env_steps_per_s"]
+
+
+def run_steps(run: Run) -> int:
+    """Env steps per seed of ``run`` at its preset (or as its summary recorded)."""
+    if run.summary is not None:
+        return int(run.summary["run"]["methods"][run.method]["config"]["total_env_steps"])
+    from pail_jax.presets import PRESETS
+
+    return PRESETS[run.task](run.method, run.dataset)[0].total_env_steps
+
+
+def estimates(runs: list[Run]) -> dict[str, float]:
+    """Device seconds each unfinished run still needs (by ``Run.name``), from the finished GPU
+    runs' seconds per env step."""
+    rates: dict[tuple[str, str], list[float]] = {}
+    for r in runs:
+        seconds = wall_s(r) if r.state == "done" else None
+        if seconds is not None and r.summary["hardware"].startswith("gpu:"):
+            rates.setdefault((r.method, r.task), []).append(seconds / run_steps(r))
+    by_method: dict[str, list[float]] = {m: [] for m in TABLE_METHODS}
+    for (method, _), found in rates.items():
+        by_method[method] += found
+
+    def rate(method: str, task: str) -> float:
+        for found in (rates.get((method, task)), by_method[method], by_method["pail"]):
+            if found:
+                return float(np.mean(found))
+        return DEFAULT_RUN_S / 1e6
+
+    left = {}
+    for r in runs:
+        if r.state == "done":
+            continue
+        fraction = 1.0 if r.chunks is None else 1.0 - r.chunks[0] / max(r.chunks[1], 1)
+        left[r.name] = rate(r.method, r.task) * run_steps(r) * fraction
+    return left
+
+
+def status_text(runs: list[Run]) -> str:
+    """Every run's state and the device time left, as printed by ``--status``."""
+    left = estimates(runs)
+    done = [r for r in runs if r.state == "done"]
+    partial = [r for r in runs if r.state == "partial"]
+    lines = [
+        f"Table 2: {len(done)} of {len(runs)} runs done, {len(partial)} partial, "
+        f"{len(runs) - len(done) - len(partial)} missing; about {sum(left.values()) / 3600:.1f} h "
+        "of device time left (one GPU; estimates from the finished GPU runs)",
+        "",
+    ]
+    width = max(len(r.name) for r in runs)
+    for r in runs:
+        if r.state == "done":
+            result = r.summary.get("results", {}).get(r.method, {}).get("final_normalised_return")
+            shown = f"{result[0]:.2f} ± {result[1]:.2f}" if result else "-"
+            device = r.summary["hardware"].split(",")[0]
+            where = r.source.relative_to(ROOT) if r.source.is_relative_to(ROOT) else r.source
+            what = f"done      {shown}  ({device}, {r.summary['date']}, {where})"
+        elif r.state == "partial":
+            done, total = r.chunks
+            what = f"partial   {done}/{total} chunks, ~{left[r.name] / 60:.0f} min left"
+        else:
+            what = f"missing   ~{left[r.name] / 60:.0f} min"
+        lines.append(f"  {r.name:<{width}}  {what}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m experiments.table``: the flags of ``pail-jax table`` (``cli.TableArgs``)."""
+    return module_main("table", argv, execute)
+
+
+def execute(args: TableArgs, argv: list[str]) -> int:
+    """Print the status, or run what is left; returns the exit status."""
+    if args.seeds < 1:
+        print(f"error: --seeds must be at least 1, got {args.seeds}", file=sys.stderr)
+        return 2
+    out, results = pathlib.Path(args.out), ROOT / "results"
+    cells = list(args.cells) or list(TABLE_CELLS)
+    methods = list(args.methods) or list(TABLE_METHODS)
+    runs = [inspect(r, results) for r in planned(cells, methods, out)]
+    if args.status:
+        print(status_text(runs))
+        return 0
+    from experiments import readme_tables, run
+
+    t0 = time.perf_counter()
+    for r in runs:
+        if r.state == "done":
+            continue
+        argv_run = [
+            "--task", r.task, "--dataset", r.dataset, "--methods", r.method,
+            "--seeds", str(args.seeds), "--out", str(r.path), "--checkpoint-every", "1",
+            "--keep", "1", "--no-progress",
+        ]  # fmt: skip
+        if r.state == "partial":
+            argv_run.append("--resume")
+        if args.max_wall is not None:
+            budget = args.max_wall - (time.perf_counter() - t0)
+            if budget <= 0:
+                print(f"--max-wall {args.max_wall:g} s reached before {r.name}; rerun to go on",
+                      file=sys.stderr)  # fmt: skip
+                return EXIT_MAX_WALL
+            argv_run += ["--max-wall", f"{budget:.0f}"]
+        print(f"table: {r.name} ({r.state}): pail-jax run {' '.join(argv_run)}", flush=True)
+        status = run.main(argv_run)
+        if status != 0:
+            print(f"table: {r.name} stopped with status {status}; rerun to go on", file=sys.stderr)
+            return status
+        if args.readme:
+            readme_tables.main(["--write", args.readme])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

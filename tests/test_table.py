@@ -1,0 +1,128 @@
+"""``experiments.table`` (``make table``): the runs Table 2 needs, each run's state read from its
+folder, the device time left, and the order and flags in which it runs what is left (with
+``experiments.run.main`` standing in, so nothing trains here), and the README's table with a
+baseline column once ``results/table2`` holds a finished baseline run."""
+
+import json
+import pathlib
+
+import pytest
+
+from experiments import readme_tables, run, table
+
+
+def _summary(path: pathlib.Path, method: str, task: str, dataset: str, result=(0.5, 0.1), **kw):
+    path.mkdir(parents=True, exist_ok=True)
+    s = {
+        "task": task,
+        "dataset": dataset,
+        "seeds": [0, 1, 2, 3, 4],
+        "hardware": kw.get("hardware", "gpu:NVIDIA H100 80GB HBM3, 16 cpus, jax 0.10.2"),
+        "date": "2026-12-17",
+        "wall_s": kw.get("wall_s", 500.0),
+        "timing": {method: {"compile_s": 100.0, "steady_env_steps_per_s": 12500.0}},
+        "final": {method: {}},
+        "run": {"methods": {method: {"config": {"total_env_steps": 1_000_000}}}},
+        "results": {
+            method: {"final_normalised_return": list(result)},
+            "demo_avg": 0.5,
+            "demo_best": 0.8,
+        },
+    }
+    (path / "summary.json").write_text(json.dumps(s))
+
+
+def test_the_runs_of_table_2():
+    runs = table.planned(list(table.TABLE_CELLS), list(table.TABLE_METHODS), pathlib.Path("t"))
+    assert len(table.TABLE_CELLS) == 18 and len(runs) == 18 * 5 + 8
+    assert runs[0].name == "hopper-L/pail" and runs[0].path == pathlib.Path("t/hopper-L/pail")
+    pebble = [r for r in runs if r.method == "pebble"]
+    assert [r.name for r in pebble][:2] == ["hopper/pebble", "walker2d/pebble"]
+    assert all(r.dataset == "M" and r.path == pathlib.Path("t", r.task, "pebble") for r in pebble)
+    assert [r.method for r in runs[::18]][:3] == ["pail", "mce_irl", "pebble"]
+
+
+def test_states_estimates_and_status(tmp_path):
+    """Done (its own summary, or for PAIL the README's run of the cell), partial (chunks from
+    its checkpoints), missing; the time left from the finished GPU runs' rate (a CPU run does
+    not count), scaled for a partial run by the chunks it has left."""
+    results, out = tmp_path / "results", tmp_path / "results" / "table2"
+    _summary(results / "hopper-M", "pail", "hopper", "M", (0.87, 0.09))  # the README's run
+    _summary(out / "hopper-L" / "mce_irl", "mce_irl", "hopper", "L", wall_s=600.0)
+    _summary(out / "hopper-H" / "mce_irl", "mce_irl", "hopper", "H", hardware="cpu:cpu, 2 cpus")
+    partial = out / "hopper-M" / "mce_irl"
+    (partial / "checkpoints" / "mce_irl" / "4").mkdir(parents=True)
+    config = {"total_env_steps": 1_000_000, "n_envs": 32, "iterations_per_chunk": 3125}
+    record = {"methods": {"mce_irl": {"config": config}}}
+    (partial / "run_config.json").write_text(json.dumps(record))
+    cells, methods = ["hopper-L", "hopper-M", "hopper-H"], ["pail", "mce_irl"]
+    runs = [table.inspect(r, results) for r in table.planned(cells, methods, out)]
+    states = {r.name: r.state for r in runs}
+    assert states == {
+        "hopper-L/pail": "missing", "hopper-M/pail": "done", "hopper-H/pail": "missing",
+        "hopper-L/mce_irl": "done", "hopper-M/mce_irl": "partial", "hopper-H/mce_irl": "done",
+    }  # fmt: skip
+    assert next(r for r in runs if r.name == "hopper-M/mce_irl").chunks == (4, 10)
+    left = table.estimates(runs)
+    # PAIL's rate from its one GPU run: compile 100 s + 5e6 env steps at 12 500/s = 500 s
+    assert left["hopper-L/pail"] == pytest.approx(500.0)
+    # MCE-IRL's from hopper-L (no timing.jsonl: the same 500 s; the CPU run is left out)
+    assert left["hopper-M/mce_irl"] == pytest.approx(500.0 * 6 / 10)
+    text = table.status_text(runs)
+    assert "3 of 6 runs done, 1 partial, 2 missing" in text
+    assert "partial   4/10 chunks, ~5 min left" in text
+    assert "0.87 ± 0.09" in text
+
+
+def test_it_runs_what_is_left_and_stops_at_the_first_failure(tmp_path, monkeypatch):
+    """Missing runs fresh, partial ones with --resume, each with the wall time left; a run
+    that stops (75, --max-wall) stops the table with its status; the README is regenerated
+    after each finished run."""
+    out = tmp_path / "table2"
+    partial = out / "hopper-M" / "pail"
+    partial.mkdir(parents=True)
+    config = {"total_env_steps": 1_000_000, "n_envs": 32, "iterations_per_chunk": 3125}
+    (partial / "run_config.json").write_text(json.dumps({"methods": {"pail": {"config": config}}}))
+    calls, written = [], []
+
+    def fake_run(argv):
+        calls.append(argv)
+        if len(calls) == 3:
+            return 75
+        a = dict(zip(argv[::2], argv[1::2], strict=False))
+        _summary(pathlib.Path(a["--out"]), a["--methods"], a["--task"], a["--dataset"])
+        return 0
+
+    monkeypatch.setattr(run, "main", fake_run)
+    monkeypatch.setattr(readme_tables, "main", lambda argv: written.append(argv) or 0)
+    monkeypatch.setattr(table, "ROOT", tmp_path)
+    common = ["--out", str(out), "--methods", "pail,mce_irl", "--readme", "R.md"]
+    argv = ["--cells", "hopper-L,hopper-M", *common, "--max-wall", "3600"]
+    assert table.main(argv) == 75
+    assert [c[c.index("--out") + 1] for c in calls] == [
+        str(out / "hopper-L" / "pail"), str(out / "hopper-M" / "pail"),
+        str(out / "hopper-L" / "mce_irl"),
+    ]  # fmt: skip
+    assert "--resume" not in calls[0] and "--resume" in calls[1]
+    assert all(float(c[c.index("--max-wall") + 1]) <= 3600 for c in calls)
+    assert calls[0][calls[0].index("--seeds") + 1] == "5"
+    assert written == [["--write", "R.md"]] * 2
+    calls.clear()
+    assert table.main(["--cells", "hopper-L,hopper-M", *common]) == 0  # goes on from there
+    assert [c[c.index("--out") + 1] for c in calls] == [
+        str(out / "hopper-L" / "mce_irl"), str(out / "hopper-M" / "mce_irl")
+    ]  # fmt: skip
+    assert table.main(["--cells", "hopper-X"]) == 2  # not a cell: refused by the CLI
+
+
+def test_the_readme_table_gains_a_column_per_finished_baseline(tmp_path):
+    paper = json.loads(readme_tables.PAPER.read_text())
+    results = tmp_path / "results"
+    _summary(results / "hopper-M", "pail", "hopper", "M", (0.87, 0.09))
+    before = readme_tables.locomotion_table(results, paper)
+    assert "MCE-IRL" not in before and "0.87 ± 0.09" in before
+    _summary(results / "table2" / "hopper-M" / "mce_irl", "mce_irl", "hopper", "M", (0.4, 0.05))
+    _summary(results / "table2" / "hopper" / "pebble", "pebble", "hopper", "M", (0.7, 0.1))
+    after = readme_tables.locomotion_table(results, paper).splitlines()
+    assert "MCE-IRL (ours / paper)" in after[0] and "PEBBLE (ours / paper)" in after[0]
+    assert "| 0.40 ± 0.05 / 0.45 ± 0.06 | 0.70 ± 0.10 / 0.78 ± 0.05 |" in after[2]
