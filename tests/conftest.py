@@ -38,7 +38,7 @@ FILE_SECONDS = {
     "test_envs.py": 590,
     "test_train.py": 273,
     "test_expert_resume.py": 211,
-    "test_resume.py": 160,
+    "test_resume.py": 190,
     "test_pebble.py": 151,
     "test_hopper.py": 137,
     "test_labelling.py": 114,
@@ -50,7 +50,6 @@ FILE_SECONDS = {
     "test_queries.py": 22,
     "test_buffers.py": 16,
     "test_teacher.py": 14,
-    "test_sweep.py": 40,
 }
 
 

@@ -17,7 +17,7 @@ import jax
 import numpy as np
 import pytest
 
-from experiments import experts, run
+from experiments import experts, run, sweep
 from experiments.run import main
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.metrics import read_jsonl
@@ -62,7 +62,9 @@ def _wait_for_checkpoint(out: pathlib.Path, step: int, proc: subprocess.Popen) -
 def shared_compiles():
     """The in-process runs of this file share their env, trainers and compiled functions."""
     with pytest.MonkeyPatch.context() as mp:
-        yield share_compiles(mp, run)
+        shared = share_compiles(mp, run)
+        mp.setattr(sweep, "make_train", run.make_train)  # the same trainer for the same config
+        yield shared
 
 
 @pytest.fixture(scope="module")
@@ -79,6 +81,52 @@ def test_run_writes_outputs_and_checkpoints(uninterrupted):
     assert (uninterrupted / "reward_maps.png").exists()
     steps = Checkpointer(uninterrupted / "checkpoints" / "pail").steps()
     assert steps == [2, 3, 4]  # the last three are kept
+
+
+def test_a_sweep_lane_is_the_run_of_its_value_and_seed(uninterrupted, tmp_path, capsys):
+    """``experiments.sweep`` over beta = 5 (the preset's) and 20, seeds 0 and 1, on the run's
+    configuration, stopped after its first chunk (``--max-wall 0``, exit 75, checkpointed) and
+    continued with ``--resume``: lane 0 repeats the run's seed 0 metric for metric and lane 1
+    (beta 20) differs from its seed 1; every chunk and lane has its row, each lane its
+    TensorBoard folder, and the summary each lane's last evaluations; a fresh sweep into the
+    folder and a changed one with ``--resume`` are refused."""
+    args = ["--field", "beta", "--values", "5,20", "--seeds", "0,1", "--method", "pail"]
+    for flag, value in zip(TINY[::2], TINY[1::2], strict=False):
+        if flag == "--set":
+            args += [flag, value]
+    args += ["--set", f"total_env_steps={TINY[TINY.index('--steps') + 1]}", "--no-progress"]
+    out = tmp_path / "sweep"
+    assert sweep.main([*args, "--out", str(out), "--max-wall", "0"]) == 75
+    assert "--max-wall 0 s: checkpoint written to" in capsys.readouterr().err
+    assert not (out / "summary.json").exists()
+    assert sweep.main([*args, "--out", str(out), "--resume"]) == 0
+    rows, ran = read_jsonl(out / "metrics.jsonl"), _rows(uninterrupted)
+    assert [(r["chunk"], r["lane"], r["beta"], r["seed"]) for r in rows] == [
+        (c, lane, beta, lane) for c in range(4) for lane, beta in enumerate((5.0, 20.0))
+    ]
+    for r in rows:
+        same = next(x for x in ran if (x["chunk"], x["seed"]) == (r["chunk"], r["seed"]))
+        common = {k: v for k, v in r.items() if k not in ("lane", "beta", "method")}
+        if r["lane"] == 0:
+            assert common == {k: same[k] for k in common}, r["chunk"]
+        elif r["chunk"] > 0:
+            assert r["pref/weight_entropy"] != same["pref/weight_entropy"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert [i["chunks"] for i in summary["invocations"]] == [{"pail": [0, 0]}, {"pail": [1, 3]}]
+    for lane, final in enumerate(summary["final"]):
+        mine = [r for r in rows if r["lane"] == lane]
+        assert final["beta"] == mine[-1]["beta"] and final["seed"] == lane
+        assert final["eval/return"] == mine[-1]["eval/return"]
+        last3 = np.mean([r["eval/return"] for r in mine[-3:]])
+        np.testing.assert_allclose(final["eval/return_last3"], last3)
+    assert sorted(p.name for p in (out / "tensorboard").iterdir()) == [
+        "beta=20-seed1", "beta=5-seed0"
+    ]  # fmt: skip
+    capsys.readouterr()
+    assert sweep.main([*args, "--out", str(out)]) == 2
+    assert "holds another run" in capsys.readouterr().err
+    assert sweep.main([*args, "--out", str(out), "--resume", "--set", "sac_batch=64"]) == 2
+    assert "config.sac_batch" in capsys.readouterr().err
 
 
 def test_reward_correlation_scores_a_runs_preference_reward(uninterrupted, capsys):
