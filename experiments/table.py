@@ -11,7 +11,8 @@ from its own run (``results/<task>-<dataset>/``, ``readme_tables.CANONICAL``) co
 Without ``--status`` the missing runs are run in turn, in process, and the ones cut off are
 resumed (``--resume``), PAIL's first; ``--max-wall`` bounds the whole call (the run in flight
 stops checkpointed, exit 75: the same command goes on from there). After each finished run the
-README's results block is regenerated (``experiments.readme_tables``). ``--status`` prints
+README's results block is regenerated (``experiments.readme_tables``) and the table's figures
+redrawn (``experiments.table_figures``). ``--status`` prints
 every run's state and the device time left, estimated from the finished GPU runs' wall time
 per env step (the same method's on the same task if there is one, else the same method's, else
 PAIL's, else ``DEFAULT_RUN_S`` per run).
@@ -203,7 +204,7 @@ def execute(args: TableArgs, argv: list[str]) -> int:
     if args.status:
         print(status_text(runs))
         return 0
-    from experiments import readme_tables, run
+    from experiments import readme_tables, run, table_figures
 
     t0 = time.perf_counter()
     for r in runs:
@@ -230,6 +231,7 @@ def execute(args: TableArgs, argv: list[str]) -> int:
             return status
         if args.readme:
             readme_tables.main(["--write", args.readme])
+        table_figures.write_figures(results, out)
     return 0
 
 

@@ -6,9 +6,10 @@ baseline column once ``results/table2`` holds a finished baseline run."""
 import json
 import pathlib
 
+import numpy as np
 import pytest
 
-from experiments import readme_tables, run, table
+from experiments import readme_tables, run, table, table_figures
 
 
 def _summary(path: pathlib.Path, method: str, task: str, dataset: str, result=(0.5, 0.1), **kw):
@@ -95,6 +96,8 @@ def test_it_runs_what_is_left_and_stops_at_the_first_failure(tmp_path, monkeypat
 
     monkeypatch.setattr(run, "main", fake_run)
     monkeypatch.setattr(readme_tables, "main", lambda argv: written.append(argv) or 0)
+    drawn = []
+    monkeypatch.setattr(table_figures, "write_figures", lambda *a: drawn.append(a) or [])
     monkeypatch.setattr(table, "ROOT", tmp_path)
     common = ["--out", str(out), "--methods", "pail,mce_irl", "--readme", "R.md"]
     argv = ["--cells", "hopper-L,hopper-M", *common, "--max-wall", "3600"]
@@ -106,7 +109,7 @@ def test_it_runs_what_is_left_and_stops_at_the_first_failure(tmp_path, monkeypat
     assert "--resume" not in calls[0] and "--resume" in calls[1]
     assert all(float(c[c.index("--max-wall") + 1]) <= 3600 for c in calls)
     assert calls[0][calls[0].index("--seeds") + 1] == "5"
-    assert written == [["--write", "R.md"]] * 2
+    assert written == [["--write", "R.md"]] * 2 and len(drawn) == 2
     calls.clear()
     assert table.main(["--cells", "hopper-L,hopper-M", *common]) == 0  # goes on from there
     assert [c[c.index("--out") + 1] for c in calls] == [
@@ -126,3 +129,33 @@ def test_the_readme_table_gains_a_column_per_finished_baseline(tmp_path):
     after = readme_tables.locomotion_table(results, paper).splitlines()
     assert "MCE-IRL (ours / paper)" in after[0] and "PEBBLE (ours / paper)" in after[0]
     assert "| 0.40 ± 0.05 / 0.45 ± 0.06 | 0.70 ± 0.10 / 0.78 ± 0.05 |" in after[2]
+
+
+def test_iqm_and_its_stratified_bootstrap_interval():
+    assert table_figures.iqm(np.arange(1.0, 9.0)) == 4.5  # mean of 3, 4, 5, 6
+    assert table_figures.iqm([0.0, 1.0, 2.0, 3.0, 100.0]) == 2.0  # mean of 1, 2, 3
+    assert table_figures.stratified_bootstrap_ci([np.full(5, 0.7), np.full(5, 0.7)]) == (
+        pytest.approx(0.7),
+        pytest.approx(0.7),
+    )
+    rng = np.random.default_rng(3)
+    cells = [rng.normal(0.5, 0.2, 5), rng.normal(0.8, 0.1, 5), rng.normal(0.3, 0.3, 5)]
+    lo, hi = table_figures.stratified_bootstrap_ci(cells, reps=500)
+    assert lo < table_figures.iqm(np.concatenate(cells)) < hi
+    assert (lo, hi) == table_figures.stratified_bootstrap_ci(cells, reps=500)  # seeded
+
+
+def test_the_aggregate_counts_pebbles_run_in_each_cell_of_its_task(tmp_path):
+    results, out = tmp_path / "results", tmp_path / "results" / "table2"
+    _summary(out / "hopper-M" / "pail", "pail", "hopper", "M")
+    _summary(out / "hopper" / "pebble", "pebble", "hopper", "M")
+    for name in ("pail", "pebble"):
+        for d in out.glob(f"*/{name}/summary.json"):
+            s = json.loads(d.read_text())
+            s["results"][name]["per_seed"] = [0.1, 0.2, 0.3, 0.4, 0.5]
+            d.write_text(json.dumps(s))
+    agg = table_figures.aggregate(table_figures.finished(results, out))
+    assert agg["pail"]["cells"] == ["hopper-M"] and agg["pail"]["runs_of_seeds"] == 5
+    assert agg["pebble"]["cells"] == ["hopper-H", "hopper-L", "hopper-M"]
+    assert agg["pebble"]["runs_of_seeds"] == 15
+    assert agg["pail"]["iqm"] == pytest.approx(0.3)
