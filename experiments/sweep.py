@@ -80,6 +80,11 @@ def build(args: SweepArgs) -> tuple[Trainer, Hyperparams, list[int], dict]:
         raise ValueError("--checkpoint-every and --keep must be at least 1")
     if args.max_wall is not None and args.max_wall < 0:
         raise ValueError(f"--max-wall must be at least 0 seconds, got {args.max_wall}")
+    if method_spec(args.method).policy_reward == "regression":
+        raise ValueError(
+            "SSRR's reward nets come from an AIRL run (experiments.run --methods ssrr); "
+            "a sweep would start them untrained: sweep airl instead"
+        )
     env = envs.make(args.task)
     cfg, hp = apply_overrides(*PRESETS[args.task](args.method, args.dataset), list(args.set))
     if args.field not in {f.name for f in dataclasses.fields(hp)} - {"teacher"}:

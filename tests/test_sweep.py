@@ -16,3 +16,8 @@ def test_sweep_needs_a_seed_per_value(capsys):
 def test_sweep_refuses_a_value_the_field_cannot_take(capsys):
     assert main(["--field", "beta", "--values", "1,0"]) == 2
     assert "beta must be > 0" in capsys.readouterr().err
+
+
+def test_sweep_refuses_ssrr(capsys):
+    assert main(["--field", "beta", "--values", "1", "--method", "ssrr"]) == 2
+    assert "sweep airl instead" in capsys.readouterr().err
