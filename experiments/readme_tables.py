@@ -44,8 +44,8 @@ GRIDWORLD_RUNS = [
     ("bc_pebble", "gridworld-bc_pebble-ringonly", "queries from recent episodes only"),
     ("sail_sac", "gridworld-sail_sac", ""),
     ("ailp", "gridworld-ailp", ""),
-    ("airl", "gridworld-ssrr", "SSRR's first stage"),
-    ("ssrr", "gridworld-ssrr", ""),
+    ("airl", "gridworld-ssrr-alpha1", "SSRR's first stage"),
+    ("ssrr", "gridworld-ssrr-alpha1", ""),
 ]
 
 
