@@ -181,6 +181,21 @@ def ssrr_settings(args) -> tuple[SSRRConfig, list[str]]:
     return apply_section_overrides(SSRRConfig(), "ssrr", list(args.set))
 
 
+# SSRR's noisy_dataset.py runs its epsilon-greedy rollouts of Hopper and Ant without the
+# unhealthy termination, so that every episode lasts the episode limit.
+SSRR_NO_TERMINATION = ("hopper", "ant")
+
+
+def ssrr_rollout_env(env):
+    """The env of SSRR's noisy rollouts (stage 2): ``env`` itself, or for ``SSRR_NO_TERMINATION``
+    the same brax task and solver with ``terminate_when_unhealthy=False``."""
+    if env.name not in SSRR_NO_TERMINATION:
+        return env
+    from envs.mujoco import BraxTask
+
+    return BraxTask(env.name, env.solver, env.episode_length, terminate_when_unhealthy=False)
+
+
 def ssrr_start(
     trainer,
     airl_trainer,
@@ -189,10 +204,10 @@ def ssrr_start(
     out: pathlib.Path,
     scfg: SSRRConfig | None = None,
 ):
-    """SSRR's stages 2-4 (``pail_jax.ssrr.regress_reward``) from the AIRL run's final state,
-    all seeds vmapped: a fresh state of ``trainer`` (method ``ssrr``) holding the regressed
-    reward nets. Each seed's report goes to ``ssrr_reward.jsonl``. ``scfg``: the stages'
-    settings (default ``SSRRConfig()``, SSRR's)."""
+    """SSRR's stages 2-4 (``pail_jax.ssrr.regress_reward``, its rollouts on
+    ``ssrr_rollout_env``) from the AIRL run's final state, all seeds vmapped: a fresh state of
+    ``trainer`` (method ``ssrr``) holding the regressed reward nets. Each seed's report goes to
+    ``ssrr_reward.jsonl``. ``scfg``: the stages' settings (default ``SSRRConfig()``, SSRR's)."""
     scfg = scfg or SSRRConfig()
     env, nets = trainer.env, trainer.networks
     scfg.validate(env.episode_length)
@@ -201,9 +216,10 @@ def ssrr_start(
     # the AIRL run's actor and discriminator under that run's networks; each seed's stage key
     # is a fold-in of its run key
     airl_nets = airl_trainer.networks
+    rollout_env = ssrr_rollout_env(env)
     stage = jax.vmap(
         lambda a, d, r, k: ssrr.regress_reward(
-            env, nets._replace(actor=airl_nets.actor, disc=airl_nets.disc), scfg, a, d, r, k
+            rollout_env, nets._replace(actor=airl_nets.actor, disc=airl_nets.disc), scfg, a, d, r, k
         )
     )
     params, report = jax.jit(stage)(

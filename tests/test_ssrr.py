@@ -117,6 +117,20 @@ def test_stage_settings_from_the_command_line(capsys):
         ssrr.report_rows(report, scfg, [3])
 
 
+def test_noisy_rollouts_of_hopper_run_to_the_episode_limit():
+    """Stage 2's env (SSRR's noisy_dataset.py): hopper without the unhealthy termination, at
+    the trained task's solver and shapes; GridWorld as it is (nothing compiles here)."""
+    import envs
+
+    hopper = envs.make("hopper")
+    rollout_env = run.ssrr_rollout_env(hopper)
+    assert hopper._env._terminate_when_unhealthy and not rollout_env._env._terminate_when_unhealthy
+    same = lambda e: (e.name, e.solver, e.episode_length, e.obs_size, e.action_size)
+    assert same(rollout_env) == same(hopper)
+    gridworld = GridWorld(TINY_ENV)
+    assert run.ssrr_rollout_env(gridworld) is gridworld
+
+
 def test_the_stages_after_airl_on_a_tiny_run(tmp_path, tiny_demos, tiny_hparams):
     """A tiny AIRL run, stages 2-4 from its final state (``experiments.run.ssrr_start``, both
     seeds in one program), then SAC on the regressed reward: the nets it starts from are the
