@@ -119,7 +119,9 @@ class BraxTask:
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
         bstate = self._env.step(state.internal, jnp.clip(action, -1.0, 1.0))
-        return self._wrap(bstate, state.t + 1, bstate.done.astype(jnp.float32))
+        # with terminate_when_unhealthy=False brax's done is the Python float 0.0
+        bstate = bstate.replace(done=jnp.asarray(bstate.done, jnp.float32))
+        return self._wrap(bstate, state.t + 1, bstate.done)
 
     def episode_metrics(
         self, metrics: dict[str, jax.Array], rewards: jax.Array, mask: jax.Array
