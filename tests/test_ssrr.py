@@ -127,6 +127,12 @@ def test_noisy_rollouts_of_hopper_run_to_the_episode_limit():
     assert hopper._env._terminate_when_unhealthy and not rollout_env._env._terminate_when_unhealthy
     same = lambda e: (e.name, e.solver, e.episode_length, e.obs_size, e.action_size)
     assert same(rollout_env) == same(hopper)
+    zero = jnp.zeros(hopper.action_size)
+    step = jax.eval_shape(
+        lambda k: rollout_env.step(rollout_env.reset(k), zero), jax.random.PRNGKey(0)
+    )
+    assert step.terminated.dtype == jnp.float32 and step.terminated.shape == ()  # brax: 0.0
+    assert step.internal.done.dtype == jnp.float32  # the scan's carry keeps its types
     gridworld = GridWorld(TINY_ENV)
     assert run.ssrr_rollout_env(gridworld) is gridworld
 
