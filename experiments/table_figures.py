@@ -122,14 +122,17 @@ def plot_aggregate(agg: dict[str, dict], path: pathlib.Path) -> None:
     """``aggregate.png``: each method's IQM with its 95 % bootstrap interval."""
     plt = _plt()
     methods = [m for m in table.TABLE_METHODS if m in agg]
-    fig, ax = plt.subplots(figsize=(5, 0.5 + 0.45 * len(methods)))
+    fig, ax = plt.subplots(figsize=(6, 1.3 + 0.45 * len(methods)))
     for i, m in enumerate(methods):
         lo, hi = agg[m]["ci95"]
         ax.plot([lo, hi], [i, i], lw=6, alpha=0.4, solid_capstyle="butt")
         ax.plot(agg[m]["iqm"], i, "k|", ms=14)
     ax.set_yticks(range(len(methods)))
     ax.set_yticklabels([f"{method_spec(m).label} ({len(agg[m]['cells'])} cells)" for m in methods])
-    ax.set(xlabel="IQM of the final normalised return (95 % stratified bootstrap CI)")
+    ax.set(
+        xlabel="IQM of the final normalised return",
+        title="IQM over cells and seeds, 95 % bootstrap CI",
+    )
     ax.grid(alpha=0.3, axis="x")
     fig.tight_layout()
     fig.savefig(path, dpi=150)
