@@ -54,16 +54,16 @@ from pail_jax.metrics import (
     TensorBoardWriter,
     command_line,
     hardware,
+    keep_rows,
     read_jsonl,
-    resume_conflict,
     versions,
 )
 from pail_jax.presets import expert_preset
 from pail_jax.runner import (
     Interrupt,
     WallBudget,
-    claim_run_dir,
     early_exit,
+    open_run_dir,
     restore_latest,
     run_seeds,
 )
@@ -118,8 +118,10 @@ def main(argv: list[str] | None = None) -> int:
 
 def execute(args: ExpertsArgs, argv: list[str]) -> int:
     """Train the expert ``args`` asks for (``argv`` goes into the records); the exit status."""
-    if args.checkpoint_every < 1:
-        print("error: --checkpoint-every must be at least 1", file=sys.stderr)
+    try:
+        args.control.validate()
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
         return 2
     if args.seeds < 1:
         print(f"error: --seeds must be at least 1, got {args.seeds}", file=sys.stderr)
@@ -142,9 +144,6 @@ def execute(args: ExpertsArgs, argv: list[str]) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     out = pathlib.Path(args.out or f"experts/{args.task}")
-    if args.resume and not (out / CONFIG).exists():
-        print(f"error: --resume: no expert run in {out} (no {CONFIG})", file=sys.stderr)
-        return 2
     try:
         env = envs.make(args.task, args.solver)
     except ValueError as e:
@@ -168,16 +167,29 @@ def execute(args: ExpertsArgs, argv: list[str]) -> int:
     # so far), ``out/seed<s>`` for several.
     dirs = [out] if len(seeds) == 1 else [out / f"seed{s}" for s in seeds]
     state, start, previous = None, 0, [[] for _ in seeds]
-    if args.resume:
-        stored = json.loads((out / CONFIG).read_text())
-        conflict = resume_conflict(out, extended(stored, record), record)
-        if conflict:
-            print(f"error: {conflict}", file=sys.stderr)
-            return 2
+    try:
+        # An older run's files would mix with this one's (one of another seed count too).
+        open_run_dir(
+            out,
+            record,
+            config=CONFIG,
+            markers=(CONFIG, CHECKPOINTS, SNAPSHOTS, METRICS, EPISODES, "summary.json", "seed0"),
+            fresh=tuple(str(d.relative_to(out) / n) for d in dirs for n in (METRICS, EPISODES)),
+            resume=args.control.resume,
+            overwrite=args.control.overwrite,
+            cli="experiments.experts",
+            what="expert run",
+            stored_as=lambda stored: extended(stored, record),
+        )
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    ckpt = Checkpointer(out / CHECKPOINTS, keep=1)
+    if args.control.resume:
         (out / CONFIG).write_text(json.dumps(record, indent=2) + "\n")  # a longer run's --steps
-        ckpt = Checkpointer(out / CHECKPOINTS, keep=1)
         restored = restore_latest(trainer, seeds, ckpt)
         if restored is None:
+            ckpt.close()
             print(f"error: --resume: no checkpoint in {out / CHECKPOINTS}", file=sys.stderr)
             return 2
         start, state = restored
@@ -191,32 +203,10 @@ def execute(args: ExpertsArgs, argv: list[str]) -> int:
             ckpt.close()
             return 0
         for k, d in enumerate(dirs):
-            kept = [r for r in read_jsonl(d / METRICS) if r["chunk"] < start]
-            (d / METRICS).write_text("".join(json.dumps(r) + "\n" for r in kept))
-            eps = [r for r in read_jsonl(d / EPISODES) if r["env_steps"] <= done_steps]
-            (d / EPISODES).write_text("".join(json.dumps(r) + "\n" for r in eps))
+            keep_rows(d / METRICS, lambda r: r["chunk"] < start)
+            keep_rows(d / EPISODES, lambda r, n=done_steps: r["env_steps"] <= n)
             if (d / "summary.json").exists():
                 previous[k] = json.loads((d / "summary.json").read_text()).get("invocations", [])
-    else:
-        # An older run's files would mix with this one's (one of another seed count too).
-        try:
-            moved = claim_run_dir(
-                out,
-                (CONFIG, CHECKPOINTS, SNAPSHOTS, METRICS, EPISODES, "summary.json", "seed0"),
-                overwrite=args.overwrite,
-                cli="experiments.experts",
-            )
-        except ValueError as e:
-            print(f"error: {e}", file=sys.stderr)
-            return 2
-        if moved is not None:
-            print(f"--overwrite: the earlier run in {out} moved to {moved}", file=sys.stderr)
-        (out / CONFIG).write_text(json.dumps(record, indent=2) + "\n")
-        for d in dirs:
-            d.mkdir(parents=True, exist_ok=True)
-            (d / METRICS).write_text("")
-            (d / EPISODES).write_text("")
-        ckpt = Checkpointer(out / CHECKPOINTS, keep=1)
     writers = [JsonlWriter(d / METRICS, append=True) for d in dirs]
     board = TensorBoardWriter(
         [d / "tensorboard" for d in dirs],
@@ -244,9 +234,9 @@ def execute(args: ExpertsArgs, argv: list[str]) -> int:
         last = c + 1 == cfg.n_chunks  # checkpointed too: ``--resume --steps`` can extend it
         budget.check(last)
         stopping["now"] = bool(budget) or bool(interrupt)
-        if last or (c + 1) % args.checkpoint_every == 0 or stopping["now"]:
+        if last or (c + 1) % args.control.checkpoint_every == 0 or stopping["now"]:
             ckpt.save(c + 1, state)
-        if args.no_progress:  # one line per chunk, so a log cut short still shows the curve
+        if args.control.no_progress:  # one line per chunk, so a log cut short still shows the curve
             latest = [e[-1][1] for e in evals]
             line = {
                 "env_steps": evals[0][-1][0],
@@ -255,14 +245,14 @@ def execute(args: ExpertsArgs, argv: list[str]) -> int:
             print(json.dumps(line), flush=True)
 
     t0 = time.time()
-    budget = WallBudget(args.max_wall, time.perf_counter())
+    budget = WallBudget(args.control.max_wall, time.perf_counter())
     with Interrupt() as interrupt:
         _, _, timing = run_seeds(
             trainer,
             seeds,
             hp,
             on_chunk=on_chunk,
-            progress=not args.no_progress,
+            progress=not args.control.no_progress,
             desc=f"expert {args.task}",
             state=state,
             start_chunk=start,

@@ -68,17 +68,18 @@ from pail_jax.metrics import (
     WandbWriter,
     command_line,
     hardware,
+    invocation_stamp,
     invocations,
+    keep_rows,
     read_jsonl,
-    resume_conflict,
     versions,
 )
 from pail_jax.presets import DATASETS, PRESETS
 from pail_jax.runner import (
     Interrupt,
     WallBudget,
-    claim_run_dir,
     early_exit,
+    open_run_dir,
     restore_latest,
     run_seeds,
     seed_keys,
@@ -124,10 +125,7 @@ def build(args) -> tuple[dict, dict]:
         methods.insert(methods.index("ssrr"), "airl")
     if args.seeds < 1:
         raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
-    if args.checkpoint_every < 1 or args.keep < 1:
-        raise ValueError("--checkpoint-every and --keep must be at least 1")
-    if args.max_wall is not None and args.max_wall < 0:
-        raise ValueError(f"--max-wall must be at least 0 seconds, got {args.max_wall}")
+    args.control.validate(args.keep)
     if args.wandb and importlib.util.find_spec("wandb") is None:
         raise ValueError(WANDB_MISSING)
     if args.labels and args.labeller != "step":
@@ -293,28 +291,20 @@ def execute(args: RunArgs, argv: list[str]) -> int:
         return 2
     default = args.task if args.task == "gridworld" else f"{args.task}-{args.dataset}"
     out = pathlib.Path(args.out or f"results/{default}")
-    run_path, metrics_path = out / "run_config.json", out / "metrics.jsonl"
-    if args.resume:
-        if not run_path.exists():
-            print(
-                f"error: --resume: no run to resume in {out} (no run_config.json)", file=sys.stderr
-            )
-            return 2
-        conflict = resume_conflict(out, json.loads(run_path.read_text()), run)
-        if conflict:
-            print(f"error: {conflict}", file=sys.stderr)
-            return 2
-    else:
-        try:
-            moved = claim_run_dir(out, RUN_FILES, overwrite=args.overwrite, cli="experiments.run")
-        except ValueError as e:
-            print(f"error: {e}", file=sys.stderr)
-            return 2
-        if moved is not None:
-            print(f"--overwrite: the earlier run in {out} moved to {moved}", file=sys.stderr)
-        run_path.write_text(json.dumps(run, indent=2) + "\n")
-        metrics_path.write_text("")
-        (out / "timing.jsonl").write_text("")
+    try:
+        open_run_dir(
+            out,
+            run,
+            config="run_config.json",
+            markers=RUN_FILES,
+            fresh=("metrics.jsonl", "timing.jsonl"),
+            resume=args.control.resume,
+            overwrite=args.control.overwrite,
+            cli="experiments.run",
+        )
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
 
     try:
         with Interrupt() as interrupt, _labellers(args, out, interrupt) as labeller_for:
@@ -356,36 +346,25 @@ def _labellers(args, out: pathlib.Path, interrupt: Interrupt):
 
 def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_for) -> int:
     """Train every method (resuming where asked), then write the summary; returns the status."""
-    metrics_path = out / "metrics.jsonl"
+    metrics_path, timing_path = out / "metrics.jsonl", out / "timing.jsonl"
     seeds = list(range(args.seeds))
     writer = JsonlWriter(metrics_path, append=True)
-    timing_path = out / "timing.jsonl"
-    invocation = 1 + max((r["invocation"] for r in read_jsonl(timing_path)), default=0)
+    stamp = invocation_stamp(timing_path, "experiments.run", argv)
     timing_log = JsonlWriter(timing_path, append=True)
-    stamp = {
-        "invocation": invocation,
-        "command": command_line("experiments.run", argv),
-        "hardware": hardware(),
-        "date": datetime.date.today().isoformat(),
-    }
     timings, final_states, full_states = {}, {}, {}
     label_store = LabelStore(out / LABELS)  # every host-side round's answers, whoever gave them
     t_start = time.perf_counter()
-    out_of_time = WallBudget(args.max_wall, t_start)
+    out_of_time = WallBudget(args.control.max_wall, t_start)
     for method, trainer in trainers.items():
         cfg = trainer.config
         ckpt = Checkpointer(out / "checkpoints" / method, keep=args.keep)
         state, start = None, 0
-        if args.resume:
+        if args.control.resume:
             restored = restore_latest(trainer, seeds, ckpt)
             if restored is not None:
                 start, state = restored
-            rows = [
-                r
-                for r in read_jsonl(metrics_path)
-                if r.get("method") != method or r["chunk"] < start
-            ]
-            metrics_path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+            mine = lambda r, m=method, c=start: r.get("method") != m or r["chunk"] < c
+            keep_rows(metrics_path, mine)
 
         if state is None and method_spec(method).policy_reward == "regression":
             airl = trainers["airl"], full_states["airl"]
@@ -410,7 +389,7 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_fo
                 save_actor(out / "actors" / method, int(host["env_steps"][0]), s.sac.actor)
             last = c + 1 == cfg.n_chunks
             out_of_time.check(last)
-            if (c + 1) % args.checkpoint_every == 0 or last or interrupt or out_of_time:
+            if (c + 1) % args.control.checkpoint_every == 0 or last or interrupt or out_of_time:
                 ckpt.save(c + 1, s)
             line = {
                 "method": method,
@@ -420,7 +399,9 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_fo
                 "eval_return_mean": float(np.mean(host["eval/return"])),
             }
             timing_log.write(stamp | line)
-            if args.no_progress:  # one line per chunk, so a log cut short still shows progress
+            if (
+                args.control.no_progress
+            ):  # one line per chunk, so a log cut short still shows progress
                 print(json.dumps(line), flush=True)
 
         try:
@@ -428,7 +409,7 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_fo
                 trainer,
                 seeds,
                 on_chunk=on_chunk,
-                progress=not args.no_progress,
+                progress=not args.control.no_progress,
                 desc=f"{args.task}/{method} x{len(seeds)} seeds",
                 state=state,
                 start_chunk=start,

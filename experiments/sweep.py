@@ -21,7 +21,6 @@ by the same command plus ``--resume``. It writes:
 """
 
 import dataclasses
-import datetime
 import json
 import pathlib
 import sys
@@ -40,19 +39,18 @@ from pail_jax.config import Hyperparams, apply_overrides
 from pail_jax.metrics import (
     JsonlWriter,
     TensorBoardWriter,
-    command_line,
-    hardware,
+    invocation_stamp,
     invocations,
+    keep_rows,
     read_jsonl,
-    resume_conflict,
     versions,
 )
 from pail_jax.presets import PRESETS
 from pail_jax.runner import (
     Interrupt,
     WallBudget,
-    claim_run_dir,
     early_exit,
+    open_run_dir,
     restore_latest,
     run_seeds,
 )
@@ -76,10 +74,7 @@ def build(args: SweepArgs) -> tuple[Trainer, Hyperparams, list[int], dict]:
     seeds = list(args.seeds) or [0] * len(values)
     if len(seeds) != len(values):
         raise ValueError(f"--seeds needs one seed per value ({len(values)})")
-    if args.checkpoint_every < 1 or args.keep < 1:
-        raise ValueError("--checkpoint-every and --keep must be at least 1")
-    if args.max_wall is not None and args.max_wall < 0:
-        raise ValueError(f"--max-wall must be at least 0 seconds, got {args.max_wall}")
+    args.control.validate(args.keep)
     if method_spec(args.method).policy_reward == "regression":
         raise ValueError(
             "SSRR's reward nets come from an AIRL run (experiments.run --methods ssrr); "
@@ -121,42 +116,31 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     out = pathlib.Path(args.out or f"results/sweeps/{args.task}-{args.method}-{args.field}")
-    run_path, metrics_path, timing_path = (
-        out / "run_config.json",
-        out / "metrics.jsonl",
-        out / "timing.jsonl",
-    )
-    if args.resume:
-        if not run_path.exists():
-            print(f"error: --resume: no sweep to resume in {out} (no run_config.json)",
-                  file=sys.stderr)  # fmt: skip
-            return 2
-        conflict = resume_conflict(out, json.loads(run_path.read_text()), run)
-        if conflict:
-            print(f"error: {conflict}", file=sys.stderr)
-            return 2
-    else:
-        try:
-            cli = "experiments.sweep"
-            moved = claim_run_dir(out, SWEEP_FILES, overwrite=args.overwrite, cli=cli)
-        except ValueError as e:
-            print(f"error: {e}", file=sys.stderr)
-            return 2
-        if moved is not None:
-            print(f"--overwrite: the earlier run in {out} moved to {moved}", file=sys.stderr)
-        run_path.write_text(json.dumps(run, indent=2) + "\n")
-        metrics_path.write_text("")
-        timing_path.write_text("")
+    metrics_path, timing_path = out / "metrics.jsonl", out / "timing.jsonl"
+    try:
+        open_run_dir(
+            out,
+            run,
+            config="run_config.json",
+            markers=SWEEP_FILES,
+            fresh=("metrics.jsonl", "timing.jsonl"),
+            resume=args.control.resume,
+            overwrite=args.control.overwrite,
+            cli="experiments.sweep",
+            what="sweep",
+        )
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
 
     cfg, field, values = trainer.config, args.field, list(args.values)
     ckpt = Checkpointer(out / "checkpoints", keep=args.keep)
     state, start = None, 0
-    if args.resume:
+    if args.control.resume:
         restored = restore_latest(trainer, seeds, ckpt, stacked)
         if restored is not None:
             start, state = restored
-        kept = [r for r in read_jsonl(metrics_path) if r["chunk"] < start]
-        metrics_path.write_text("".join(json.dumps(r) + "\n" for r in kept))
+        keep_rows(metrics_path, lambda r: r["chunk"] < start)
     lanes = [{"lane": i, field: v} for i, v in enumerate(values)]
     writer = JsonlWriter(metrics_path, append=True)
     names = [f"{field}={v:g}-seed{s}" for v, s in zip(values, seeds, strict=True)]
@@ -165,15 +149,9 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
         purge_step=start * cfg.iterations_per_chunk * cfg.n_envs,
     )
     timing_log = JsonlWriter(timing_path, append=True)
-    stamp = {
-        "invocation": 1 + max((r["invocation"] for r in read_jsonl(timing_path)), default=0),
-        "command": command_line("experiments.sweep", argv),
-        "hardware": hardware(),
-        "date": datetime.date.today().isoformat(),
-        "method": args.method,
-    }
+    stamp = invocation_stamp(timing_path, "experiments.sweep", argv) | {"method": args.method}
     t_start = time.perf_counter()
-    out_of_time = WallBudget(args.max_wall, t_start)
+    out_of_time = WallBudget(args.control.max_wall, t_start)
 
     with Interrupt() as interrupt:
 
@@ -182,7 +160,7 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
             tensorboard.write_chunk(host)
             last = c + 1 == cfg.n_chunks
             out_of_time.check(last)
-            if (c + 1) % args.checkpoint_every == 0 or last or interrupt or out_of_time:
+            if (c + 1) % args.control.checkpoint_every == 0 or last or interrupt or out_of_time:
                 ckpt.save(c + 1, s)
             wall = round(time.perf_counter() - t_start, 1)
             timing_log.write(stamp | {"chunk": c, "env_steps": int(host["env_steps"][0]),
@@ -196,7 +174,7 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
                 stacked,
                 hparams_per_seed=True,
                 on_chunk=on_chunk,
-                progress=not args.no_progress,
+                progress=not args.control.no_progress,
                 desc=f"{args.task}/{args.method} {field} x{len(values)}",
                 state=state,
                 start_chunk=start,

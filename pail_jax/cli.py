@@ -61,6 +61,32 @@ Overrides = Annotated[
 
 
 @dataclasses.dataclass
+class RunControl:
+    """Start afresh or go on, when to checkpoint and stop, how to report (run, sweep, experts)."""
+
+    resume: bool = False
+    """continue the run in --out from its latest checkpoint (same arguments otherwise)"""
+    overwrite: bool = False
+    """move a run already in --out aside (to <out>.old-<date>-<time>) instead of refusing"""
+    checkpoint_every: int = 1
+    """chunks between checkpoints (one is also written after the last and on an early stop)"""
+    max_wall: float | None = None
+    """seconds: stop (checkpointed, exit 75) before a chunk that would end past this"""
+    no_progress: bool = False
+    """a line per chunk instead of the progress bar (a log cut short still shows progress)"""
+
+    def validate(self, keep: int = 1) -> None:
+        """``ValueError`` (one sentence) for a checkpoint interval or ``keep`` (the command's
+        ``--keep``) below 1 or a negative ``--max-wall``."""
+        if self.checkpoint_every < 1:
+            raise ValueError(f"--checkpoint-every must be at least 1, got {self.checkpoint_every}")
+        if keep < 1:
+            raise ValueError(f"--keep must be at least 1, got {keep}")
+        if self.max_wall is not None and self.max_wall < 0:
+            raise ValueError(f"--max-wall must be at least 0 seconds, got {self.max_wall}")
+
+
+@dataclasses.dataclass
 class RunArgs:
     """Train PAIL and its baselines on a task, all seeds of a method in one compiled program;
     writes results/<task>[-<dataset>]/. Exit 0 done, 2 bad input, 3 a non-finite loss, 4 rows
@@ -81,16 +107,8 @@ class RunArgs:
     """env steps per seed (None: the preset's)"""
     out: str | None = None
     """results directory (None: results/<task> or results/<task>-<dataset>)"""
-    resume: bool = False
-    """continue from the latest checkpoint in --out"""
-    overwrite: bool = False
-    """move a run already in --out aside (to <out>.old-<date>-<time>) instead of refusing"""
-    checkpoint_every: int = 1
-    """chunks between checkpoints"""
     keep: int = 3
     """checkpoints kept per method"""
-    max_wall: float | None = None
-    """seconds: stop (checkpointed, exit 75) before a chunk that would end past this"""
     save_actors: bool = False
     """save every seed's actor after each chunk to <out>/actors/<method>/<env_steps>/"""
     set: Overrides = ()
@@ -106,8 +124,10 @@ class RunArgs:
     """--labeller human: the labelling page's port on 127.0.0.1 (0: any free one)"""
     solver: str | None = None
     """MJX solver caps ITER:LS, or 'model' (None: the task's)"""
-    no_progress: bool = False
-    """a JSON line per chunk instead of the progress bar"""
+    control: Annotated[RunControl, tyro.conf.OmitArgPrefixes] = dataclasses.field(
+        default_factory=RunControl
+    )
+    """start, checkpoint, stop"""
 
 
 @dataclasses.dataclass
@@ -129,18 +149,12 @@ class ExpertsArgs:
     """iterations per chunk (one snapshot each)"""
     solver: str | None = None
     """MJX solver caps ITER:LS, or 'model'"""
-    max_wall: float | None = None
-    """seconds: stop (checkpointed) before a chunk that would end past this"""
     set: Overrides = ()
     """FIELD=VALUE: override a field of the expert preset, e.g. target_entropy_per_dim=-0.5"""
-    resume: bool = False
-    """continue the run in --out from its checkpoint (same arguments otherwise)"""
-    overwrite: bool = False
-    """move a run already in --out aside instead of refusing"""
-    checkpoint_every: int = 1
-    """chunks between whole-state checkpoints (one is also written on an early stop)"""
-    no_progress: bool = False
-    """a line per chunk instead of the progress bar"""
+    control: Annotated[RunControl, tyro.conf.OmitArgPrefixes] = dataclasses.field(
+        default_factory=RunControl
+    )
+    """start, checkpoint, stop"""
 
 
 @dataclasses.dataclass
@@ -162,18 +176,12 @@ class SweepArgs:
     """FIELD=VALUE: override a config or hyperparameter field"""
     out: str | None = None
     """results directory (None: results/sweeps/<task>-<method>-<field>)"""
-    resume: bool = False
-    """continue from the latest checkpoint in --out"""
-    overwrite: bool = False
-    """move a sweep already in --out aside (to <out>.old-<date>-<time>) instead of refusing"""
-    checkpoint_every: int = 1
-    """chunks between checkpoints"""
     keep: int = 3
     """checkpoints kept"""
-    max_wall: float | None = None
-    """seconds: stop (checkpointed, exit 75) before a chunk that would end past this"""
-    no_progress: bool = False
-    """no progress bar (a line per chunk is printed either way)"""
+    control: Annotated[RunControl, tyro.conf.OmitArgPrefixes] = dataclasses.field(
+        default_factory=RunControl
+    )
+    """start, checkpoint, stop"""
 
 
 @dataclasses.dataclass

@@ -1,10 +1,12 @@
 """Host-side metric writers: JSONL (one line per chunk and seed), TensorBoard event files (one
 run per seed) and, when installed and asked for, Weights & Biases."""
 
+import datetime
 import json
 import os
 import pathlib
 import sys
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -80,6 +82,25 @@ def read_jsonl(path: str | pathlib.Path) -> list[dict]:
     if not path.exists():
         return []
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def keep_rows(path: str | pathlib.Path, keep: Callable[[dict], bool]) -> list[dict]:
+    """Rewrite the JSONL file ``path`` with only the rows ``keep`` accepts (a resumed run drops
+    the rows of the chunks it runs again); returns them."""
+    rows = [r for r in read_jsonl(path) if keep(r)]
+    pathlib.Path(path).write_text("".join(json.dumps(r) + "\n" for r in rows))
+    return rows
+
+
+def invocation_stamp(timing_path: str | pathlib.Path, module: str, argv: list[str] | None) -> dict:
+    """What each ``timing.jsonl`` row of this call carries: its invocation number (one more
+    than the file's last), command line, hardware and date."""
+    return {
+        "invocation": 1 + max((r["invocation"] for r in read_jsonl(timing_path)), default=0),
+        "command": command_line(module, argv),
+        "hardware": hardware(),
+        "date": datetime.date.today().isoformat(),
+    }
 
 
 class JsonlWriter:

@@ -6,6 +6,7 @@ the host, updates a progress bar (env steps/s and ETA) and hands them to ``on_ch
 """
 
 import datetime
+import json
 import pathlib
 import signal
 import sys
@@ -20,6 +21,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm import tqdm
 
 from pail_jax.config import Hyperparams
+from pail_jax.metrics import resume_conflict
 from pail_jax.train import Trainer, TrainState
 
 
@@ -311,3 +313,42 @@ def claim_run_dir(
         out.rename(moved)
     out.mkdir(parents=True, exist_ok=True)
     return moved
+
+
+def open_run_dir(
+    out: pathlib.Path,
+    record: dict,
+    *,
+    config: str,
+    markers: tuple[str, ...],
+    fresh: tuple[str, ...] = (),
+    resume: bool,
+    overwrite: bool,
+    cli: str,
+    what: str = "run",
+    stored_as: Callable[[dict], dict] = lambda stored: stored,
+) -> None:
+    """Make ``out`` ready for the run ``record`` (JSON-like) describes; ``ValueError`` (one
+    sentence) where it cannot be.
+
+    With ``resume`` the folder must hold ``config`` (the record of the run there) and its record,
+    passed through ``stored_as``, must equal ``record`` (``metrics.resume_conflict`` names every
+    field that differs). Otherwise the folder is claimed for a fresh run (``claim_run_dir``:
+    refused where any of ``markers`` exists, moved aside with ``overwrite``), ``record`` is
+    written to ``config`` and every file of ``fresh`` (paths under ``out``) is created empty.
+    """
+    path = out / config
+    if resume:
+        if not path.exists():
+            raise ValueError(f"--resume: no {what} to resume in {out} (no {config})")
+        conflict = resume_conflict(out, stored_as(json.loads(path.read_text())), record)
+        if conflict:
+            raise ValueError(conflict)
+        return
+    moved = claim_run_dir(out, markers, overwrite=overwrite, cli=cli)
+    if moved is not None:
+        print(f"--overwrite: the earlier run in {out} moved to {moved}", file=sys.stderr)
+    path.write_text(json.dumps(record, indent=2) + "\n")
+    for name in fresh:
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        (out / name).write_text("")

@@ -27,7 +27,7 @@ import numpy as np
 
 from envs.base import Env, VecEnv
 from pail_jax.algorithms import phases
-from pail_jax.algorithms.methods import method_spec
+from pail_jax.algorithms.methods import MethodSpec, method_spec
 from pail_jax.algorithms.phases import (
     CollectState,
     DemoState,
@@ -189,6 +189,19 @@ def initial_demo_weights(parts: Parts, store: TrajectoryStoreState) -> jax.Array
     return steps / jnp.maximum(jnp.sum(steps), 1.0)
 
 
+def initial_pref_stats(method: MethodSpec) -> dict[str, jax.Array]:
+    """The preference metrics a fresh run reports: the ensemble's fit (``pref/bt_*``) where one
+    is fitted, the number of answered queries where there are queries, nothing otherwise."""
+    stats = {}
+    if method.fits_ensemble:
+        stats["pref/bt_loss"] = jnp.zeros(())
+        stats["pref/bt_accuracy"] = jnp.zeros(())
+        stats["pref/bt_epochs"] = jnp.zeros((), jnp.int32)
+    if method.preferences:
+        stats["pref/queries"] = jnp.zeros(())
+    return stats
+
+
 def init(
     parts: Parts, demos: TrajectoryBatch | None, key: jax.Array, hp: Hyperparams
 ) -> TrainState:
@@ -210,7 +223,7 @@ def init(
         alpha_opt=adam(hp.lr_alpha).init(log_alpha),
     )
     disc = nets.disc.init(ks.disc)
-    reward = nets.reward.init(ks.reward)
+    reward = nets.reward.init(ks.reward) if parts.method.uses_reward_nets else {}
     store = parts.demo_store.init()
     if demos is not None:
         store = parts.demo_store.add(store, demos, jnp.ones((cfg.n_demos,), bool))
@@ -222,12 +235,7 @@ def init(
             params=reward,
             opt=adam(hp.lr_reward).init(reward),
             buffer=parts.pref_buf.init(),
-            stats={
-                "pref/bt_loss": jnp.zeros(()),
-                "pref/bt_accuracy": jnp.zeros(()),
-                "pref/bt_epochs": jnp.zeros((), jnp.int32),
-                "pref/queries": jnp.zeros(()),
-            },
+            stats=initial_pref_stats(parts.method),
         ),
         demos=DemoState(
             store=store,
@@ -473,10 +481,11 @@ def chunk_metrics(
         "health/actor_finite": _finite(state.sac.actor),
         "health/critic_finite": _finite(state.sac.critic),
         "health/discriminator_finite": _finite(state.disc.params),
-        "health/reward_model_finite": _finite(state.pref.params),
         "pref/weight_entropy": -jnp.sum(jnp.where(weights > 0, weights * jnp.log(weights), 0)),
         "pref/augmented_weight": jnp.sum(jnp.where(is_init, 0.0, weights)),
     }
+    if parts.method.uses_reward_nets:
+        extra["health/reward_model_finite"] = _finite(state.pref.params)
     evals = phases.evaluate(parts, state.sac.actor, state.eval_key)
     out = {**agg, **state.pref.stats, **extra, **evals}
     if cfg.log_episodes:  # every finished training episode: [ipc, n] returns and flags

@@ -149,10 +149,9 @@ def test_answers_go_to_the_buffer_and_no_ensemble_is_fitted(tiny_env, tiny_demos
         parts, st.pref, ring, hp, jax.random.PRNGKey(2), n_queries=6, sampler="uniform"
     )
     assert int(pref.buffer.ptr) == 6 and int(np.sum(pref.buffer.valid)) == 6
-    for a, b in zip(
-        *(jax.tree_util.tree_leaves(p) for p in (pref.params, st.pref.params)), strict=True
-    ):
-        np.testing.assert_array_equal(a, b)
+    # no reward nets are held, and none are fitted: the answers stay in the buffer
+    assert jax.tree_util.tree_leaves(st.pref.params) == jax.tree_util.tree_leaves(pref.params) == []
+    assert set(pref.stats) == {"pref/queries"}
 
 
 def test_tiny_run_queries_the_ring_and_trains_the_discriminator_on_them(

@@ -74,7 +74,12 @@ def test_parsed_values_are_typed():
         "t",
     )
     assert args.methods == ("pail", "sac") and args.set == ("beta=3", "x=1")
-    assert args.steps == 1000 and args.resume and args.max_wall is None and args.seeds == 5
+    assert (
+        args.steps == 1000
+        and args.control.resume
+        and args.control.max_wall is None
+        and args.seeds == 5
+    )
     sweep = cli.parse(cli.SweepArgs, ["--field", "beta", "--values", "3,10", "--seeds", "0,1"], "t")
     assert sweep.values == (3.0, 10.0) and sweep.seeds == (0, 1)
 

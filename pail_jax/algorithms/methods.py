@@ -99,6 +99,12 @@ class MethodSpec:
         return self.preferences and self.preference_model == "ensemble"
 
     @property
+    def uses_reward_nets(self) -> bool:
+        """Whether the run holds reward nets (``TrainState.pref.params``): the Bradley-Terry
+        ensemble, or SSRR's regressed nets. Other methods carry an empty tree there."""
+        return self.fits_ensemble or self.policy_reward == "regression"
+
+    @property
     def discriminator_preferences(self) -> bool:
         """Whether the discriminator's loss has AILP's preference term."""
         return self.preferences and self.preference_model == "discriminator"

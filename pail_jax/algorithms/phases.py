@@ -169,7 +169,10 @@ def collect(
 
 
 def preference_returns(parts: Parts, reward_params, trajs: TrajectoryBatch, hp: Hyperparams):
-    """r^p(tau) of Eq. 5 under the ensemble-mean reward, ``[N]`` for ``trajs [N, L]``."""
+    """r^p(tau) of Eq. 5 under the ensemble-mean reward, ``[N]`` for ``trajs [N, L]`` (zeros
+    for a method without reward nets: its weights are then uniform or by length)."""
+    if not parts.method.uses_reward_nets:
+        return jnp.zeros(trajs.obs.shape[0])
     r = jnp.mean(parts.nets.reward.apply(reward_params, trajs.obs, trajs.action), axis=0)
     return discounted_return(r, trajs.step_mask(), discount=hp.pref_discount)
 
