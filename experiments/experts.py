@@ -60,9 +60,9 @@ from pail_jax.metrics import (
 )
 from pail_jax.presets import expert_preset
 from pail_jax.runner import (
+    ChunkStops,
     Interrupt,
     WallBudget,
-    early_exit,
     open_run_dir,
     restore_latest,
     run_seeds,
@@ -214,7 +214,6 @@ def execute(args: ExpertsArgs, argv: list[str]) -> int:
     )
     returns = [[r["return"] for r in read_jsonl(d / EPISODES)] for d in dirs]
     evals = [[(r["env_steps"], r["eval/return"]) for r in read_jsonl(d / METRICS)] for d in dirs]
-    stopping = {"now": False}
 
     def on_chunk(c, state, host):
         ret, done = host.pop("episodes/return"), host.pop("episodes/done")  # [S, ipc, n]
@@ -231,11 +230,7 @@ def execute(args: ExpertsArgs, argv: list[str]) -> int:
             actor = jax.tree_util.tree_map(lambda x, k=k: x[k], state.sac.actor)
             save_actor(d / SNAPSHOTS, steps, actor)
         board.write_chunk(host)
-        last = c + 1 == cfg.n_chunks  # checkpointed too: ``--resume --steps`` can extend it
-        budget.check(last)
-        stopping["now"] = bool(budget) or bool(interrupt)
-        if last or (c + 1) % args.control.checkpoint_every == 0 or stopping["now"]:
-            ckpt.save(c + 1, state)
+        stops.after_chunk(c, state)  # the last too: ``--resume --steps`` can extend it
         if args.control.no_progress:  # one line per chunk, so a log cut short still shows the curve
             latest = [e[-1][1] for e in evals]
             line = {
@@ -247,6 +242,7 @@ def execute(args: ExpertsArgs, argv: list[str]) -> int:
     t0 = time.time()
     budget = WallBudget(args.control.max_wall, time.perf_counter())
     with Interrupt() as interrupt:
+        stops = ChunkStops(ckpt, cfg.n_chunks, args.control.checkpoint_every, interrupt, budget)
         _, _, timing = run_seeds(
             trainer,
             seeds,
@@ -256,7 +252,7 @@ def execute(args: ExpertsArgs, argv: list[str]) -> int:
             desc=f"expert {args.task}",
             state=state,
             start_chunk=start,
-            stop=lambda: stopping["now"],
+            stop=stops,
         )
     ckpt.close()
     board.close()
@@ -326,7 +322,7 @@ def execute(args: ExpertsArgs, argv: list[str]) -> int:
         }
         (out / "summary.json").write_text(json.dumps(overview, indent=2) + "\n")
         print(json.dumps(overview))
-    status = early_exit(interrupt, budget, str(out / CHECKPOINTS / str(ckpt.steps()[-1])))
+    status = stops.exit_status()
     return 0 if status is None else status
 
 

@@ -76,9 +76,9 @@ from pail_jax.metrics import (
 )
 from pail_jax.presets import DATASETS, PRESETS
 from pail_jax.runner import (
+    ChunkStops,
     Interrupt,
     WallBudget,
-    early_exit,
     open_run_dir,
     restore_latest,
     run_seeds,
@@ -380,17 +380,18 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_fo
             name = f"{out.name}/{method}"
             loggers.append(WandbWriter(args.wandb, name, run["methods"][method], seeds))
 
-        def on_chunk(c, s, host, method=method, cfg=cfg, ckpt=ckpt, loggers=loggers):
+        stops = ChunkStops(
+            ckpt, cfg.n_chunks, args.control.checkpoint_every, interrupt, out_of_time
+        )
+
+        def on_chunk(c, s, host, method=method, loggers=loggers, stops=stops):
             _check_health(method, seeds, host)
             writer.write_chunk(c, host, seeds, method=method)
             for logger in loggers:
                 logger.write_chunk(host)
             if args.save_actors:  # one checkpoint per chunk, leading axis = seed
                 save_actor(out / "actors" / method, int(host["env_steps"][0]), s.sac.actor)
-            last = c + 1 == cfg.n_chunks
-            out_of_time.check(last)
-            if (c + 1) % args.control.checkpoint_every == 0 or last or interrupt or out_of_time:
-                ckpt.save(c + 1, s)
+            stops.after_chunk(c, s)
             line = {
                 "method": method,
                 "chunk": c,
@@ -399,9 +400,7 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_fo
                 "eval_return_mean": float(np.mean(host["eval/return"])),
             }
             timing_log.write(stamp | line)
-            if (
-                args.control.no_progress
-            ):  # one line per chunk, so a log cut short still shows progress
+            if args.control.no_progress:  # a line per chunk: a log cut short shows progress
                 print(json.dumps(line), flush=True)
 
         try:
@@ -413,7 +412,7 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_fo
                 desc=f"{args.task}/{method} x{len(seeds)} seeds",
                 state=state,
                 start_chunk=start,
-                stop=lambda: bool(interrupt) or bool(out_of_time),
+                stop=stops,
                 labeller=labeller_for(method, trainer.env) if cfg.host_queries else None,
                 on_labels=lambda *answers, method=method: record_round(
                     label_store, *answers, prefix=f"{method}/"
@@ -441,7 +440,7 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_fo
             ckpt.close()
             for logger in loggers:
                 logger.close()
-        status = early_exit(interrupt, out_of_time, str(ckpt.directory / str(ckpt.steps()[-1])))
+        status = stops.exit_status()
         if status is not None:
             return status
         timings[method] = timing

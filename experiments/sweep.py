@@ -47,9 +47,9 @@ from pail_jax.metrics import (
 )
 from pail_jax.presets import PRESETS
 from pail_jax.runner import (
+    ChunkStops,
     Interrupt,
     WallBudget,
-    early_exit,
     open_run_dir,
     restore_latest,
     run_seeds,
@@ -154,14 +154,14 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
     out_of_time = WallBudget(args.control.max_wall, t_start)
 
     with Interrupt() as interrupt:
+        stops = ChunkStops(
+            ckpt, cfg.n_chunks, args.control.checkpoint_every, interrupt, out_of_time
+        )
 
         def on_chunk(c: int, s, host: dict[str, np.ndarray]) -> None:
             writer.write_chunk(c, host, seeds, lanes)
             tensorboard.write_chunk(host)
-            last = c + 1 == cfg.n_chunks
-            out_of_time.check(last)
-            if (c + 1) % args.control.checkpoint_every == 0 or last or interrupt or out_of_time:
-                ckpt.save(c + 1, s)
+            stops.after_chunk(c, s)
             wall = round(time.perf_counter() - t_start, 1)
             timing_log.write(stamp | {"chunk": c, "env_steps": int(host["env_steps"][0]),
                                       "wall_s": wall})  # fmt: skip
@@ -178,13 +178,12 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
                 desc=f"{args.task}/{args.method} {field} x{len(values)}",
                 state=state,
                 start_chunk=start,
-                stop=lambda: bool(interrupt) or bool(out_of_time),
+                stop=stops,
             )
         finally:
             ckpt.close()
             tensorboard.close()
-        steps = ckpt.steps()
-        status = early_exit(interrupt, out_of_time, str(ckpt.directory / str(steps[-1])))
+        status = stops.exit_status()
         if status is not None:
             return status
     final = final_rows(read_jsonl(metrics_path), field, len(values), cfg.n_chunks)

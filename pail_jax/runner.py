@@ -287,6 +287,42 @@ def early_exit(interrupt: Interrupt, budget: WallBudget, checkpoint: str) -> int
     return None
 
 
+class ChunkStops:
+    """When a run's host loop checkpoints and stops, one rule for ``experiments.run``, ``sweep``
+    and ``experts``: call ``after_chunk(c, state)`` at the end of each chunk's ``on_chunk`` and
+    pass the object as ``run_seeds(stop=...)``.
+
+    After chunk ``c`` the state is saved to ``ckpt`` (a ``pail_jax.checkpoint.Checkpointer``)
+    every ``every`` chunks, after the last of ``n_chunks``, and whenever the run is to stop: a
+    SIGINT/SIGTERM caught by ``interrupt`` or ``budget`` (``--max-wall``) running out. The stop
+    is decided there and then, so a run never stops past its last checkpoint (a signal that comes
+    after a chunk's decision stops the run after the next chunk). ``exit_status()`` is then
+    ``early_exit``'s (a signal during the last chunk too: the run is complete and checkpointed,
+    but the caller asked it to stop)."""
+
+    def __init__(self, ckpt, n_chunks: int, every: int, interrupt: Interrupt, budget: WallBudget):
+        self.ckpt, self.n_chunks, self.every = ckpt, n_chunks, every
+        self.interrupt, self.budget, self.stopping = interrupt, budget, False
+
+    def after_chunk(self, c: int, state: TrainState) -> None:
+        last = c + 1 == self.n_chunks
+        self.budget.check(last)
+        self.stopping = bool(self.interrupt) or bool(self.budget)
+        if (c + 1) % self.every == 0 or last or self.stopping:
+            self.ckpt.save(c + 1, state)
+
+    def __call__(self) -> bool:
+        return self.stopping
+
+    def exit_status(self) -> int | None:
+        """``None`` when the run went on to its last chunk, else what ``early_exit`` says."""
+        if not self.stopping:
+            return None
+        return early_exit(
+            self.interrupt, self.budget, str(self.ckpt.directory / str(self.ckpt.steps()[-1]))
+        )
+
+
 def claim_run_dir(
     out: pathlib.Path, markers: tuple[str, ...], *, overwrite: bool, cli: str
 ) -> pathlib.Path | None:

@@ -17,6 +17,16 @@ os.environ.setdefault(
 )
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
+# XLA:CPU compiles the suite's programs with LLVM optimisation level 1 and the fusion emitters
+# off: a tiny hopper expert's init compiled in 16 s instead of 26-29 and its chunk in 25 s
+# instead of 41-46, the tiny GridWorld init in 6 s instead of 18 and its chunk in 15 instead of
+# 20, each running as fast (2-core CPU, 2026-12-17, docs/testing.md). Test programs only: runs
+# keep XLA's defaults. Set before jax starts, so the workers and the subprocess tests (which
+# inherit the environment) compile alike.
+os.environ["XLA_FLAGS"] = " ".join(
+    [os.environ.get("XLA_FLAGS", ""), "--xla_backend_optimization_level=1",
+     "--xla_cpu_use_fusion_emitters=false"]
+).strip()  # fmt: skip
 
 import jax
 import jax.numpy as jnp

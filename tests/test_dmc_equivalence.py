@@ -19,9 +19,7 @@ SOLVER_KEYS = {"imu", "force_torque"}
 @functools.cache
 def task(name):
     t = DMCTask(name)
-    # fusion emitters off, as in test_envs: quadruped's program compiled in 13 s instead of 18
-    fast = {"xla_cpu_use_fusion_emitters": False}
-    return t, jax.jit(lambda d: t.observe(mjx.forward(t.model, d)), compiler_options=fast)
+    return t, jax.jit(lambda d: t.observe(mjx.forward(t.model, d)))
 
 
 def random_states(physics, rng, n):

@@ -1,5 +1,6 @@
-"""Every registered MJX task: jit reset/step, shapes, 1000 random steps without NaN,
-termination vs truncation (GridWorld has its own tests)."""
+"""Every registered MJX task: jit reset/step, shapes, random steps without NaN, termination vs
+truncation (GridWorld has its own tests). The episodes are cut to ``EPISODE`` steps (a task's
+is 1 000): the same code truncates them, in a quarter of the steps (CI time)."""
 
 import functools
 
@@ -12,7 +13,8 @@ import envs
 from envs.base import VecEnv
 
 N = 2
-STEPS = 1000
+EPISODE = 150  # the time limit here
+STEPS = 250  # one truncation per env where nothing terminates
 TASKS = [*envs.MUJOCO_TASKS, *envs.DMC_TASKS]
 # brax's tasks with an unhealthy termination (halfcheetah never terminates).
 TERMINATING = {"hopper", "walker2d", "ant", "humanoid"}
@@ -21,14 +23,12 @@ TERMINATING = {"hopper", "walker2d", "ant", "humanoid"}
 @functools.cache
 def random_run(name: str):
     env = envs.make(name)
+    assert env.episode_length == 1000
+    env.episode_length = EPISODE
     env.reset_pool = 4  # fewer start states than a run's 256: CI time (cheetah settles 200 steps)
     vec = VecEnv(env, N)
 
-    # XLA:CPU's fusion emitters off: this program compiled in 13 s instead of 20 s for hopper,
-    # 19 instead of 30 for humanoid, 23 instead of 27 for cheetah_run, and ran as fast (2-core
-    # CPU, 2026-12-17, docs/testing.md). Not for the train step's programs: the tiny GridWorld
-    # init compiled in 23 s instead of 13 with them off.
-    @functools.partial(jax.jit, compiler_options={"xla_cpu_use_fusion_emitters": False})
+    @jax.jit  # with the suite's XLA flags (tests/conftest.py)
     def run(key):
         state = vec.reset(key)
 
@@ -50,7 +50,6 @@ def test_shapes_and_finite(name):
     assert state.env.obs.dtype == jnp.float32
     assert obs.shape == (STEPS, N, env.obs_size)
     assert reward.shape == terminated.shape == truncated.shape == (STEPS, N)
-    assert env.episode_length == 1000
     assert np.all(np.isfinite(np.asarray(obs))), f"{name}: non-finite observation"
     assert np.all(np.isfinite(np.asarray(reward))), f"{name}: non-finite reward"
 
@@ -66,7 +65,7 @@ def test_termination_and_truncation(name):
         assert terminated.sum() > 0, f"{name}: random actions never ended an episode"
     else:
         assert terminated.sum() == 0
-        assert truncated[STEPS - 1].all() and truncated.sum() == N
+        assert truncated[EPISODE - 1].all() and truncated.sum() == N
 
 
 def test_registry_errors():

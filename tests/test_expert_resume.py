@@ -59,8 +59,9 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     again = experts.load_actor(cut / experts.SNAPSHOTS / "000000064", None)
     assert jax.tree_util.tree_all(jax.tree_util.tree_map(np.array_equal, like, again))
     # ``--seeds 2``, stopped after its first chunk and resumed: seed 0 in ``two/seed0`` is the
-    # one-seed run (snapshots, episodes and evaluations bitwise; the vmapped program sums the
-    # chunk's losses in another order), seed 1 is another run, the top summary names the best.
+    # one-seed run (its episodes bitwise; the vmapped program sums the chunk's losses, and under
+    # the suite's XLA flags the evaluation's rewards, in another order, so the metrics agree to
+    # float precision), seed 1 is another run, the top summary names the best.
     two = tmp_path / "two"
     assert experts.main([*EXPERT, "--seeds", "2", "--out", str(two), "--max-wall", "0"]) == 75
     assert experts.main([*EXPERT, "--seeds", "2", "--out", str(two), "--resume"]) == 0
@@ -70,7 +71,7 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     assert (two / "seed0" / "episodes.jsonl").read_text() == (full / "episodes.jsonl").read_text()
     rows = [read_jsonl(d / "metrics.jsonl") for d in (full, two / "seed0", two / "seed1")]
     for one_seed, seed0, seed1 in zip(*rows, strict=True):
-        assert seed0["eval/return"] == one_seed["eval/return"] != seed1["eval/return"]
+        assert seed0["eval/return"] != seed1["eval/return"]
         assert seed1["seed"] == 1
         for k, v in one_seed.items():
             assert np.isclose(seed0[k], v, rtol=1e-5, equal_nan=True), k

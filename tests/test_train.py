@@ -254,7 +254,7 @@ def test_sharded_seeds_equal_the_unsharded_run(tiny_two_seed_run):
     run of the same seeds (``tiny_two_seed_run``)."""
     env = {
         **os.environ,
-        "XLA_FLAGS": "--xla_force_host_platform_device_count=2",
+        "XLA_FLAGS": f"{os.environ['XLA_FLAGS']} --xla_force_host_platform_device_count=2",
         "JAX_PLATFORMS": "cpu",
     }
     proc = subprocess.run(
