@@ -30,6 +30,11 @@ def shipped_expert_dir(task: str) -> pathlib.Path:
 def missing_dataset_message(task: str, dataset: str) -> str:
     """One sentence on how to get ``experiments/data/<task>_<dataset>.npz`` when it is absent."""
     path = dataset_path(task, dataset)
+    if task == "gridworld":
+        return (
+            f"{path} does not exist: GridWorld's demonstrations are scripted, "
+            "`make demos TASK=gridworld` builds them on CPU"
+        )
     if shipped_expert_dir(task).is_dir():
         return (
             f"{path} is not built yet: `make demos TASK={task}` rebuilds it on CPU from the "

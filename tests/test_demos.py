@@ -93,6 +93,7 @@ def test_ship_snapshots_keeps_every_kth_and_the_default_source_follows(tmp_path,
     monkeypatch.setattr(demos, "DATA_DIR", tmp_path / "data")
     assert "make demos TASK=humanoid" in demos.missing_dataset_message("humanoid", "M")
     assert "make experts TASK=ant" in demos.missing_dataset_message("ant", "M")
+    assert "make demos TASK=gridworld" in demos.missing_dataset_message("gridworld", "M")
 
 
 def test_card_episodes_repeat_the_cards_build(tmp_path, monkeypatch):
