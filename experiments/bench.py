@@ -42,7 +42,7 @@ import envs
 from experiments.demos import dataset_path, load_env_demos
 from pail_jax.config import TrainConfig
 from pail_jax.metrics import command_line, hardware
-from pail_jax.presets import PRESETS
+from pail_jax.presets import PRESETS, check_dataset
 from pail_jax.runner import compile_fns, seed_keys
 from pail_jax.train import make_train
 
@@ -79,12 +79,21 @@ def warm_chunks(cfg: TrainConfig) -> int:
     return -(-cfg.warmup_env_steps // (cfg.n_envs * cfg.iterations_per_chunk))
 
 
-def time_trainer(trainer, n_seeds: int, n_chunks: int) -> dict:
-    """Compile + first chunk, the rest of the warm-up, then ``n_chunks`` timed chunks."""
+def time_trainer(trainer, n_seeds: int, n_chunks: int, demos=None) -> dict:
+    """Compile + first chunk, the rest of the warm-up, then ``n_chunks`` timed chunks.
+    ``demos`` (leaves ``[D, n_demos, ...]``): D datasets, each with ``n_seeds`` seeds, as
+    ``D * n_seeds`` lanes of one program (``runner.run_seeds(demos=...)``)."""
     cfg = trainer.config
     t0 = time.perf_counter()
-    init, chunk = compile_fns(trainer)
-    state = init(seed_keys(list(range(n_seeds))), trainer.default_hparams)
+    lanes = n_seeds
+    init, chunk = compile_fns(trainer, demos_per_seed=demos is not None)
+    if demos is None:
+        state = init(seed_keys(list(range(n_seeds))), trainer.default_hparams)
+    else:
+        lanes = n_seeds * demos.obs.shape[0]
+        per_lane = jax.tree_util.tree_map(lambda x: jnp.repeat(x, n_seeds, axis=0), demos)
+        keys = seed_keys(list(range(n_seeds)) * demos.obs.shape[0])
+        state = init(keys, trainer.default_hparams, per_lane)
     state, m = chunk(state, jnp.int32(0))
     jax.block_until_ready(m)
     first = time.perf_counter() - t0
@@ -100,11 +109,12 @@ def time_trainer(trainer, n_seeds: int, n_chunks: int) -> dict:
     steps = cfg.iterations_per_chunk * cfg.n_envs
     return {
         "seeds": n_seeds,
+        "lanes": lanes,
         "compile_plus_first_chunk_s": round(first, 2),
         "steady_s_per_chunk": round(steady, 4),
         "env_steps_per_chunk": steps,
         "env_steps_per_s_per_seed": round(steps / steady, 1),
-        "env_steps_per_s_total": round(n_seeds * steps / steady, 1),
+        "env_steps_per_s_total": round(lanes * steps / steady, 1),
     }
 
 
@@ -227,6 +237,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--brax", action="store_true", help="add brax's SAC as a reference (brax tasks only)"
     )
+    p.add_argument(
+        "--datasets",
+        default=None,
+        help="e.g. L,M,H: also time the full variant with these datasets x each seed count as "
+        "lanes of one program, against the same seeds of --dataset alone",
+    )
     p.add_argument("--out", default=None, help="JSON lines file (default bench/<task>.jsonl)")
     args = p.parse_args(argv)
     try:
@@ -248,6 +264,15 @@ def main(argv: list[str] | None = None) -> int:
         if args.iterations is None and jax.default_backend() == "cpu" and big:
             iterations = 100
         demos = load_env_demos(env, dataset_path(args.task, args.dataset), preset.n_demos)
+        lane_demos = None
+        if args.datasets:
+            if "full" not in variants:
+                raise ValueError("--datasets times the full variant: include it in --variants")
+            names = args.datasets.split(",")
+            for d in names:
+                check_dataset(args.task, d)
+            sets = [load_env_demos(env, dataset_path(args.task, d), preset.n_demos) for d in names]
+            lane_demos = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *sets)
         trainers = {}
         for v in variants:
             cfg = variant_config(preset, v, iterations, args.chunks)
@@ -274,10 +299,11 @@ def main(argv: list[str] | None = None) -> int:
             f.write(json.dumps({**meta, **row}) + "\n")
 
     print(f"{args.task} on {meta['hardware']} ({meta['date']}), {iterations} iterations/chunk")
-    print("| variant | seeds | compile + first chunk (s) | env steps/s per seed | total |")
+    print("| variant | lanes | compile + first chunk (s) | env steps/s per seed | total |")
     print("| --- | --- | --- | --- | --- |")
     table = lambda r: print(
-        f"| {r['variant']} | {r['seeds']} | {r['compile_plus_first_chunk_s']} | "
+        f"| {r['variant']} {r.get('datasets', '')} | {r.get('lanes', r['seeds'])} | "
+        f"{r['compile_plus_first_chunk_s']} | "
         f"{r['env_steps_per_s_per_seed']} | {r['env_steps_per_s_total']} |",
         flush=True,
     )
@@ -288,6 +314,16 @@ def main(argv: list[str] | None = None) -> int:
             rows[v] = timed[(v, s)] = {"variant": v, **time_trainer(trainers[v], s, args.chunks)}
             emit(rows[v])
             table(rows[v])
+        if lane_demos is not None:
+            row = time_trainer(trainers["full"], s, args.chunks, lane_demos)
+            row = {"variant": "full", "datasets": args.datasets, **row}
+            row["wall_ratio_to_one_dataset"] = round(
+                row["steady_s_per_chunk"] / rows["full"]["steady_s_per_chunk"], 3
+            )
+            emit(row)
+            table(row)
+            print(f"{args.datasets} x {s} seeds: {row['wall_ratio_to_one_dataset']}x the "
+                  f"steady time of {args.dataset} x {s}", flush=True)  # fmt: skip
         if "env" in rows:
             split = phase_split(rows, preset)
             emit({"variant": "split", **split})

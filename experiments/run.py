@@ -74,7 +74,7 @@ from pail_jax.metrics import (
     read_jsonl,
     versions,
 )
-from pail_jax.presets import DATASETS, PRESETS
+from pail_jax.presets import PRESETS, check_dataset
 from pail_jax.runner import (
     ChunkStops,
     Interrupt,
@@ -114,11 +114,7 @@ def build(args) -> tuple[dict, dict]:
         raise ValueError(
             f"unknown task {args.task!r} for experiments; valid tasks: {', '.join(PRESETS)}"
         )
-    if args.dataset not in DATASETS[args.task]:
-        raise ValueError(
-            f"unknown dataset {args.dataset!r} for {args.task}; valid datasets: "
-            f"{', '.join(DATASETS[args.task])}"
-        )
+    check_dataset(args.task, args.dataset)
     methods = list(args.methods) or (["pail", "mce_irl"] if args.task == "gridworld" else ["pail"])
     if "ssrr" in methods and "airl" not in methods[: methods.index("ssrr")]:
         # SSRR's reward comes from the AIRL run before it (pail_jax.ssrr)

@@ -25,14 +25,16 @@ import json
 import pathlib
 import sys
 import time
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 import envs
-from experiments.demos import dataset_path, load_env_demos
+from experiments.demos import DemoFileError, dataset_path, load_env_demos
 from pail_jax.algorithms.methods import method_spec
+from pail_jax.buffers import TrajectoryBatch
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.cli import SweepArgs, module_main
 from pail_jax.config import Hyperparams, apply_overrides
@@ -45,7 +47,7 @@ from pail_jax.metrics import (
     read_jsonl,
     versions,
 )
-from pail_jax.presets import PRESETS
+from pail_jax.presets import PRESETS, check_dataset
 from pail_jax.runner import (
     ChunkStops,
     Interrupt,
@@ -65,57 +67,124 @@ def main(argv: list[str] | None = None) -> int:
     return module_main("sweep", argv, execute)
 
 
-def build(args: SweepArgs) -> tuple[Trainer, Hyperparams, list[int], dict]:
-    """``(trainer, per-lane hyperparameters [V], seeds [V], run record)``; raises
-    ``ValueError`` (one sentence) for bad input, before anything compiles."""
+class Sweep(NamedTuple):
+    """What ``build`` makes of the arguments: the trainer, and per lane ``[V]`` its
+    hyperparameters (leaves ``[V]``), seed, demonstrations (leaves ``[V, n_demos, ...]``; None
+    for a sweep of one dataset) and the fields its rows carry (``lane``, the field's value,
+    ``dataset``), with the run record ``--resume`` checks."""
+
+    trainer: Trainer
+    hparams: Hyperparams
+    seeds: list[int]
+    demos: TrajectoryBatch | None
+    lanes: list[dict]
+    run: dict
+
+
+def build(args: SweepArgs) -> Sweep:
+    """The sweep ``args`` asks for; raises ``ValueError`` (one sentence) for bad input, before
+    anything compiles. Lanes: every dataset of ``--datasets`` with every value of ``--values``
+    (each with its seed)."""
     values = list(args.values)
-    if not values:
+    if args.field is None and values:
+        raise ValueError("--values needs --field")
+    if args.field is not None and not values:
         raise ValueError("--values needs at least one value")
-    seeds = list(args.seeds) or [0] * len(values)
-    if len(seeds) != len(values):
+    datasets = list(args.datasets) or [args.dataset]
+    for d in datasets:
+        check_dataset(args.task, d)
+    if args.field is None and len(datasets) < 2:
+        raise ValueError("nothing to sweep: give --field and --values, or several --datasets")
+    seeds = list(args.seeds) or [0] * max(len(values), 1)
+    if values and len(seeds) != len(values):
         raise ValueError(f"--seeds needs one seed per value ({len(values)})")
     args.control.validate(args.keep)
-    if method_spec(args.method).policy_reward == "regression":
+    spec = method_spec(args.method)
+    if spec.policy_reward == "regression":
         raise ValueError(
             "SSRR's reward nets come from an AIRL run (experiments.run --methods ssrr); "
             "a sweep would start them untrained: sweep airl instead"
         )
+    if len(datasets) > 1 and (not spec.needs_demos or spec.demos_in_replay):
+        raise ValueError(
+            f"--datasets: method {args.method!r} takes no demonstrations per lane (it has none, "
+            "or writes them into the replay)"
+        )
     env = envs.make(args.task)
-    cfg, hp = apply_overrides(*PRESETS[args.task](args.method, args.dataset), list(args.set))
-    if args.field not in {f.name for f in dataclasses.fields(hp)} - {"teacher"}:
+    presets = {
+        d: apply_overrides(*PRESETS[args.task](args.method, d), list(args.set)) for d in datasets
+    }
+    cfg, hp = presets[datasets[0]]
+    for d in datasets[1:]:
+        if presets[d][0] != cfg:  # traced hyperparameters may differ (each lane has its own)
+            raise ValueError(
+                f"--datasets: {args.task}'s {d} preset has another configuration than "
+                f"{datasets[0]}'s (one program needs one)"
+            )
+    if args.field is not None and args.field not in {f.name for f in dataclasses.fields(hp)} - {
+        "teacher"
+    }:
         raise ValueError(f"--field {args.field!r} is not a traced hyperparameter")
     if cfg.host_queries:
         raise ValueError("a sweep's queries are answered in the step: leave host_queries off")
     for v in values:
-        hp.replace(**{args.field: v}).validate()
+        for _, hp_d in presets.values():
+            hp_d.replace(**{args.field: v}).validate()
+    loaded = {}
+    if spec.needs_demos:
+        loaded = {d: load_env_demos(env, dataset_path(args.task, d), cfg.n_demos) for d in datasets}
+    trainer = make_train(cfg, env, loaded.get(datasets[0]), hp)
+    lanes, lane_seeds, lane_values, lane_demos = [], [], [], []
+    for d in datasets:
+        pairs = zip(values, seeds, strict=True) if values else ((None, s) for s in seeds)
+        for v, seed in pairs:
+            lane = {"lane": len(lanes)}
+            if args.field is not None:
+                lane[args.field] = v
+            if len(datasets) > 1:
+                lane["dataset"] = d
+            lanes.append(lane)
+            lane_seeds.append(seed)
+            lane_values.append(v)
+            lane_demos.append(d)
+    # each dataset's own preset hyperparameters, as make_train applies them, then the value
+    base = {d: spec.hyperparams(hp_d).as_arrays() for d, (_, hp_d) in presets.items()}
+    stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *(base[d] for d in lane_demos))
+    if args.field is not None:
+        stacked = stacked.replace(**{args.field: jnp.asarray(lane_values, jnp.float32)})
     demos = None
-    if method_spec(args.method).needs_demos:
-        demos = load_env_demos(env, dataset_path(args.task, args.dataset), cfg.n_demos)
-    trainer = make_train(cfg, env, demos, hp)
-    base = trainer.default_hparams
-    stacked = jax.tree_util.tree_map(lambda x: jnp.stack([x] * len(values)), base)
-    stacked = stacked.replace(**{args.field: jnp.asarray(values, jnp.float32)})
+    if len(datasets) > 1:
+        demos = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *(loaded[d] for d in lane_demos))
     run = {
         "task": args.task,
         "method": args.method,
-        "dataset": args.dataset,
+        "dataset": datasets[0],
         "field": args.field,
         "values": values,
         "seeds": seeds,
         "config": json.loads(json.dumps(dataclasses.asdict(cfg))),
-        "hparams": json.loads(json.dumps(jax.tree_util.tree_map(float, dataclasses.asdict(base)))),
+        "hparams": _floats(base[datasets[0]]),
     }
-    return trainer, stacked, seeds, run
+    if len(datasets) > 1:
+        run["datasets"] = datasets
+        run["hparams_per_dataset"] = {d: _floats(base[d]) for d in datasets}
+    return Sweep(trainer, stacked, lane_seeds, demos, lanes, run)
+
+
+def _floats(hp: Hyperparams) -> dict:
+    return json.loads(json.dumps(jax.tree_util.tree_map(float, dataclasses.asdict(hp))))
 
 
 def execute(args: SweepArgs, argv: list[str]) -> int:
     """Run (or continue) the sweep ``args`` asks for; returns the exit status."""
     try:
-        trainer, stacked, seeds, run = build(args)
-    except ValueError as e:
+        sweep = build(args)
+    except (ValueError, DemoFileError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    out = pathlib.Path(args.out or f"results/sweeps/{args.task}-{args.method}-{args.field}")
+    trainer, stacked, seeds, demos, lanes, run = sweep
+    name = args.field or "datasets"
+    out = pathlib.Path(args.out or f"results/sweeps/{args.task}-{args.method}-{name}")
     metrics_path, timing_path = out / "metrics.jsonl", out / "timing.jsonl"
     try:
         open_run_dir(
@@ -133,17 +202,16 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
 
-    cfg, field, values = trainer.config, args.field, list(args.values)
+    cfg = trainer.config
     ckpt = Checkpointer(out / "checkpoints", keep=args.keep)
     state, start = None, 0
     if args.control.resume:
-        restored = restore_latest(trainer, seeds, ckpt, stacked)
+        restored = restore_latest(trainer, seeds, ckpt, stacked, demos)
         if restored is not None:
             start, state = restored
         keep_rows(metrics_path, lambda r: r["chunk"] < start)
-    lanes = [{"lane": i, field: v} for i, v in enumerate(values)]
     writer = JsonlWriter(metrics_path, append=True)
-    names = [f"{field}={v:g}-seed{s}" for v, s in zip(values, seeds, strict=True)]
+    names = [_lane_name(lane, args.field, s) for lane, s in zip(lanes, seeds, strict=True)]
     tensorboard = TensorBoardWriter(
         [out / "tensorboard" / name for name in names],
         purge_step=start * cfg.iterations_per_chunk * cfg.n_envs,
@@ -165,7 +233,7 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
             wall = round(time.perf_counter() - t_start, 1)
             timing_log.write(stamp | {"chunk": c, "env_steps": int(host["env_steps"][0]),
                                       "wall_s": wall})  # fmt: skip
-            print(f"chunk {c + 1}/{cfg.n_chunks} {field} -> {_evals(host, values)}", flush=True)
+            print(f"chunk {c + 1}/{cfg.n_chunks} -> {_evals(host, names)}", flush=True)
 
         try:
             _, _, timing = run_seeds(
@@ -175,7 +243,8 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
                 hparams_per_seed=True,
                 on_chunk=on_chunk,
                 progress=not args.control.no_progress,
-                desc=f"{args.task}/{args.method} {field} x{len(values)}",
+                desc=f"{args.task}/{args.method} {name} x{len(lanes)}",
+                demos=demos,
                 state=state,
                 start_chunk=start,
                 stop=stops,
@@ -186,7 +255,7 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
         status = stops.exit_status()
         if status is not None:
             return status
-    final = final_rows(read_jsonl(metrics_path), field, len(values), cfg.n_chunks)
+    final = final_rows(read_jsonl(metrics_path), lanes, cfg.n_chunks)
     if final is None:
         print(f"error: {metrics_path} lacks the last chunk's rows although the sweep's "
               "checkpoint is complete (an older copy of the file?); no summary written",
@@ -195,9 +264,10 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
     summary = {
         "task": args.task,
         "method": args.method,
-        "dataset": args.dataset,
-        "field": field,
-        "values": values,
+        "dataset": run["dataset"],
+        "field": args.field,
+        "values": list(args.values),
+        "datasets": run.get("datasets", [run["dataset"]]),
         "seeds": seeds,
         "command": stamp["command"],
         "hardware": stamp["hardware"],
@@ -214,16 +284,16 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
     return 0
 
 
-def final_rows(rows: list[dict], field: str, n_lanes: int, n_chunks: int) -> list[dict] | None:
-    """Per lane of a sweep over ``field``: its value, seed and env steps, each ``eval/*``
-    metric's last value and the mean of its last three (``<name>_last3``); ``None`` if a lane
-    lacks the last chunk's row."""
+def final_rows(rows: list[dict], lanes: list[dict], n_chunks: int) -> list[dict] | None:
+    """Per lane (``lanes[i]``: its number, the field's value, its dataset): those, its seed and
+    env steps, each ``eval/*`` metric's last value and the mean of its last three
+    (``<name>_last3``); ``None`` if a lane lacks the last chunk's row."""
     final = []
-    for lane in range(n_lanes):
-        mine = sorted((r for r in rows if r["lane"] == lane), key=lambda r: r["chunk"])
+    for lane in lanes:
+        mine = sorted((r for r in rows if r["lane"] == lane["lane"]), key=lambda r: r["chunk"])
         if not mine or mine[-1]["chunk"] != n_chunks - 1:
             return None
-        head = {k: mine[-1][k] for k in ("lane", field, "seed", "env_steps")}
+        head = {k: mine[-1][k] for k in (*lane, "seed", "env_steps")}
         evals = [k for k in mine[-1] if k.startswith("eval/")]
         final.append(
             head
@@ -233,15 +303,22 @@ def final_rows(rows: list[dict], field: str, n_lanes: int, n_chunks: int) -> lis
     return final
 
 
-def _evals(host: dict[str, np.ndarray], values: list[float]) -> str:
-    """The chunk's evaluation per value, for the log line."""
+def _lane_name(lane: dict, field: str | None, seed: int) -> str:
+    """``[<dataset>-][<field>=<value>-]seed<s>``: the lane's TensorBoard run and log label."""
+    parts = [lane["dataset"]] if "dataset" in lane else []
+    parts += [f"{field}={lane[field]:g}"] if field is not None else []
+    return "-".join([*parts, f"seed{seed}"])
+
+
+def _evals(host: dict[str, np.ndarray], names: list[str]) -> str:
+    """The chunk's evaluation per lane, for the log line."""
     if "eval/arrival_rate" in host:
         arr, out = 100 * host["eval/arrival_rate"], 100 * host["eval/out_rate"]
         return "arrival/out %: " + ", ".join(
-            f"{v:g}: {arr[i]:.1f}/{out[i]:.1f}" for i, v in enumerate(values)
+            f"{n}: {arr[i]:.1f}/{out[i]:.1f}" for i, n in enumerate(names)
         )
     return "eval return: " + ", ".join(
-        f"{v:g}: {host['eval/return'][i]:.1f}" for i, v in enumerate(values)
+        f"{n}: {host['eval/return'][i]:.1f}" for i, n in enumerate(names)
     )
 
 

@@ -159,19 +159,23 @@ class ExpertsArgs:
 
 @dataclasses.dataclass
 class SweepArgs:
-    """Sweep one traced hyperparameter, every value (and seed) vmapped in one program; writes
-    results/sweeps/<task>-<method>-<field>/ (checkpointed like run: --resume, --max-wall).
+    """Sweep one traced hyperparameter and/or the dataset, every value, dataset and seed
+    vmapped in one program; writes results/sweeps/<task>-<method>-<field or datasets>/
+    (checkpointed like run: --resume, --max-wall).
     Exit 0 done, 2 bad input, 75 stopped by --max-wall, 128+N after signal N."""
 
-    field: str
-    """a traced Hyperparams field, e.g. beta"""
-    values: Annotated[tuple[float, ...], comma_list(float)]
-    """the values, e.g. 3,10,30"""
+    field: str | None = None
+    """a traced Hyperparams field, e.g. beta (None: only --datasets and --seeds vary)"""
+    values: Annotated[tuple[float, ...], comma_list(float)] = ()
+    """the field's values, e.g. 3,10,30"""
     task: Task = "gridworld"
     method: Method = "pail"
     dataset: Dataset = "M"
+    datasets: Annotated[tuple[str, ...], comma_list(str, ("L", "M", "H"), "dataset")] = ()
+    """several datasets as lanes of the one program, e.g. L,M,H (each with every value and
+    seed; empty: --dataset alone)"""
     seeds: Annotated[tuple[int, ...], comma_list(int)] = ()
-    """one seed per value (empty: 0 for each)"""
+    """one seed per value, or without --field the seeds (empty: 0 for each value, or 0)"""
     set: Overrides = ()
     """FIELD=VALUE: override a config or hyperparameter field"""
     out: str | None = None

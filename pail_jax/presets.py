@@ -12,6 +12,14 @@ from pail_jax.tasks import DATASETS as DATASETS
 from pail_jax.tasks import DMC_TASKS, MUJOCO_TASKS
 
 
+def check_dataset(task: str, dataset: str) -> None:
+    """``ValueError`` (one sentence naming the valid ones) unless ``task`` has ``dataset``."""
+    if dataset not in DATASETS[task]:
+        raise ValueError(
+            f"unknown dataset {dataset!r} for {task}; valid datasets: {', '.join(DATASETS[task])}"
+        )
+
+
 def method_preset(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyperparams]:
     """A task preset's values changed where ``cfg.method`` differs from PAIL, then the method's
     fixed hyperparameters (``MethodSpec.hyperparams``).

@@ -20,6 +20,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm import tqdm
 
+from pail_jax.buffers import TrajectoryBatch
 from pail_jax.config import Hyperparams
 from pail_jax.metrics import resume_conflict
 from pail_jax.train import Trainer, TrainState
@@ -40,10 +41,14 @@ def seed_sharding(n_seeds: int, devices: list | None = None):
     return NamedSharding(mesh, PartitionSpec("seed"))
 
 
-def compile_fns(trainer: Trainer, sharding=None, hparams_per_seed: bool = False):
+def compile_fns(
+    trainer: Trainer, sharding=None, hparams_per_seed: bool = False, demos_per_seed: bool = False
+):
     """``(init, chunk)`` jitted over a leading seed axis; ``chunk`` donates the state.
     ``init(keys [S, 2], hp)`` takes one ``Hyperparams`` for every seed, or with
-    ``hparams_per_seed`` one per seed (leaves ``[S]``: a sweep, ``experiments.sweep``).
+    ``hparams_per_seed`` one per seed (leaves ``[S]``: a sweep, ``experiments.sweep``); with
+    ``demos_per_seed``, ``init(keys, hp, demos)`` also takes a D^d per seed (``demos``
+    leaves ``[S, n_demos, ...]``: datasets as lanes).
 
     With ``sharding`` (``seed_sharding``), every output (the state and the metrics, all with a
     leading seed axis) is laid out over the devices along that axis; each device runs its
@@ -51,7 +56,8 @@ def compile_fns(trainer: Trainer, sharding=None, hparams_per_seed: bool = False)
     """
     out = {} if sharding is None else {"out_shardings": sharding}
     hp_axis = 0 if hparams_per_seed else None
-    init = jax.jit(jax.vmap(trainer.init, in_axes=(0, hp_axis)), **out)
+    axes = (0, hp_axis, 0) if demos_per_seed else (0, hp_axis)
+    init = jax.jit(jax.vmap(trainer.init, in_axes=axes), **out)
     chunk = jax.jit(jax.vmap(trainer.chunk, in_axes=(0, None)), donate_argnums=0, **out)
     return init, chunk
 
@@ -93,16 +99,21 @@ def scripted_labeller(fns: HostFns) -> Labeller:
 
 
 def restore_latest(
-    trainer: Trainer, seeds: list[int], ckpt, hparams: Hyperparams | None = None
+    trainer: Trainer,
+    seeds: list[int],
+    ckpt,
+    hparams: Hyperparams | None = None,
+    demos: TrajectoryBatch | None = None,
 ) -> tuple[int, TrainState] | None:
     """``(chunks done, state)`` from the newest readable checkpoint of ``ckpt`` (a
     ``pail_jax.checkpoint.Checkpointer``) of ``trainer`` run with ``seeds`` (and, for a sweep,
-    the per-seed ``hparams`` it ran with); ``None`` if none. The state's shapes come from
-    ``jax.eval_shape`` of the init: nothing is compiled."""
+    the per-seed ``hparams`` and ``demos`` it ran with); ``None`` if none. The state's shapes
+    come from ``jax.eval_shape`` of the init: nothing is compiled."""
     per_seed = hparams is not None
-    init, _ = compile_fns(trainer, hparams_per_seed=per_seed)
+    init, _ = compile_fns(trainer, hparams_per_seed=per_seed, demos_per_seed=demos is not None)
     hp = hparams.as_arrays() if per_seed else trainer.default_hparams
-    return ckpt.restore_latest(jax.eval_shape(init, seed_keys(seeds), hp))
+    lanes = () if demos is None else (demos,)
+    return ckpt.restore_latest(jax.eval_shape(init, seed_keys(seeds), hp, *lanes))
 
 
 class Interrupt:
@@ -145,11 +156,14 @@ def run_seeds(
     labeller: Labeller | None = None,
     on_labels: Callable[[Any, TrainState, jax.Array, jax.Array], None] | None = None,
     hparams_per_seed: bool = False,
+    demos: TrajectoryBatch | None = None,
 ) -> tuple[TrainState, list[dict[str, np.ndarray]], dict[str, float]]:
     """Train ``len(seeds)`` seeds together; returns ``(state, metrics per chunk, timing)``.
     ``hparams``: one ``Hyperparams`` for every seed (default: the trainer's), or with
     ``hparams_per_seed`` leaves ``[S]``, one value per seed (a sweep's lanes; a seed number
-    may then repeat).
+    may then repeat). ``demos`` (leaves ``[S, n_demos, ...]``): each seed's own D^d in place
+    of the trainer's, so that datasets of one shape (hopper's L, M and H) run as lanes of one
+    program (``Trainer.init``).
 
     Each metrics entry maps a name to a ``[S]`` array. ``timing`` holds ``compile_s`` (first
     init + chunk, compile included) and ``steady_env_steps_per_s`` (total over seeds, chunks
@@ -169,7 +183,9 @@ def run_seeds(
     if hparams_per_seed and (hparams is None or cfg.host_queries):
         raise ValueError("hparams_per_seed needs per-seed hparams and the in-step teacher")
     sharding = seed_sharding(len(seeds)) if shard else None
-    init, chunk = compile_fns(trainer, sharding, hparams_per_seed)
+    if demos is not None and cfg.host_queries:
+        raise ValueError("demonstrations per seed need the in-step teacher (host_queries off)")
+    init, chunk = compile_fns(trainer, sharding, hparams_per_seed, demos is not None)
     host_fns = compile_host_fns(trainer, sharding) if cfg.host_queries else None
     if host_fns is not None:
         ask = labeller or scripted_labeller(host_fns)
@@ -191,7 +207,7 @@ def run_seeds(
     if state is None:
         keys = seed_keys(seeds)
         keys = keys if sharding is None else jax.device_put(keys, sharding)
-        state = init(keys, hp)
+        state = init(keys, hp) if demos is None else init(keys, hp, demos)
         if host_fns is not None:
             state = answer_round(state, host_fns.propose_initial(state, keys))
     # Committed to the device(s), a fresh state, a restored one (which can hold uncommitted

@@ -604,8 +604,26 @@ def make_train(
                 f"steps; raise it to at least {len(rows[0]) + config.total_env_steps}"
             )
 
-    def init_fn(key: jax.Array, hp: Hyperparams | None = None) -> TrainState:
-        return init(parts, demo_batch, key, hp_default if hp is None else hp)
+    def init_fn(
+        key: jax.Array, hp: Hyperparams | None = None, demos: TrajectoryBatch | None = None
+    ) -> TrainState:
+        """A fresh state; ``demos`` (``[n_demos, L, ...]``, shaped as make_train's) puts another
+        D^d in place of make_train's: a dataset lane of one program (``runner.run_seeds``)."""
+        if demos is None:
+            return init(parts, demo_batch, key, hp_default if hp is None else hp)
+        if demo_batch is None or parts.method.demos_in_replay:
+            raise ValueError(
+                f"method {config.method!r} takes no demonstrations per lane (it has none, or "
+                "writes them into the replay at rows fixed by make_train's)"
+            )
+        lane = _as_batch(demos)
+        want = jax.tree_util.tree_map(jnp.shape, demo_batch)
+        if jax.tree_util.tree_map(jnp.shape, lane) != want:
+            raise ValueError(
+                f"a lane's demonstrations must be shaped as make_train's: obs {want.obs}, got "
+                f"{tuple(lane.obs.shape)}"
+            )
+        return init(parts, lane, key, hp_default if hp is None else hp)
 
     chunk_fn = functools.partial(chunk, parts)
 

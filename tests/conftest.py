@@ -175,10 +175,10 @@ def share_compiles(
             trainers[key] = make_train(cfg, env, demos, hp)
         return trainers[key]
 
-    def shared_fns(trainer, sharding=None, hparams_per_seed=False):
-        key = (program(trainer.config), sharding, hparams_per_seed)
+    def shared_fns(trainer, sharding=None, hparams_per_seed=False, demos_per_seed=False):
+        key = (program(trainer.config), sharding, hparams_per_seed, demos_per_seed)
         if key not in jitted:
-            jitted[key] = compile_fns(trainer, sharding, hparams_per_seed)
+            jitted[key] = compile_fns(trainer, sharding, hparams_per_seed, demos_per_seed)
         return jitted[key]
 
     monkeypatch.setattr(envs, "make", shared_env)

@@ -1,6 +1,16 @@
-"""``experiments.sweep``'s bad input (its runs: ``test_resume.py``, against a run there)."""
+"""``experiments.sweep``'s lanes and bad input, built but not compiled (its runs:
+``test_resume.py``, against a run there)."""
 
-from experiments.sweep import main
+import numpy as np
+import pytest
+
+from experiments.sweep import build, main
+from pail_jax.cli import SweepArgs, parse
+from pail_jax.presets import PRESETS
+
+
+def _build(*argv: str):
+    return build(parse(SweepArgs, list(argv), "sweep"))
 
 
 def test_sweep_rejects_untraced_field(capsys):
@@ -21,3 +31,45 @@ def test_sweep_refuses_a_value_the_field_cannot_take(capsys):
 def test_sweep_refuses_ssrr(capsys):
     assert main(["--field", "beta", "--values", "1", "--method", "ssrr"]) == 2
     assert "sweep airl instead" in capsys.readouterr().err
+
+
+def test_datasets_are_lanes_with_their_own_hyperparameters():
+    """hopper L, M and H x 2 seeds: 6 lanes of one program, each with its dataset's
+    demonstrations and its preset's traced hyperparameters (H's beta differs)."""
+    sweep = _build("--task", "hopper", "--datasets", "L,M,H", "--seeds", "3,4")
+    assert [(r["lane"], r["dataset"]) for r in sweep.lanes] == [
+        (0, "L"), (1, "L"), (2, "M"), (3, "M"), (4, "H"), (5, "H")
+    ]  # fmt: skip
+    assert sweep.seeds == [3, 4] * 3
+    n = sweep.trainer.config.n_demos
+    assert sweep.demos.obs.shape[:2] == (6, n)
+    assert not np.array_equal(sweep.demos.obs[0], sweep.demos.obs[2])
+    np.testing.assert_array_equal(sweep.demos.obs[2], sweep.demos.obs[3])
+    betas = [PRESETS["hopper"]("pail", d)[1].beta for d in "LMH"]
+    np.testing.assert_allclose(sweep.hparams.beta, np.repeat(betas, 2), rtol=1e-6)
+    assert betas[2] != betas[1]
+    assert sweep.run["datasets"] == ["L", "M", "H"] and sweep.run["field"] is None
+    # with a field: every dataset with every value
+    both = _build("--task", "hopper", "--datasets", "M,H", "--field", "beta", "--values", "3,30",
+                  "--seeds", "0,0")  # fmt: skip
+    assert [(r["dataset"], r["beta"]) for r in both.lanes] == [
+        ("M", 3.0), ("M", 30.0), ("H", 3.0), ("H", 30.0)
+    ]  # fmt: skip
+    np.testing.assert_allclose(both.hparams.beta, [3, 30, 3, 30])
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--values", "1,2"], "--values needs --field"),
+        (["--field", "beta"], "at least one value"),
+        ([], "nothing to sweep"),
+        (["--datasets", "M,M", "--method", "sac"], "takes no demonstrations per lane"),
+        (["--datasets", "M,M", "--method", "bc_pebble"], "takes no demonstrations per lane"),
+        (["--task", "halfcheetah", "--datasets", "L,M"], "another configuration"),
+        (["--datasets", "L,M"], "unknown dataset 'L' for gridworld"),
+    ],
+)
+def test_sweep_lanes_refuse_bad_input(argv, message, capsys):
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err

@@ -106,6 +106,33 @@ def test_hyperparameters_vmap_like_seeds(tiny_trainer):
     assert w_sharp.max() > 2.0 / n
 
 
+def test_datasets_vmap_like_seeds(tiny_trainer, tiny_demos, tiny_two_seed_run):
+    """Each lane its own D^d (``run_seeds(demos=...)``): lanes given make_train's
+    demonstrations repeat the two-seed run; a lane given others holds them and learns another
+    run from the same seed. Demonstrations of another shape are refused before anything
+    compiles (the sweep's refusals: test_sweep.py)."""
+    from pail_jax.rollout import rollout
+
+    act = lambda obs, k: jax.random.uniform(k, (obs.shape[0], 2), minval=-1, maxval=1)
+    other, _ = rollout(tiny_trainer.env, act, jax.random.PRNGKey(7), 8)
+    stack = lambda *ds: jax.tree_util.tree_map(lambda *x: jnp.stack(x), *ds)
+    _, plain = tiny_two_seed_run
+    # two lanes, as the fixture's run, so that the chunk's program is that run's
+    state, hist, _ = run_seeds(tiny_trainer, [0, 0], demos=stack(tiny_demos, other),
+                               progress=False)  # fmt: skip
+    for k, v in plain.items():  # demonstrations as inputs, not constants: float precision
+        got = np.stack([h[k][0] for h in hist])
+        np.testing.assert_allclose(got, np.asarray(v)[:, 0], rtol=2e-3, atol=1e-5, err_msg=k)
+    n = tiny_trainer.config.n_demos
+    np.testing.assert_array_equal(state.demos.store.trajs.obs[1, :n], np.asarray(other.obs))
+    np.testing.assert_array_equal(state.demos.store.trajs.obs[0, :n], np.asarray(tiny_demos.obs))
+    loss = hist[-1]["train/disc_loss"]  # seed 0 on the other demonstrations: another run
+    assert not np.isclose(loss[0], loss[1], rtol=1e-3)
+    short = jax.tree_util.tree_map(lambda x: x[:4], tiny_demos)
+    with pytest.raises(ValueError, match="shaped as make_train's"):
+        tiny_trainer.init(jax.random.PRNGKey(0), None, short)
+
+
 def test_mce_irl_and_sac_methods_build(tiny_env, tiny_demos, tiny_hparams):
     from pail_jax.train import make_train
 
