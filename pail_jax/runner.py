@@ -331,8 +331,10 @@ class ChunkStops:
         return self.stopping
 
     def exit_status(self) -> int | None:
-        """``None`` when the run went on to its last chunk, else what ``early_exit`` says."""
-        if not self.stopping:
+        """``None`` when the run went on to its last chunk and no signal came, else what
+        ``early_exit`` says (a signal after the last chunk's decision, before this call, still
+        stops a caller that has more to run: ``experiments.run``'s next method)."""
+        if not (self.stopping or self.interrupt):
             return None
         return early_exit(
             self.interrupt, self.budget, str(self.ckpt.directory / str(self.ckpt.steps()[-1]))

@@ -391,6 +391,46 @@ def test_interrupt_flags_signals_and_restores_handlers():
     assert signal.getsignal(signal.SIGTERM) is before
 
 
+def test_chunk_stops_checkpoint_where_a_run_stops(capsys):
+    """``ChunkStops`` (run, sweep and experts): a checkpoint every ``every`` chunks and after
+    the last; a signal or the wall budget stops the run after the chunk it came in, saved
+    there; a signal after the last chunk still gives the signal's exit status."""
+    from pail_jax.runner import ChunkStops, Interrupt, WallBudget
+
+    class Saved:  # a Checkpointer's save/steps/directory
+        directory = pathlib.Path("ck")
+
+        def __init__(self):
+            self.saved = []
+
+        def save(self, step, state):
+            self.saved.append(step)
+
+        def steps(self):
+            return self.saved
+
+    ckpt, interrupt = Saved(), Interrupt()
+    stops = ChunkStops(ckpt, 5, 2, interrupt, WallBudget(None, time.perf_counter()))
+    for c in range(2):
+        stops.after_chunk(c, None)
+    assert ckpt.saved == [2] and not stops() and stops.exit_status() is None
+    interrupt.signum = signal.SIGTERM  # comes during chunk 2
+    stops.after_chunk(2, None)
+    assert ckpt.saved == [2, 3] and stops()
+    assert stops.exit_status() == 128 + signal.SIGTERM
+    assert "checkpoint written to ck/3" in capsys.readouterr().err
+    ckpt = Saved()  # --max-wall 0: stops after the first chunk, not after the last
+    stops = ChunkStops(ckpt, 2, 5, Interrupt(), WallBudget(0, time.perf_counter()))
+    stops.after_chunk(0, None)
+    assert ckpt.saved == [1] and stops() and stops.exit_status() == 75
+    ckpt = Saved()
+    stops = ChunkStops(ckpt, 1, 5, Interrupt(), WallBudget(0, time.perf_counter()))
+    stops.after_chunk(0, None)
+    assert ckpt.saved == [1] and not stops() and stops.exit_status() is None
+    stops.interrupt.signum = signal.SIGINT  # after the last chunk's decision
+    assert stops.exit_status() == 128 + signal.SIGINT
+
+
 def test_set_parses_layer_sizes_and_flags():
     from pail_jax.config import apply_overrides
     from pail_jax.presets import expert_preset, gridworld_preset
