@@ -82,7 +82,8 @@ def warm_chunks(cfg: TrainConfig) -> int:
 def time_trainer(trainer, n_seeds: int, n_chunks: int, demos=None) -> dict:
     """Compile + first chunk, the rest of the warm-up, then ``n_chunks`` timed chunks.
     ``demos`` (leaves ``[D, n_demos, ...]``): D datasets, each with ``n_seeds`` seeds, as
-    ``D * n_seeds`` lanes of one program (``runner.run_seeds(demos=...)``)."""
+    ``D * n_seeds`` lanes of one program (``runner.run_seeds(demos=...)``), all with the
+    trainer's hyperparameters (a timing: the sweep gives each lane its preset's)."""
     cfg = trainer.config
     t0 = time.perf_counter()
     lanes = n_seeds

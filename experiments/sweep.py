@@ -121,9 +121,8 @@ def build(args: SweepArgs) -> Sweep:
                 f"--datasets: {args.task}'s {d} preset has another configuration than "
                 f"{datasets[0]}'s (one program needs one)"
             )
-    if args.field is not None and args.field not in {f.name for f in dataclasses.fields(hp)} - {
-        "teacher"
-    }:
+    traced = {f.name for f in dataclasses.fields(hp)} - {"teacher"}
+    if args.field is not None and args.field not in traced:
         raise ValueError(f"--field {args.field!r} is not a traced hyperparameter")
     if cfg.host_queries:
         raise ValueError("a sweep's queries are answered in the step: leave host_queries off")
