@@ -64,6 +64,57 @@ FILE_SECONDS = {
 }
 
 
+# ``PAIL_JAX_COMPILE_REPORT=DIR``: each pytest process appends, per test, the seconds jax spent
+# tracing, lowering and compiling in that process and its persistent-cache hits and misses to
+# ``DIR/<pid>.jsonl`` (docs/testing.md: where the suite's time goes). Subprocess runs are not
+# counted: their time is their test's wall time less these.
+_COMPILE_EVENTS = {
+    "/jax/core/compile/jaxpr_trace_duration": "trace_s",
+    "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower_s",
+    "/jax/core/compile/backend_compile_duration": "compile_s",
+}
+_compile_report: dict[str, dict[str, float]] = {}
+
+
+def _current_test() -> str:
+    return os.environ.get("PYTEST_CURRENT_TEST", "(collection)").rsplit(" ", 1)[0]
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if not os.environ.get("PAIL_JAX_COMPILE_REPORT"):
+        return
+    from jax import monitoring
+
+    def add(name: str, value: float) -> None:
+        row = _compile_report.setdefault(_current_test(), {})
+        row[name] = row.get(name, 0.0) + value
+
+    def on_duration(event: str, duration: float, **_kw) -> None:
+        if event in _COMPILE_EVENTS:
+            add(_COMPILE_EVENTS[event], duration)
+        if event.endswith("backend_compile_duration"):
+            add("programs", 1.0)
+
+    def on_event(event: str, **_kw) -> None:
+        if event.startswith("/jax/compilation_cache/cache_"):
+            add(event.rsplit("_", 1)[-1], 1.0)  # hits, misses
+
+    monitoring.register_event_duration_secs_listener(on_duration)
+    monitoring.register_event_listener(on_event)
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    folder = os.environ.get("PAIL_JAX_COMPILE_REPORT")
+    if not folder or not _compile_report:
+        return
+    import json
+
+    os.makedirs(folder, exist_ok=True)
+    with open(os.path.join(folder, f"{os.getpid()}.jsonl"), "a") as f:
+        for test, row in _compile_report.items():
+            f.write(json.dumps({"test": test, **row}) + "\n")
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """Order the files by ``FILE_SECONDS``, dearest first (a stable sort: each file's tests keep
     their order)."""
