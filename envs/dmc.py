@@ -316,7 +316,10 @@ class DMCTask:
         self.action_size = int(m.nu)
         lo, hi = m.actuator_ctrlrange.T
         self._ctrl_lo, self._ctrl_hi = jnp.asarray(lo), jnp.asarray(hi)
-        self.obs_size = int(jax.eval_shape(self.reset, jax.random.PRNGKey(0)).obs.shape[-1])
+        # the observation's shape, traced on a fresh state: tracing ``reset`` (quadruped's contact
+        # search and forward) took 7 s more
+        obs_shape = jax.eval_shape(lambda: self.observe(mjx.make_data(self.model))[0]).shape
+        self.obs_size = int(obs_shape[-1])
 
     # Lookups (static, from the MuJoCo model).
     def body(self, name: str) -> int:

@@ -324,7 +324,9 @@ def iteration(
     state = state.replace(key=key, collect=collect)
     learning = i * cfg.n_envs >= cfg.warmup_env_steps
     exploring = i * cfg.n_envs < cfg.first_session_env_steps
-    step = functools.partial(learn, parts)
+    # jitted so that the shapes below and the ``lax.cond`` share one trace of the phases (tracing
+    # ``learn`` twice had cost about half of the tiny GridWorld chunk's 9 s trace)
+    step = jax.jit(functools.partial(learn, parts))
     shapes = jax.eval_shape(step, state, k_learn, exploring)
     skip = lambda s, _, __: (
         (s.sac, s.disc, s.explore),

@@ -131,6 +131,7 @@ def tiny_config(**overrides) -> TrainConfig:
         iterations_per_chunk=20,
         warmup_env_steps=40,
         n_policy_updates=2,
+        scan_updates=True,  # one traced update of each: the tiny chunk compiled in 12 s, not 16
         actor_hidden=(16, 16),
         critic_hidden=(16, 16),
         sac_batch=32,

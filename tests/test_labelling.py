@@ -25,12 +25,14 @@ from pail_jax.labelling import LabelServer, LabelStore, RoundView
 from pail_jax.metrics import read_jsonl
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+# ``scan_updates``: the preset's 5 + 2 updates (unrolled there) compile once each; a cold run
+# took 24 s instead of 47 (2-core CPU, 2026-12-17).
 RUN = [
     "--task", "gridworld", "--methods", "pail", "--seeds", "1", "--steps", "1000",
     "--set", "iterations_per_chunk=50", "--set", "warmup_env_steps=500",
     "--set", "aug_every_env_steps=500", "--set", "n_demos=20", "--set", "queries_initial=8",
     "--set", "queries_per_round=4", "--set", "n_eval_envs=20", "--set", "bt_max_epochs=2",
-    "--set", "replay_capacity=1000", "--no-progress",
+    "--set", "replay_capacity=1000", "--set", "scan_updates=true", "--no-progress",
 ]  # fmt: skip
 CHROMIUM, CHROMEDRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 SCENE = {"kind": "gridworld", "width": 2.0, "height": 2.0, "radius": 0.8, "arrive_radius": 0.15}

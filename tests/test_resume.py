@@ -24,12 +24,13 @@ from pail_jax.metrics import read_jsonl
 from tests.conftest import share_compiles
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+# ``scan_updates``: the preset's 5 + 2 updates (unrolled there) compile once each (CI time).
 TINY = [
     "--task", "gridworld", "--methods", "pail", "--seeds", "2", "--steps", "2000",
     "--set", "iterations_per_chunk=50", "--set", "warmup_env_steps=1000",
     "--set", "aug_every_env_steps=500", "--set", "n_demos=20", "--set", "queries_initial=20",
     "--set", "queries_per_round=5", "--set", "n_eval_envs=20", "--set", "bt_max_epochs=2",
-    "--set", "replay_capacity=2000", "--no-progress",
+    "--set", "replay_capacity=2000", "--set", "scan_updates=true", "--no-progress",
 ]  # fmt: skip
 
 
