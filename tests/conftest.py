@@ -194,6 +194,10 @@ def tiny_two_seed_run(tiny_trainer, tiny_vmapped):
     state = init(
         jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)]), tiny_trainer.default_hparams
     )
+    # committed to the device as ``run_seeds`` commits its state: the chunk's program (its
+    # inputs' shardings) and so its persistent-cache key are then those of the tests' runs
+    # through ``run_seeds``, which load it instead of compiling it again (15 s each)
+    state = jax.device_put(state, jax.local_devices()[0])
     history = []
     for c in range(tiny_trainer.config.n_chunks):
         state, m = chunk(state, jnp.int32(c))

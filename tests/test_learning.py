@@ -18,7 +18,11 @@ from pail_jax.train import make_train
 def test_short_pail_run_beats_random_policy():
     env = envs.make("gridworld")
     cfg, hp = gridworld_preset("pail")
-    cfg = dataclasses.replace(cfg, total_env_steps=10_000, aug_every_env_steps=5_000)
+    # the preset's 2 + 5 updates per iteration under ``lax.scan`` rather than unrolled (the same
+    # updates, test_phases.py; one traced update of each compiles in about half the time)
+    cfg = dataclasses.replace(
+        cfg, total_env_steps=10_000, aug_every_env_steps=5_000, scan_updates=True
+    )
     demos = load_demos(dataset_path("gridworld", "M"), obs_size=4, action_size=2, max_len=100)
     trainer = make_train(cfg, env, demos, hp)
     _, history, _ = run_seeds(trainer, [0], progress=False)
@@ -28,8 +32,9 @@ def test_short_pail_run_beats_random_policy():
     trajs, metrics = rollout(env, random_policy, jax.random.PRNGKey(0), 200)
     rnd = env.episode_metrics(metrics, trajs.oracle_reward, trajs.step_mask())
 
-    # Seen on the 2-core CPU: random 20.5 % / return 219.5; PAIL 43.6 % / 261.8 (2026-12-17;
-    # 48.5 % / 263.2 after 2e4 env steps on 2026-12-13, which took about 40 s more).
+    # Seen on the 2-core CPU: random 20.5 % / return 219.5; PAIL 54.6 % / 262.4 with the updates
+    # scanned (2026-12-17; unrolled that day 43.6 % / 261.8, and 48.5 % / 263.2 after 2e4 env
+    # steps on 2026-12-13, which took about 40 s more).
     assert final["eval/arrival_rate"][0] >= float(rnd["arrival_rate"]) + 0.15
     assert final["eval/return"][0] > float(rnd["return"]) + 20.0
     assert final["pref/queries"][0] == cfg.queries_initial + cfg.queries_per_round
