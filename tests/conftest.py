@@ -45,22 +45,22 @@ TINY_ENV = GridWorldConfig(episode_length=20)
 # tests first) left test_expert_resume's one 210 s test for last, ~90 s after the other worker
 # had finished. A file not listed counts 0 (it goes after these, in pytest's order).
 FILE_SECONDS = {
-    "test_envs.py": 519,
-    "test_resume.py": 267,
-    "test_train.py": 229,
-    "test_expert_resume.py": 180,
-    "test_labelling.py": 161,
-    "test_hopper.py": 133,
-    "test_learning.py": 113,
-    "test_pebble.py": 111,
-    "test_ssrr.py": 102,
-    "test_dmc_equivalence.py": 75,
-    "test_ailp.py": 44,
-    "test_phases.py": 32,
-    "test_queries.py": 24,
-    "test_buffers.py": 19,
-    "test_docs.py": 16,
-    "test_teacher.py": 11,
+    "test_envs.py": 484,
+    "test_train.py": 223,
+    "test_expert_resume.py": 208,
+    "test_resume.py": 172,
+    "test_labelling.py": 118,
+    "test_hopper.py": 114,
+    "test_pebble.py": 101,
+    "test_ssrr.py": 95,
+    "test_learning.py": 74,
+    "test_dmc_equivalence.py": 42,
+    "test_ailp.py": 33,
+    "test_phases.py": 28,
+    "test_queries.py": 19,
+    "test_buffers.py": 12,
+    "test_docs.py": 8,
+    "test_teacher.py": 7,
 }
 
 

@@ -35,18 +35,16 @@ def main(argv: list[str]) -> int:
             if m := pattern.match(line):
                 wall[m.group(2)] += float(m.group(1))
     files = sorted(set(per_file) | set(wall), key=lambda f: -(wall[f] or per_file[f]["compile_s"]))
-    print(f"{'file':38s} {'test_s':>7s} {'trace':>6s} {'lower':>6s} {'compile':>7s} "
-          f"{'progs':>6s} {'hits':>5s} {'misses':>6s}")  # fmt: skip
+    header = ("file", "test_s", "trace", "lower", "compile", "progs", "hits", "misses")
+    print("{:38s} {:>7s} {:>6s} {:>6s} {:>7s} {:>6s} {:>5s} {:>6s}".format(*header))
+    row = "{:38s} {:7.0f} {:6.0f} {:6.0f} {:7.0f} {:6.0f} {:5.0f} {:6.0f}"
     total: collections.Counter = collections.Counter()
     for f in files:
         c = per_file[f]
         total.update(c)
         total["test_s"] += wall[f]
-        print(f"{f:38s} {wall[f]:7.0f} {c['trace_s']:6.0f} {c['lower_s']:6.0f} "
-              f"{c['compile_s']:7.0f} {c['programs']:6.0f} {c['hits']:5.0f} {c['misses']:6.0f}")  # fmt: skip
-    print(f"{'all':38s} {total['test_s']:7.0f} {total['trace_s']:6.0f} {total['lower_s']:6.0f} "
-          f"{total['compile_s']:7.0f} {total['programs']:6.0f} {total['hits']:5.0f} "
-          f"{total['misses']:6.0f}")  # fmt: skip
+        print(row.format(f, wall[f], *(c[k] for k in KEYS)))
+    print(row.format("all", total["test_s"], *(total[k] for k in KEYS)))
     print("\ndearest tests by compile seconds:")
     for name, c in sorted(per_test.items(), key=lambda kv: -kv[1]["compile_s"])[:25]:
         print(f"  {c['compile_s']:6.0f} s, {c['programs']:4.0f} programs  {name}")
