@@ -31,6 +31,14 @@ def seed_keys(seeds: list[int]) -> jax.Array:
     return jnp.stack([jax.random.PRNGKey(s) for s in seeds])
 
 
+def commit(state: TrainState, sharding=None) -> TrainState:
+    """``state`` committed to the devices of ``sharding`` (default: the first local device).
+    A fresh state, a restored one (which can hold uncommitted leaves: the stand-ins for
+    zero-size arrays) and a chunk's outputs then all call one compiled chunk: an uncommitted
+    state lowers without input shardings, another program (and persistent-cache key)."""
+    return jax.device_put(state, sharding or jax.local_devices()[0])
+
+
 def seed_sharding(n_seeds: int, devices: list | None = None):
     """A ``NamedSharding`` of the leading seed axis over the local devices (a ``Mesh`` with one
     axis, ``seed``), or ``None`` with one device or when the seeds do not split evenly."""
@@ -210,10 +218,7 @@ def run_seeds(
         state = init(keys, hp) if demos is None else init(keys, hp, demos)
         if host_fns is not None:
             state = answer_round(state, host_fns.propose_initial(state, keys))
-    # Committed to the device(s), a fresh state, a restored one (which can hold uncommitted
-    # leaves: the stand-ins for zero-size arrays) and a chunk's outputs all call one compiled
-    # chunk; a restored state otherwise compiled it twice.
-    state = jax.device_put(state, sharding or jax.local_devices()[0])
+    state = commit(state, sharding)  # a restored state otherwise compiled the chunk twice
     history: list[dict[str, np.ndarray]] = []
     steps_per_chunk = cfg.iterations_per_chunk * cfg.n_envs * len(seeds)
     bar = tqdm(

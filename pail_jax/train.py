@@ -611,8 +611,9 @@ def make_train(
     ) -> TrainState:
         """A fresh state; ``demos`` (``[n_demos, L, ...]``, shaped as make_train's) puts another
         D^d in place of make_train's: a dataset lane of one program (``runner.run_seeds``)."""
+        hp = hp_default if hp is None else hp
         if demos is None:
-            return init(parts, demo_batch, key, hp_default if hp is None else hp)
+            return init(parts, demo_batch, key, hp)
         if demo_batch is None or parts.method.demos_in_replay:
             raise ValueError(
                 f"method {config.method!r} takes no demonstrations per lane (it has none, or "
@@ -625,7 +626,7 @@ def make_train(
                 f"a lane's demonstrations must be shaped as make_train's: obs {want.obs}, got "
                 f"{tuple(lane.obs.shape)}"
             )
-        return init(parts, lane, key, hp_default if hp is None else hp)
+        return init(parts, lane, key, hp)
 
     chunk_fn = functools.partial(chunk, parts)
 

@@ -92,8 +92,8 @@ def pytest_configure(config: pytest.Config) -> None:
     def on_duration(event: str, duration: float, **_kw) -> None:
         if event in _COMPILE_EVENTS:
             add(_COMPILE_EVENTS[event], duration)
-        if event.endswith("backend_compile_duration"):
-            add("programs", 1.0)
+            if _COMPILE_EVENTS[event] == "compile_s":
+                add("programs", 1.0)
 
     def on_event(event: str, **_kw) -> None:
         if event.startswith("/jax/compilation_cache/cache_"):
@@ -190,14 +190,15 @@ def tiny_vmapped(tiny_trainer):
 @pytest.fixture(scope="session")
 def tiny_two_seed_run(tiny_trainer, tiny_vmapped):
     """Host-loop run of seeds [0, 1]: ``(final state, stacked metrics [n_chunks, 2])``."""
+    from pail_jax.runner import commit
+
     init, chunk = tiny_vmapped
     state = init(
         jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)]), tiny_trainer.default_hparams
     )
-    # committed to the device as ``run_seeds`` commits its state: the chunk's program (its
-    # inputs' shardings) and so its persistent-cache key are then those of the tests' runs
-    # through ``run_seeds``, which load it instead of compiling it again (15 s each)
-    state = jax.device_put(state, jax.local_devices()[0])
+    # committed as ``run_seeds`` commits its state: the chunk's program and persistent-cache
+    # key are then those of the tests' runs through ``run_seeds``, which load it (15 s each)
+    state = commit(state)
     history = []
     for c in range(tiny_trainer.config.n_chunks):
         state, m = chunk(state, jnp.int32(c))

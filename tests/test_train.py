@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from pail_jax.config import Hyperparams
-from pail_jax.runner import run_seeds, take_seed
+from pail_jax.runner import commit, run_seeds, take_seed
 from pail_jax.train import make_train
 from tests.conftest import tiny_config
 
@@ -55,7 +55,7 @@ def test_same_seed_same_metrics_different_seeds_differ(
     again = init(
         jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)]), tiny_trainer.default_hparams
     )
-    again = jax.device_put(again, jax.local_devices()[0])  # as the fixture's: one program
+    again = commit(again)  # as the fixture's: one program
     for c in range(tiny_trainer.config.n_chunks):
         again, m = chunk(again, jnp.int32(c))
     assert _leaves_equal(m, jax.tree_util.tree_map(lambda x: x[-1], metrics))
@@ -86,7 +86,7 @@ def test_step_is_traced_once(tiny_trainer, tiny_vmapped, tiny_two_seed_run):
     s = init(
         jnp.stack([jax.random.PRNGKey(5), jax.random.PRNGKey(6)]), tiny_trainer.default_hparams
     )
-    s, _ = chunk(jax.device_put(s, jax.local_devices()[0]), jnp.int32(0))  # as the fixture's
+    s, _ = chunk(commit(s), jnp.int32(0))  # committed as the fixture's
     s, _ = chunk(s, jnp.int32(1))
     assert tiny_trainer.trace_counts == before
     assert chunk._cache_size() == 1
