@@ -9,15 +9,16 @@ variants of the task's preset, each one phase more than the last:
   ``full``  the preset's method (PAIL): plus one round of queries, teacher, BT refit,
             reweighting and augmentation per chunk.
 
-Differences give the time of each phase. Compile time (init and the first chunk) is reported
-apart from the steady state (``--chunks`` chunks after the warm-up ones). A chunk is
-``--iterations`` iterations (default: the preset's; 100 on CPU for presets with chunks over 2e4
-env steps, where a locomotion chunk of 1e5 would take most of an hour), and PAIL augments once
-per chunk, so the
-reward-model time is measured per round and then charged at the preset's rate (one round per
-``aug_every_env_steps``). ``--brax`` adds brax's own SAC trainer (``brax.training.agents.sac``)
-on the same brax env, envs, updates per env step, batch and network sizes, timed in the same
-process (brax's own training steps/s per epoch after the first; ours includes evaluation).
+Differences give the time of each phase. ``--eval-points 0,1,5`` also times the full variant
+with 0 (none), 1 and 5 evaluations per chunk, for the evaluations' share of the time. Compile
+time (init and the first chunk) is reported apart from the steady state (``--chunks`` chunks
+after the warm-up ones). A chunk is ``--iterations`` iterations (default: the preset's; 100 on
+CPU for presets with chunks over 2e4 env steps, where a locomotion chunk of 1e5 would take most
+of an hour), and PAIL augments once per chunk, so the reward-model time is measured per round
+and then charged at the preset's rate (one round per ``aug_every_env_steps``). ``--brax`` adds
+brax's own SAC trainer (``brax.training.agents.sac``) on the same brax env, envs, updates per
+env step, batch and network sizes, timed in the same process (brax's own training steps/s per
+epoch after the first; ours includes evaluation unless ``--eval-points 0``).
 
 Appends one JSON line per (variant, seeds) and per reference to ``bench/<task>.jsonl`` and
 prints the tables.
@@ -51,8 +52,11 @@ VARIANTS = ("env", "sac", "disc", "full")
 CPU_CHUNK_ENV_STEPS = 20_000
 
 
-def variant_config(cfg: TrainConfig, variant: str, iterations: int, chunks: int) -> TrainConfig:
-    """The preset ``cfg`` cut to ``variant``'s phases, with one augmentation per chunk and a
+def variant_config(
+    cfg: TrainConfig, variant: str, iterations: int, chunks: int, eval_points: int = 1
+) -> TrainConfig:
+    """The preset ``cfg`` cut to ``variant``'s phases, with one augmentation and
+    ``eval_points`` evaluations per chunk (one, as every row before ``--eval-points``) and a
     warm-up that ends before the timed chunks (so every timed iteration learns)."""
     n = cfg.n_envs
     method = {"env": "sac", "sac": "sac", "disc": "mce_irl"}.get(variant, cfg.method)
@@ -61,6 +65,7 @@ def variant_config(cfg: TrainConfig, variant: str, iterations: int, chunks: int)
         method=method,
         n_policy_updates=0 if variant == "env" else cfg.n_policy_updates,
         iterations_per_chunk=iterations,
+        eval_points=eval_points,
         warmup_env_steps=_round_up(max(cfg.sac_batch, cfg.disc_batch), n),
         aug_every_env_steps=n * iterations,
     )
@@ -244,6 +249,12 @@ def main(argv: list[str] | None = None) -> int:
         help="e.g. L,M,H: also time the full variant with these datasets x each seed count as "
         "lanes of one program, against the same seeds of --dataset alone",
     )
+    p.add_argument(
+        "--eval-points",
+        default=None,
+        help="e.g. 0,1,5: also time the full variant with this many evaluations per chunk "
+        "(0: none, the training alone), in the same process",
+    )
     p.add_argument("--out", default=None, help="JSON lines file (default bench/<task>.jsonl)")
     args = p.parse_args(argv)
     try:
@@ -278,6 +289,10 @@ def main(argv: list[str] | None = None) -> int:
         for v in variants:
             cfg = variant_config(preset, v, iterations, args.chunks)
             trainers[v] = make_train(cfg, env, None if cfg.method == "sac" else demos, hp)
+        point_trainers = {}
+        for k in [int(x) for x in args.eval_points.split(",")] if args.eval_points else []:
+            cfg = variant_config(preset, "full", iterations, args.chunks, k)
+            point_trainers[k] = make_train(cfg, env, demos, hp)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -325,6 +340,15 @@ def main(argv: list[str] | None = None) -> int:
             table(row)
             print(f"{args.datasets} x {s} seeds: {row['wall_ratio_to_one_dataset']}x the "
                   f"steady time of {args.dataset} x {s}", flush=True)  # fmt: skip
+        points = {}
+        for k, trainer in point_trainers.items():
+            points[k] = {"variant": "full", "eval_points": k,
+                         **time_trainer(trainer, s, args.chunks)}  # fmt: skip
+            if 0 in points:  # the evaluations' share of the chunk's time
+                t0, t = points[0]["steady_s_per_chunk"], points[k]["steady_s_per_chunk"]
+                points[k]["eval_share_of_chunk"] = round((t - t0) / t, 4)
+            emit(points[k])
+            table(points[k] | {"variant": f"full, {k} eval points"})
         if "env" in rows:
             split = phase_split(rows, preset)
             emit({"variant": "split", **split})

@@ -32,13 +32,21 @@ def normalisation(task: str) -> tuple[float, float]:
     return float(table[task]["min"]), float(table[task]["max"])
 
 
-def curves(rows: list[dict], method: str, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
+def curves(
+    rows: list[dict], method: str, lo: float, hi: float, points: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """``(env_steps [C], normalised eval return [S, C])`` of one method, over the C chunks that
-    every seed has."""
+    every seed has: the chunk-end evaluations, or with ``points`` every evaluation of a run
+    with ``eval_points > 1`` (``evalpoints/*``: K a chunk, the last the chunk's end; the
+    chunk ends where a row has none)."""
     mine = [r for r in rows if r["method"] == method]
     seeds = sorted({r["seed"] for r in mine})
     by = {(r["seed"], r["chunk"]): r for r in mine}
     chunks = sorted(c for c in {r["chunk"] for r in mine} if all((s, c) in by for s in seeds))
+    if points and chunks and all("evalpoints/return" in by[(s, c)] for s in seeds for c in chunks):
+        ret = np.array([[by[(s, c)]["evalpoints/return"] for c in chunks] for s in seeds])
+        at = np.array([by[(seeds[0], c)]["evalpoints/env_steps"] for c in chunks])
+        return at.reshape(-1), (ret.reshape(len(seeds), -1) - lo) / (hi - lo)
     ret = np.array([[by[(s, c)]["eval/return"] for c in chunks] for s in seeds])
     steps = np.array([by[(seeds[0], c)]["env_steps"] for c in chunks])
     return steps, (ret - lo) / (hi - lo)
@@ -83,6 +91,7 @@ def plot_curves(out: pathlib.Path, task: str, dataset: str, card: dict, rows, me
             "per_seed": final.tolist(),
             "env_steps": [int(steps[0]), int(steps[-1])],
         }
+        steps, norm = curves(rows, method, lo, hi, points=True)  # drawn: every evaluation
         mu, sd = norm.mean(axis=0), norm.std(axis=0)
         ax.plot(steps, mu, label=f"{method_spec(method).label} (mean of {norm.shape[0]} seeds)")
         ax.fill_between(steps, mu - sd, mu + sd, alpha=0.2)

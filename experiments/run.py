@@ -264,7 +264,7 @@ def _check_health(method: str, seeds: list[int], host: dict[str, np.ndarray]) ->
         v = np.asarray(value)
         bad = ~v.astype(bool) if name.startswith("health/") else ~np.isfinite(v)
         if bad.any():
-            i = int(np.flatnonzero(bad)[0])
+            i = int(np.argwhere(bad)[0][0])  # the seed (axis 0 of [S] and [S, K] metrics)
             component = name.removeprefix("health/").removesuffix("_finite")
             raise NumericalFault(
                 f"{method}: seed {seeds[i]} has a non-finite {component} at env step "

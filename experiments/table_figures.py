@@ -101,7 +101,7 @@ def plot_task(task: str, runs: list[table.Run], path: pathlib.Path) -> None:
         for r in runs:
             if r.task != task or (r.dataset != ds and r.method != "pebble"):
                 continue
-            steps, norm = curves(read_jsonl(r.source / "metrics.jsonl"), r.method, lo, hi)
+            steps, norm = curves(read_jsonl(r.source / "metrics.jsonl"), r.method, lo, hi, True)
             mu, sd = norm.mean(axis=0), norm.std(axis=0)
             ax.plot(steps, mu, label=f"{method_spec(r.method).label} ({norm.shape[0]} seeds)")
             ax.fill_between(steps, mu - sd, mu + sd, alpha=0.2)

@@ -115,6 +115,11 @@ class TrainConfig:
     bc_batch: int = 256
     # Evaluation and logging.
     n_eval_envs: int = 100
+    # Evaluations per chunk, at evenly spaced iterations (the last at the chunk's end): the
+    # actor is kept at each point and all are evaluated at the chunk's end in one batched
+    # rollout, so K points cost one rollout's sequential steps (``evalpoints/*`` metrics).
+    # 0: none (benchmarks timing the training alone; the CLIs' ``--set`` refuses it).
+    eval_points: int = 1
     log_episodes: bool = False  # chunk metrics also carry every training episode's return
 
     @property
@@ -229,6 +234,11 @@ class TrainConfig:
             raise ValueError(
                 f"iterations_per_chunk={self.iterations_per_chunk} must divide the "
                 f"{self.n_iterations} iterations (total_env_steps / n_envs)"
+            )
+        if self.eval_points < 0 or self.iterations_per_chunk % max(self.eval_points, 1):
+            raise ValueError(
+                f"eval_points={self.eval_points} must be 0 or divide "
+                f"iterations_per_chunk={self.iterations_per_chunk}"
             )
         if self.aug_every_env_steps % (self.n_envs * self.iterations_per_chunk):
             raise ValueError(
@@ -410,6 +420,8 @@ def apply_overrides(
         if name in cfg_fields:
             current = getattr(cfg, name)  # layer sizes: --set disc_hidden=128,128
             value = _cast(item, value, _caster(current), type(current).__name__)
+            if name == "eval_points" and value == 0:
+                raise ValueError("--set eval_points=0 (no evaluation) is for benchmarks only")
             cfg = dataclasses.replace(cfg, **{name: value})
         elif name in hp_fields:
             hp = hp.replace(**{name: _cast(item, value, float, "float")})

@@ -125,13 +125,14 @@ class JsonlWriter:
         lanes: list[dict[str, Any]] | None = None,
         **extra: Any,
     ) -> None:
-        """One row per seed of a chunk's ``[S]`` metrics, with ``extra`` in every row and
-        ``lanes[i]`` (a sweep's value) in row ``i``'s."""
+        """One row per seed of a chunk's ``[S, ...]`` metrics (``[S]`` as numbers, ``[S, K]``
+        such as ``evalpoints/*`` as lists), with ``extra`` in every row and ``lanes[i]`` (a
+        sweep's value) in row ``i``'s."""
         lanes = lanes or [{} for _ in seeds]
         self.write(
             *(
                 {"chunk": chunk, **lane, "seed": seed, **extra}
-                | {k: np.asarray(v)[i].item() for k, v in metrics.items()}
+                | {k: np.asarray(v)[i].tolist() for k, v in metrics.items()}
                 for i, (seed, lane) in enumerate(zip(seeds, lanes, strict=True))
             )
         )
@@ -145,6 +146,21 @@ def _scalars(metrics: dict[str, np.ndarray], i: int) -> dict[str, float]:
         if x.ndim == 0 and k != "env_steps":
             out[k] = float(x)
     return out
+
+
+def eval_points(metrics: dict[str, Any], i: int | None = None) -> list[tuple[str, list, list]]:
+    """``(name, env steps, values)`` of each ``evalpoints/<name>`` series of a chunk
+    (``eval_points > 1``): seed ``i``'s from ``[S, K]`` arrays, or a JSONL row's lists with
+    ``i = None``. Empty without them."""
+    pick = (lambda v: list(v)) if i is None else (lambda v: np.asarray(v)[i].tolist())
+    if "evalpoints/env_steps" not in metrics:
+        return []
+    steps = pick(metrics["evalpoints/env_steps"])
+    return [
+        (k, steps, pick(v))
+        for k, v in metrics.items()
+        if k.startswith("evalpoints/") and k != "evalpoints/env_steps"
+    ]
 
 
 class TensorBoardWriter:
@@ -161,10 +177,14 @@ class TensorBoardWriter:
         ]
 
     def write_chunk(self, metrics: dict[str, np.ndarray]) -> None:
+        """Seed ``i``'s scalars at its env step, and each ``evalpoints/*`` value at its own."""
         for i, w in enumerate(self.writers):
             step = int(np.asarray(metrics["env_steps"])[i])
             for k, v in _scalars(metrics, i).items():
                 w.add_scalar(k, v, step)
+            for k, steps, values in eval_points(metrics, i):
+                for at, v in zip(steps, values, strict=True):
+                    w.add_scalar(k, v, at)
             w.flush()
 
     def close(self) -> None:
@@ -188,6 +208,13 @@ class WandbWriter:
         self.run = wandb.init(project=project, name=name, config=config, reinit=True)
 
     def write_chunk(self, metrics: dict[str, np.ndarray]) -> None:
+        """The chunk's ``evalpoints/*`` at their env steps (all before or at the chunk's
+        end, so W&B's steps only grow), then every seed's scalars at the chunk's end."""
+        series = [eval_points(metrics, i) for i in range(len(self.seeds))]
+        for j, at in enumerate(series[0][0][1] if series and series[0] else []):
+            pairs = zip(self.seeds, series, strict=True)
+            point = {f"seed{s}/{k}": v[j] for s, mine in pairs for k, _, v in mine}
+            self.run.log(point, step=int(at))
         step = int(np.asarray(metrics["env_steps"])[0])
         row = {
             f"seed{s}/{k}": v

@@ -259,9 +259,11 @@ def locomotion_preset(
 
     10 initial demonstrations, 60 queries (15 uniform from D^d, then 5 by disagreement after
     each of the 9 augmentations), the 3 best ring trajectories by r^p every 1e5 env steps,
-    1e6 env steps, segments of 100 (MuJoCo) / 50 (DMC), beta of Table 6; discriminator 2x128
-    (2x256 DMC), weight decay 1e-3, batch 5000, lr 1e-4 (Table 8); reward model 3 x 3x256 tanh,
-    batch 128, lr 3e-4 (Table 7); SAC 2x128 (2x1024 DMC), batch 256, lr 1e-3 (Table 9).
+    1e6 env steps, 10 deterministic evaluation episodes every 2e4 env steps (the final number
+    is the mean of the last 3 chunk-end evaluations, 1e5 apart), segments of 100 (MuJoCo) /
+    50 (DMC), beta of Table 6; discriminator 2x128 (2x256 DMC), weight decay 1e-3, batch 5000,
+    lr 1e-4 (Table 8); reward model 3 x 3x256 tanh, batch 128, lr 3e-4 (Table 7); SAC 2x128
+    (2x1024 DMC), batch 256, lr 1e-3 (Table 9).
 
     Ours, where the paper is silent or where GPU speed asks: 32 envs per seed with 16
     discriminator and 16 SAC updates per vectorised step (the paper's n_disr = n_policy = 1 at
@@ -318,7 +320,23 @@ def locomotion_preset(
         lr_disc=1e-4,
         lr_reward=3e-4,
     )
-    return method_preset(cfg, hp)
+    cfg, hp = method_preset(cfg, hp)
+    return dataclasses.replace(cfg, eval_points=eval_points_every(cfg, LOCOMOTION_EVAL_EVERY)), hp
+
+
+# Locomotion evaluations every 2e4 env steps (a chunk's K points in one batched rollout at its
+# end: on a GPU, where a step of 10 or 50 envs costs the same, K points cost one rollout).
+LOCOMOTION_EVAL_EVERY = 20_000
+
+
+def eval_points_every(cfg: TrainConfig, env_steps: int) -> int:
+    """``eval_points`` that evaluate every ``env_steps`` env steps, where the chunk holds a
+    whole number of such stretches of whole iterations; else 1 (one evaluation per chunk)."""
+    chunk = cfg.n_envs * cfg.iterations_per_chunk
+    k = chunk // env_steps
+    if k > 1 and chunk % env_steps == 0 and cfg.iterations_per_chunk % k == 0:
+        return k
+    return 1
 
 
 PRESETS: dict[str, Callable[[str, str], tuple[TrainConfig, Hyperparams]]] = {

@@ -458,11 +458,39 @@ def _finite(tree) -> jax.Array:
     return jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(tree)]))
 
 
+def evaluations(parts: Parts, state: TrainState, snapshots: Any = None) -> Metrics:
+    """The chunk's evaluation of the state's actor (``eval/*``); with ``snapshots`` (K - 1
+    earlier actors, ``[K - 1, ...]``) every point's in one rollout batched over the K actors
+    (``evalpoints/*``, ``[K]``, with the env steps of each point), ``eval/*`` the last's; none
+    with ``eval_points = 0``."""
+    if parts.cfg.eval_points == 0:
+        return {}
+    if snapshots is None:
+        return phases.evaluate(parts, state.sac.actor, state.eval_key)
+    actors = jax.tree_util.tree_map(
+        lambda a, b: jnp.concatenate([a, b[None]]), snapshots, state.sac.actor
+    )
+    points = jax.vmap(lambda a: phases.evaluate(parts, a, state.eval_key))(actors)
+    cfg = parts.cfg
+    stretch = cfg.n_envs * cfg.iterations_per_chunk // cfg.eval_points
+    back = jnp.arange(cfg.eval_points - 1, -1, -1)
+    out = {k: v[-1] for k, v in points.items()}
+    out |= {"evalpoints/" + k.removeprefix("eval/"): v for k, v in points.items()}
+    out["evalpoints/env_steps"] = state.collect.env_steps - stretch * back
+    return out
+
+
 def chunk_metrics(
-    parts: Parts, state: TrainState, metrics: Metrics, learning, ep_ret, ep_done
+    parts: Parts,
+    state: TrainState,
+    metrics: Metrics,
+    learning,
+    ep_ret,
+    ep_done,
+    snapshots: Any = None,
 ) -> Metrics:
     """One chunk's metrics: the update metrics averaged over the iterations that learned, the
-    training episodes that ended, health flags, the weights' spread and an evaluation."""
+    training episodes that ended, health flags, the weights' spread and the evaluations."""
     cfg = parts.cfg
     w = learning.astype(jnp.float32)
     agg = {k: jnp.sum(v * w) / jnp.maximum(jnp.sum(w), 1.0) for k, v in metrics.items()}
@@ -488,7 +516,7 @@ def chunk_metrics(
     }
     if parts.method.uses_reward_nets:
         extra["health/reward_model_finite"] = _finite(state.pref.params)
-    evals = phases.evaluate(parts, state.sac.actor, state.eval_key)
+    evals = evaluations(parts, state, snapshots)
     out = {**agg, **state.pref.stats, **extra, **evals}
     if cfg.log_episodes:  # every finished training episode: [ipc, n] returns and flags
         out["episodes/return"], out["episodes/done"] = ep_ret, ep_done
@@ -497,15 +525,17 @@ def chunk_metrics(
 
 class ChunkSteps(NamedTuple):
     """What a chunk's iterations hand to its end: the per-iteration update metrics and
-    learning flags ``[ipc]``, the training episodes that ended ``[ipc, n]``, and the key of the
+    learning flags ``[ipc]``, the training episodes that ended ``[ipc, n]``, the key of the
     round that may follow (split off the state's key after every chunk of methods that query
-    during training)."""
+    during training) and, with ``eval_points = K > 1``, the actors to evaluate beside the
+    chunk's last."""
 
     metrics: Metrics
     learning: jax.Array
     episode_return: jax.Array
     episode_done: jax.Array
     round_key: jax.Array
+    snapshots: Any = None  # the actor at the chunk's first K - 1 eval points, ``[K - 1, ...]``
 
 
 def chunk_steps(
@@ -513,15 +543,27 @@ def chunk_steps(
 ) -> tuple[TrainState, ChunkSteps]:
     """A chunk's ``iterations_per_chunk`` iterations. ``chunk_idx`` is unbatched."""
     parts.traces["chunk"] += 1
-    ipc = parts.cfg.iterations_per_chunk
+    ipc, points = parts.cfg.iterations_per_chunk, parts.cfg.eval_points
     idx = chunk_idx * ipc + jnp.arange(ipc)
     step = functools.partial(iteration, parts)
-    state, (metrics, learning, (ep_ret, ep_done)) = jax.lax.scan(step, state, idx)
+    snapshots = None
+    if points <= 1:
+        state, (metrics, learning, (ep_ret, ep_done)) = jax.lax.scan(step, state, idx)
+    else:  # the same iterations in K stretches, keeping the actor after each but the last
+
+        def stretch(s, ids):
+            s, out = jax.lax.scan(step, s, ids)
+            return s, (out, s.sac.actor)
+
+        state, (out, actors) = jax.lax.scan(stretch, state, idx.reshape(points, -1))
+        flat = lambda x: x.reshape((ipc, *x.shape[2:]))
+        metrics, learning, (ep_ret, ep_done) = jax.tree_util.tree_map(flat, out)
+        snapshots = jax.tree_util.tree_map(lambda x: x[:-1], actors)
     round_key = jnp.zeros_like(state.key)
     if parts.method.augmentation or parts.method.ring_sessions:
         key, round_key = jax.random.split(state.key)
         state = state.replace(key=key)
-    return state, ChunkSteps(metrics, learning, ep_ret, ep_done, round_key)
+    return state, ChunkSteps(metrics, learning, ep_ret, ep_done, round_key, snapshots)
 
 
 def round_due(cfg: TrainConfig, chunk_idx) -> Any:
@@ -564,7 +606,13 @@ def chunk_rounds(
 def chunk_finish(parts: Parts, state: TrainState, steps: ChunkSteps) -> Metrics:
     """The chunk's metrics and evaluation, from the state after its round."""
     return chunk_metrics(
-        parts, state, steps.metrics, steps.learning, steps.episode_return, steps.episode_done
+        parts,
+        state,
+        steps.metrics,
+        steps.learning,
+        steps.episode_return,
+        steps.episode_done,
+        steps.snapshots,
     )
 
 

@@ -3,6 +3,7 @@ train-step test reuses (CPU compiles are slow on the 2-core CI machine)."""
 
 import dataclasses
 import os
+import pathlib
 import tempfile
 from collections.abc import Callable
 
@@ -242,3 +243,20 @@ def share_compiles(
     monkeypatch.setattr(module, "make_train", shared_train)
     monkeypatch.setattr(runner, "compile_fns", shared_fns)
     return made, trainers, jitted
+
+
+def tensorboard_scalars(folder: pathlib.Path) -> dict[str, list[tuple[int, float]]]:
+    """Every scalar of the TensorBoard event files in ``folder``, read back from the records
+    (length, crc, Event proto, crc)."""
+    from tensorboardX.proto import event_pb2
+
+    out: dict[str, list[tuple[int, float]]] = {}
+    for path in sorted(folder.glob("events.out.tfevents.*")):
+        data, at = path.read_bytes(), 0
+        while at < len(data):
+            n = int.from_bytes(data[at : at + 8], "little")
+            event = event_pb2.Event.FromString(data[at + 12 : at + 12 + n])
+            at += 12 + n + 4
+            for v in event.summary.value:
+                out.setdefault(v.tag, []).append((event.step, v.simple_value))
+    return out

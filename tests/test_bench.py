@@ -20,6 +20,9 @@ def test_variant_config_is_valid_and_warms_up_before_timing(variant):
     assert warm_chunks(cfg) == 2
     assert cfg.warmup_env_steps <= warm_chunks(cfg) * cfg.n_envs * 100
     assert cfg.n_iterations == 100 * (2 + 2 + 1)
+    assert cfg.eval_points == 1  # as every row before --eval-points, whatever the preset's
+    assert preset.eval_points == 5  # every 2e4 env steps of the 1e5-step chunk
+    assert variant_config(preset, variant, 100, 2, eval_points=0).eval_points == 0
 
 
 def test_phase_split_differences_and_amortised_reward_model():

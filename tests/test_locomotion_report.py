@@ -50,3 +50,26 @@ def test_bad_runs_are_refused(tmp_path, capsys):
     _write_run(tmp_path, [])
     assert main(["--run", str(tmp_path)]) == 2
     assert "no metric rows" in capsys.readouterr().err
+
+
+def test_curves_draw_every_eval_point_and_the_final_keeps_the_chunk_ends():
+    """With ``evalpoints/*`` in the rows, ``points=True`` gives every evaluation in order, and
+    the default (what the final number is the mean of) the chunk ends only."""
+    from experiments.locomotion_report import curves
+
+    rows = []
+    for seed in (0, 1):
+        for c in range(2):
+            row = _row(seed, c, 10.0 * c + seed + 5.0)
+            at = [100 * c + 50, 100 * c + 100]
+            row |= {
+                "evalpoints/env_steps": at,
+                "evalpoints/return": [10.0 * c + seed, row["eval/return"]],
+            }
+            rows.append(row)
+    steps, ret = curves(rows, "pail", 0.0, 1.0, points=True)
+    np.testing.assert_array_equal(steps, [50, 100, 150, 200])
+    np.testing.assert_array_equal(ret, [[0.0, 5.0, 10.0, 15.0], [1.0, 6.0, 11.0, 16.0]])
+    steps, ret = curves(rows, "pail", 0.0, 1.0)
+    np.testing.assert_array_equal(steps, [100, 200])
+    np.testing.assert_array_equal(ret, [[5.0, 15.0], [6.0, 16.0]])

@@ -25,3 +25,23 @@ def test_beta_comes_from_table_6():
         _, hp = locomotion_preset(task, "pail", dataset)
         assert float(hp.beta) == beta
     assert BETA[("walker2d", "M")] == 7 and BETA[("halfcheetah", "H")] == 15
+
+
+def test_locomotion_evaluates_every_2e4_env_steps_where_the_chunk_allows():
+    """PAIL's 1e5-step chunks: 5 points (every 2e4); AILP's 2e4 and PEBBLE's 1e4-step chunks
+    already evaluate at least that often (1). ``eval_points_every`` needs whole stretches of
+    whole iterations."""
+    import dataclasses
+
+    from pail_jax.presets import eval_points_every
+
+    points = {m: locomotion_preset("hopper", m, "M")[0].eval_points for m in
+              ("pail", "mce_irl", "sail_sac", "ailp", "pebble", "bc_pebble")}  # fmt: skip
+    assert points == dict(pail=5, mce_irl=5, sail_sac=5, ailp=1, pebble=1, bc_pebble=1)
+    cfg = locomotion_preset("hopper", "pail", "M")[0]
+    assert eval_points_every(cfg, 4_000) == 25
+    assert eval_points_every(cfg, 50_000) == 1  # 1 562.5 iterations a stretch
+    assert eval_points_every(cfg, 30_000) == 1  # 1e5 is not a multiple of 3e4
+    odd = dataclasses.replace(cfg, n_envs=40, iterations_per_chunk=2_500)  # 1e5 steps
+    assert eval_points_every(odd, 20_000) == 5
+    assert eval_points_every(dataclasses.replace(odd, iterations_per_chunk=2_000), 20_000) == 4

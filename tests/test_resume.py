@@ -21,7 +21,7 @@ from experiments import experts, run, sweep
 from experiments.run import main
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.metrics import read_jsonl
-from tests.conftest import share_compiles
+from tests.conftest import share_compiles, tensorboard_scalars
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 # ``scan_updates``: the preset's 5 + 2 updates (unrolled there) compile once each (CI time).
@@ -147,27 +147,10 @@ def test_reward_correlation_scores_a_runs_preference_reward(uninterrupted, capsy
     assert "pail reward vs oracle on demos: r = " in capsys.readouterr().out
 
 
-def _tensorboard_scalars(folder: pathlib.Path) -> dict[str, list[tuple[int, float]]]:
-    """Every scalar of the TensorBoard event files in ``folder``, read back from the records
-    (length, crc, Event proto, crc)."""
-    from tensorboardX.proto import event_pb2
-
-    out: dict[str, list[tuple[int, float]]] = {}
-    for path in sorted(folder.glob("events.out.tfevents.*")):
-        data, at = path.read_bytes(), 0
-        while at < len(data):
-            n = int.from_bytes(data[at : at + 8], "little")
-            event = event_pb2.Event.FromString(data[at + 12 : at + 12 + n])
-            at += 12 + n + 4
-            for v in event.summary.value:
-                out.setdefault(v.tag, []).append((event.step, v.simple_value))
-    return out
-
-
 def test_tensorboard_events_repeat_the_jsonl(uninterrupted):
     rows = _rows(uninterrupted)
     for seed in (0, 1):
-        board = _tensorboard_scalars(uninterrupted / "tensorboard" / "pail" / f"seed{seed}")
+        board = tensorboard_scalars(uninterrupted / "tensorboard" / "pail" / f"seed{seed}")
         mine = [r for r in rows if r["seed"] == seed]
         for tag in ("eval/return", "train/critic_loss", "pref/weight_entropy"):
             expect = [(r["env_steps"], r[tag]) for r in mine]
@@ -447,6 +430,9 @@ def test_set_parses_layer_sizes_and_flags():
     assert hp.teacher.mistake_prob == 0.1 and hp.teacher.rationality == 1.0
     assert cfg.auto_alpha is True and hp.beta == float("inf")
     assert apply_overrides(*gridworld_preset("pail"), ["auto_alpha=0"])[0].auto_alpha is False
+    assert apply_overrides(*gridworld_preset("pail"), ["eval_points=2"])[0].eval_points == 2
+    with pytest.raises(ValueError, match="is for benchmarks only"):
+        apply_overrides(*gridworld_preset("pail"), ["eval_points=0"])
 
 
 def test_max_wall_stops_checkpointed_and_resumes(uninterrupted, tmp_path, capsys):

@@ -15,7 +15,7 @@ import pytest
 from pail_jax.config import Hyperparams
 from pail_jax.runner import commit, run_seeds, take_seed
 from pail_jax.train import make_train
-from tests.conftest import tiny_config
+from tests.conftest import tensorboard_scalars, tiny_config
 
 
 def _leaves_equal(a, b) -> bool:
@@ -298,3 +298,43 @@ def test_sharded_seeds_equal_the_unsharded_run(tiny_two_seed_run):
     # seeds do above.
     for k, v in plain.items():
         np.testing.assert_allclose(sharded["metrics"][k], v, rtol=2e-3, atol=1e-5, err_msg=k)
+
+
+def test_eval_points_add_evaluations_and_leave_the_run_alone(
+    tiny_env, tiny_demos, tiny_hparams, tiny_two_seed_run, tmp_path
+):
+    """``eval_points=2`` runs the same iterations (final state bit for bit the two-seed run's)
+    and evaluates the actor at the chunk's middle and end in one rollout: ``eval/*`` is the
+    end's, ``evalpoints/*`` both with their env steps; chunk 0's middle is still the warm-up,
+    so its point is the initial actor's evaluation. The JSONL and TensorBoard writers keep
+    every point at its env step."""
+    from pail_jax.metrics import JsonlWriter, TensorBoardWriter, read_jsonl
+
+    plain_state, plain = tiny_two_seed_run
+    trainer = make_train(tiny_config(eval_points=2), tiny_env, tiny_demos, tiny_hparams)
+    state, history, _ = run_seeds(trainer, [0, 1], progress=False)
+    assert _leaves_equal(state, plain_state)
+    cfg = trainer.config
+    half = cfg.n_envs * cfg.iterations_per_chunk // 2
+    for c, m in enumerate(history):
+        points = [(2 * c + 1) * half, (2 * c + 2) * half]
+        np.testing.assert_array_equal(m["evalpoints/env_steps"][0], points)
+        np.testing.assert_array_equal(m["evalpoints/return"][:, -1], m["eval/return"])
+        np.testing.assert_allclose(m["eval/return"], plain["eval/return"][c], rtol=1e-5)
+        assert set(plain) | {"evalpoints/return", "evalpoints/env_steps"} <= set(m)
+    assert cfg.warmup_env_steps >= half
+    init = trainer.init(jax.random.PRNGKey(0))
+    first = trainer.evaluate(init.sac.actor, init.eval_key)["eval/return"]
+    np.testing.assert_allclose(history[0]["evalpoints/return"][0, 0], first, rtol=1e-5)
+
+    JsonlWriter(tmp_path / "m.jsonl").write_chunk(0, history[0], [0, 1])
+    row = read_jsonl(tmp_path / "m.jsonl")[1]
+    assert row["evalpoints/env_steps"] == [half, 2 * half]
+    assert row["evalpoints/return"] == pytest.approx(history[0]["evalpoints/return"][1].tolist())
+    board = TensorBoardWriter([tmp_path / "tb0", tmp_path / "tb1"])
+    board.write_chunk(history[0])
+    board.close()
+    got = tensorboard_scalars(tmp_path / "tb1")["evalpoints/return"]
+    want = history[0]["evalpoints/return"][1]
+    assert [s for s, _ in got] == [half, 2 * half]
+    np.testing.assert_allclose([v for _, v in got], want, rtol=1e-6)
