@@ -10,15 +10,17 @@ variants of the task's preset, each one phase more than the last:
             reweighting and augmentation per chunk.
 
 Differences give the time of each phase. ``--eval-points 0,1,5`` also times the full variant
-with 0 (none), 1 and 5 evaluations per chunk, for the evaluations' share of the time. Compile
-time (init and the first chunk) is reported apart from the steady state (``--chunks`` chunks
-after the warm-up ones). A chunk is ``--iterations`` iterations (default: the preset's; 100 on
-CPU for presets with chunks over 2e4 env steps, where a locomotion chunk of 1e5 would take most
-of an hour), and PAIL augments once per chunk, so the reward-model time is measured per round
-and then charged at the preset's rate (one round per ``aug_every_env_steps``). ``--brax`` adds
-brax's own SAC trainer (``brax.training.agents.sac``) on the same brax env, envs, updates per
-env step, batch and network sizes, timed in the same process (brax's own training steps/s per
-epoch after the first; ours includes evaluation unless ``--eval-points 0``).
+with 0 (none), 1 and 5 evaluations per chunk, for the evaluations' share of the time, and
+``--levers presample_batches`` with each named switch on (a speed lever against the row
+without it). Compile time (init and the first chunk) is reported apart from the steady state
+(``--chunks`` chunks after the warm-up ones). A chunk is ``--iterations`` iterations (default:
+the preset's; 100 on CPU for presets with chunks over 2e4 env steps, where a locomotion chunk
+of 1e5 would take most of an hour), and PAIL augments once per chunk, so the reward-model time
+is measured per round and then charged at the preset's rate (one round per
+``aug_every_env_steps``). ``--brax`` adds brax's own SAC trainer (``brax.training.agents.sac``)
+on the same brax env, envs, updates per env step, batch and network sizes, timed in the same
+process (brax's own training steps/s per epoch after the first; ours includes evaluation
+unless ``--eval-points 0``).
 
 Appends one JSON line per (variant, seeds) and per reference to ``bench/<task>.jsonl`` and
 prints the tables.
@@ -255,6 +257,12 @@ def main(argv: list[str] | None = None) -> int:
         help="e.g. 0,1,5: also time the full variant with this many evaluations per chunk "
         "(0: none, the training alone), in the same process",
     )
+    p.add_argument(
+        "--levers",
+        default=None,
+        help="e.g. presample_batches: also time the full variant with each of these switches "
+        "of TrainConfig on, in the same process (before/after rows)",
+    )
     p.add_argument("--out", default=None, help="JSON lines file (default bench/<task>.jsonl)")
     args = p.parse_args(argv)
     try:
@@ -289,6 +297,13 @@ def main(argv: list[str] | None = None) -> int:
         for v in variants:
             cfg = variant_config(preset, v, iterations, args.chunks)
             trainers[v] = make_train(cfg, env, None if cfg.method == "sac" else demos, hp)
+        lever_trainers = {}
+        for lever in args.levers.split(",") if args.levers else []:
+            if not isinstance(getattr(preset, lever, None), bool):
+                raise ValueError(f"--levers: {lever!r} is not a switch of TrainConfig")
+            cfg = dataclasses.replace(variant_config(preset, "full", iterations, args.chunks),
+                                      **{lever: True})  # fmt: skip
+            lever_trainers[lever] = make_train(cfg, env, demos, hp)
         point_trainers = {}
         for k in [int(x) for x in args.eval_points.split(",")] if args.eval_points else []:
             cfg = variant_config(preset, "full", iterations, args.chunks, k)
@@ -330,6 +345,22 @@ def main(argv: list[str] | None = None) -> int:
             rows[v] = timed[(v, s)] = {"variant": v, **time_trainer(trainers[v], s, args.chunks)}
             emit(rows[v])
             table(rows[v])
+        for lever, trainer in lever_trainers.items():
+            row = {"variant": "full", "lever": lever, **time_trainer(trainer, s, args.chunks)}
+            if "full" in rows:
+                before = rows["full"]["steady_s_per_chunk"]
+                row["speedup_vs_full"] = round(before / row["steady_s_per_chunk"], 3)
+            emit(row)
+            table(row | {"variant": f"full + {lever}"})
+        points = {}
+        for k, trainer in point_trainers.items():
+            points[k] = {"variant": "full", "eval_points": k,
+                         **time_trainer(trainer, s, args.chunks)}  # fmt: skip
+            if 0 in points:  # the evaluations' share of the chunk's time
+                t0, t = points[0]["steady_s_per_chunk"], points[k]["steady_s_per_chunk"]
+                points[k]["eval_share_of_chunk"] = round((t - t0) / t, 4)
+            emit(points[k])
+            table(points[k] | {"variant": f"full, {k} eval points"})
         if lane_demos is not None:
             row = time_trainer(trainers["full"], s, args.chunks, lane_demos)
             row = {"variant": "full", "datasets": args.datasets, **row}
@@ -340,15 +371,6 @@ def main(argv: list[str] | None = None) -> int:
             table(row)
             print(f"{args.datasets} x {s} seeds: {row['wall_ratio_to_one_dataset']}x the "
                   f"steady time of {args.dataset} x {s}", flush=True)  # fmt: skip
-        points = {}
-        for k, trainer in point_trainers.items():
-            points[k] = {"variant": "full", "eval_points": k,
-                         **time_trainer(trainer, s, args.chunks)}  # fmt: skip
-            if 0 in points:  # the evaluations' share of the chunk's time
-                t0, t = points[0]["steady_s_per_chunk"], points[k]["steady_s_per_chunk"]
-                points[k]["eval_share_of_chunk"] = round((t - t0) / t, 4)
-            emit(points[k])
-            table(points[k] | {"variant": f"full, {k} eval points"})
         if "env" in rows:
             split = phase_split(rows, preset)
             emit({"variant": "split", **split})

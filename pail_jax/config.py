@@ -37,6 +37,9 @@ class TrainConfig:
     n_disc_updates: int = 1  # n^disr of Algorithm 1
     n_policy_updates: int = 1  # n^policy of Algorithm 1
     scan_updates: bool = False  # lax.scan over the updates (compiles one of each) or unroll
+    # Draw every minibatch of an iteration's updates before them, one gather per buffer instead
+    # of one per update (the same rows: the same run bit for bit); a speed lever.
+    presample_batches: bool = False
     # Envs (of n_envs, the first ones) that act by tanh of the mean after warmup, so that the
     # replay also holds states where the evaluation policy stalls (ours; the paper samples).
     mean_action_envs: int = 0

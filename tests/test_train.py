@@ -300,18 +300,21 @@ def test_sharded_seeds_equal_the_unsharded_run(tiny_two_seed_run):
         np.testing.assert_allclose(sharded["metrics"][k], v, rtol=2e-3, atol=1e-5, err_msg=k)
 
 
-def test_eval_points_add_evaluations_and_leave_the_run_alone(
+def test_eval_points_and_presampled_batches_leave_the_run_alone(
     tiny_env, tiny_demos, tiny_hparams, tiny_two_seed_run, tmp_path
 ):
-    """``eval_points=2`` runs the same iterations (final state bit for bit the two-seed run's)
-    and evaluates the actor at the chunk's middle and end in one rollout: ``eval/*`` is the
-    end's, ``evalpoints/*`` both with their env steps; chunk 0's middle is still the warm-up,
-    so its point is the initial actor's evaluation. The JSONL and TensorBoard writers keep
-    every point at its env step."""
+    """One program for two options that must not change the run (one compile, CI time):
+    ``presample_batches`` draws the same minibatches in one gather per buffer, and
+    ``eval_points=2`` runs the same iterations in two stretches; the final state is bit for bit
+    the two-seed run's. The two points (the chunk's middle and end) are evaluated in one
+    rollout: ``eval/*`` is the end's, ``evalpoints/*`` both with their env steps; chunk 0's
+    middle is still the warm-up, so its point is the initial actor's evaluation. The JSONL and
+    TensorBoard writers keep every point at its env step."""
     from pail_jax.metrics import JsonlWriter, TensorBoardWriter, read_jsonl
 
     plain_state, plain = tiny_two_seed_run
-    trainer = make_train(tiny_config(eval_points=2), tiny_env, tiny_demos, tiny_hparams)
+    cfg = tiny_config(eval_points=2, presample_batches=True)
+    trainer = make_train(cfg, tiny_env, tiny_demos, tiny_hparams)
     state, history, _ = run_seeds(trainer, [0, 1], progress=False)
     assert _leaves_equal(state, plain_state)
     cfg = trainer.config

@@ -329,19 +329,39 @@ def augment(
     return demos.replace(store=store), ring.replace(valid=ring.valid.at[idx].set(False))
 
 
-def repeat_updates(step: Callable, carry, n: int, scan: bool) -> tuple[Any, Metrics]:
-    """``n`` applications of ``step(carry, None) -> (carry, metrics)``: one traced step under
-    ``lax.scan`` (``scan``) or unrolled. Returns the last carry and the last step's metrics
-    (``{}`` when ``n == 0``)."""
+def repeat_updates(step: Callable, carry, n: int, scan: bool, xs=None) -> tuple[Any, Metrics]:
+    """``n`` applications of ``step(carry, x) -> (carry, metrics)``, ``x`` the i-th slice of
+    ``xs`` (leaves ``[n, ...]``; ``None`` without): one traced step under ``lax.scan``
+    (``scan``) or unrolled. Returns the last carry and the last step's metrics (``{}`` when
+    ``n == 0``)."""
     if n == 0:
         return carry, {}
     if scan:
-        carry, m = jax.lax.scan(step, carry, None, length=n)
+        carry, m = jax.lax.scan(step, carry, xs, length=n)
         return carry, jax.tree_util.tree_map(lambda x: x[-1], m)
     m: Metrics = {}
-    for _ in range(n):
-        carry, m = step(carry, None)
+    for i in range(n):
+        x = None if xs is None else jax.tree_util.tree_map(lambda v, i=i: v[i], xs)
+        carry, m = step(carry, x)
     return carry, m
+
+
+def split_keys(key: jax.Array, n: int, parts_per_update: int) -> tuple[jax.Array, jax.Array]:
+    """The keys ``n`` updates draw when each splits the running key into ``parts_per_update``
+    (the first carried on): ``(the key handed on after the last, [n, parts_per_update - 1])``."""
+
+    def split(k, _):
+        ks = jax.random.split(k, parts_per_update)
+        return ks[0], ks[1:]
+
+    return jax.lax.scan(split, key, None, length=n)
+
+
+def presample(sample: Callable, keys: jax.Array):
+    """``sample(key)`` for each of ``keys [n]`` in one batched call: each minibatch of an
+    iteration's updates gathered by one gather over the buffer, not ``n`` (``presample_batches``;
+    the same rows, so the same run bit for bit)."""
+    return jax.vmap(sample)(keys)
 
 
 def sail_demo_weights(
@@ -431,9 +451,16 @@ def discriminator_updates(
         )
         return (params, opt, key), m
 
-    def step(carry, _):
+    def step(carry, pre):
         params, opt, key = carry
-        key, k_agent, k_demo, k_gp = jax.random.split(key, 4)
+        if pre is None:
+            key, k_agent, k_demo, k_gp = jax.random.split(key, 4)
+            agent = parts.replay.sample(replay, k_agent, cfg.disc_batch)
+            d_obs, d_act = parts.demo_store.sample_steps(
+                demos.store, k_demo, demos.weights, cfg.disc_batch
+            )
+        else:  # drawn for every update at once (``presample_batches``)
+            agent, (d_obs, d_act), k_gp = pre
         pref_args = {}
         if parts.method.discriminator_preferences:
             k_pref = jax.random.fold_in(k_gp, 2)
@@ -444,10 +471,6 @@ def discriminator_updates(
                 pref_valid=prefs.valid[idx],
                 pref_weight=hp.pref_weight,
             )
-        agent = parts.replay.sample(replay, k_agent, cfg.disc_batch)
-        d_obs, d_act = parts.demo_store.sample_steps(
-            demos.store, k_demo, demos.weights, cfg.disc_batch
-        )
         w = None
         if parts.method.sail_selection:
             k_sail = jax.random.fold_in(k_gp, 1)
@@ -471,12 +494,24 @@ def discriminator_updates(
             m = {**m, "train/sail_weight_mean": jnp.mean(w)}
         return (params, opt, key), m
 
+    if cfg.disc_objective == "airl":
+        carry, m = repeat_updates(
+            airl_step, (disc.params, disc.opt, key), cfg.n_disc_updates, cfg.scan_updates
+        )
+        return DiscState(carry[0], carry[1]), carry[2], m
+    pre = None
+    if cfg.presample_batches and cfg.n_disc_updates:
+        last, ks = split_keys(key, cfg.n_disc_updates, 4)
+        agent = presample(lambda k: parts.replay.sample(replay, k, cfg.disc_batch), ks[:, 0])
+        draw = lambda k: parts.demo_store.sample_steps(
+            demos.store, k, demos.weights, cfg.disc_batch
+        )
+        pre = (agent, presample(draw, ks[:, 1]), ks[:, 2])
     (params, opt, key), m = repeat_updates(
-        airl_step if cfg.disc_objective == "airl" else step,
-        (disc.params, disc.opt, key),
-        cfg.n_disc_updates,
-        cfg.scan_updates,
+        step, (disc.params, disc.opt, key), cfg.n_disc_updates, cfg.scan_updates, pre
     )
+    if pre is not None:  # the carried key is unused on this path; hand on the one drawn
+        key = last
     return DiscState(params, opt), key, m
 
 
@@ -523,10 +558,13 @@ def policy_updates(
     and the last step's metrics."""
     cfg = parts.cfg
 
-    def step(carry, _):
+    def step(carry, pre):
         sac, key = carry
-        key, k_batch, k_upd = jax.random.split(key, 3)
-        batch = parts.replay.sample(replay, k_batch, cfg.sac_batch)
+        if pre is None:
+            key, k_batch, k_upd = jax.random.split(key, 3)
+            batch = parts.replay.sample(replay, k_batch, cfg.sac_batch)
+        else:  # drawn for every update at once (``presample_batches``)
+            batch, k_upd = pre
         sac, m = sac_update(
             parts.nets,
             sac,
@@ -541,7 +579,12 @@ def policy_updates(
         return (sac, key), m
 
     n, scan = (cfg.n_policy_updates, cfg.scan_updates) if n_updates is None else (n_updates, True)
-    (sac, _), m = repeat_updates(step, (sac, key), n, scan)
+    pre = None
+    if cfg.presample_batches and n:
+        _, ks = split_keys(key, n, 3)
+        pre = (presample(lambda k: parts.replay.sample(replay, k, cfg.sac_batch), ks[:, 0]),
+               ks[:, 1])  # fmt: skip
+    (sac, _), m = repeat_updates(step, (sac, key), n, scan, pre)
     return sac, m
 
 
