@@ -20,7 +20,7 @@ is measured per round and then charged at the preset's rate (one round per
 ``aug_every_env_steps``). ``--brax`` adds brax's own SAC trainer (``brax.training.agents.sac``)
 on the same brax env, envs, updates per env step, batch and network sizes, timed in the same
 process (brax's own training steps/s per epoch after the first; ours includes evaluation
-unless ``--eval-points 0``).
+unless ``--no-eval``).
 
 Appends one JSON line per (variant, seeds) and per reference to ``bench/<task>.jsonl`` and
 prints the tables.
@@ -33,6 +33,7 @@ import functools
 import itertools
 import json
 import math
+import os
 import pathlib
 import sys
 import time
@@ -252,6 +253,12 @@ def main(argv: list[str] | None = None) -> int:
         "lanes of one program, against the same seeds of --dataset alone",
     )
     p.add_argument(
+        "--no-eval",
+        action="store_true",
+        help="time the variants and levers without their evaluation (eval_points=0): the "
+        "training alone, as brax's own steps/s count it",
+    )
+    p.add_argument(
         "--eval-points",
         default=None,
         help="e.g. 0,1,5: also time the full variant with this many evaluations per chunk "
@@ -294,15 +301,16 @@ def main(argv: list[str] | None = None) -> int:
             sets = [load_env_demos(env, dataset_path(args.task, d), preset.n_demos) for d in names]
             lane_demos = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *sets)
         trainers = {}
+        evals = 0 if args.no_eval else 1
         for v in variants:
-            cfg = variant_config(preset, v, iterations, args.chunks)
+            cfg = variant_config(preset, v, iterations, args.chunks, evals)
             trainers[v] = make_train(cfg, env, None if cfg.method == "sac" else demos, hp)
         lever_trainers = {}
         for lever in args.levers.split(",") if args.levers else []:
             if not isinstance(getattr(preset, lever, None), bool):
                 raise ValueError(f"--levers: {lever!r} is not a switch of TrainConfig")
-            cfg = dataclasses.replace(variant_config(preset, "full", iterations, args.chunks),
-                                      **{lever: True})  # fmt: skip
+            full = variant_config(preset, "full", iterations, args.chunks, evals)
+            cfg = dataclasses.replace(full, **{lever: True})
             lever_trainers[lever] = make_train(cfg, env, demos, hp)
         point_trainers = {}
         for k in [int(x) for x in args.eval_points.split(",")] if args.eval_points else []:
@@ -321,6 +329,8 @@ def main(argv: list[str] | None = None) -> int:
         "iterations_per_chunk": iterations,
         "updates_per_iteration": {"disc": preset.n_disc_updates, "sac": preset.n_policy_updates},
         "preset_aug_every_env_steps": preset.aug_every_env_steps,
+        "evaluation": "none" if args.no_eval else "one per chunk (eval_points rows: their own)",
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),  # a flag lever: rows of two processes
     }
     out = pathlib.Path(args.out or f"bench/{args.task}.jsonl")
     out.parent.mkdir(parents=True, exist_ok=True)
