@@ -56,6 +56,7 @@ from pail_jax.runner import (
     restore_latest,
     run_seeds,
 )
+from pail_jax.teacher import bpref_teacher, segment_margin
 from pail_jax.train import Trainer, make_train
 
 # What a sweep writes into its folder: a fresh sweep is refused where any of them exists.
@@ -93,8 +94,13 @@ def build(args: SweepArgs) -> Sweep:
     datasets = list(args.datasets) or [args.dataset]
     for d in datasets:
         check_dataset(args.task, d)
-    if args.field is None and len(datasets) < 2:
-        raise ValueError("nothing to sweep: give --field and --values, or several --datasets")
+    teachers = list(args.teachers)
+    if args.field is None and len(datasets) < 2 and not teachers:
+        raise ValueError(
+            "nothing to sweep: give --field and --values, several --datasets or --teachers"
+        )
+    if teachers and len(set(teachers)) < len(teachers):
+        raise ValueError(f"--teachers {','.join(teachers)}: each teacher once")
     seeds = list(args.seeds) or [0] * max(len(values), 1)
     if values and len(seeds) != len(values):
         raise ValueError(f"--seeds needs one seed per value ({len(values)})")
@@ -133,22 +139,41 @@ def build(args: SweepArgs) -> Sweep:
     if spec.needs_demos:
         loaded = {d: load_env_demos(env, dataset_path(args.task, d), cfg.n_demos) for d in datasets}
     trainer = make_train(cfg, env, loaded.get(datasets[0]), hp)
-    lanes, lane_seeds, lane_values, lane_demos = [], [], [], []
+    if teachers and not spec.preferences:
+        raise ValueError(f"--teachers: method {args.method!r} asks no queries")
+    lanes, lane_seeds, lane_values, lane_demos, lane_teachers = [], [], [], [], []
     for d in datasets:
-        pairs = zip(values, seeds, strict=True) if values else ((None, s) for s in seeds)
-        for v, seed in pairs:
-            lane = {"lane": len(lanes)}
-            if args.field is not None:
-                lane[args.field] = v
-            if len(datasets) > 1:
-                lane["dataset"] = d
-            lanes.append(lane)
-            lane_seeds.append(seed)
-            lane_values.append(v)
-            lane_demos.append(d)
+        for teacher in teachers or [None]:
+            pairs = zip(values, seeds, strict=True) if values else ((None, s) for s in seeds)
+            for v, seed in pairs:
+                lane = {"lane": len(lanes)}
+                if args.field is not None:
+                    lane[args.field] = v
+                if len(datasets) > 1:
+                    lane["dataset"] = d
+                if teacher is not None:
+                    lane["teacher"] = teacher
+                lanes.append(lane)
+                lane_seeds.append(seed)
+                lane_values.append(v)
+                lane_demos.append(d)
+                lane_teachers.append(teacher)
     # each dataset's own preset hyperparameters, as make_train applies them, then the value
     base = {d: spec.hyperparams(hp_d).as_arrays() for d, (_, hp_d) in presets.items()}
-    stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *(base[d] for d in lane_demos))
+    per_lane = [base[d] for d in lane_demos]
+    margins = {}
+    if teachers:  # B-Pref's thresholds relative to each dataset's demonstrations
+        if any(item.startswith("teacher.") for item in args.set):
+            raise ValueError("--teachers sets every teacher field: leave --set teacher.* out")
+        for d in datasets:
+            path = dataset_path(args.task, d)
+            demo = loaded[d] if d in loaded else load_env_demos(env, path, cfg.n_demos)
+            margins[d] = float(segment_margin(demo.oracle_reward, demo.length, cfg.segment_length))
+        per_lane = [
+            hp_l.replace(teacher=bpref_teacher(t, margins[d])).as_arrays()
+            for hp_l, t, d in zip(per_lane, lane_teachers, lane_demos, strict=True)
+        ]
+    stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *per_lane)
     if args.field is not None:
         stacked = stacked.replace(**{args.field: jnp.asarray(lane_values, jnp.float32)})
     demos = None
@@ -167,6 +192,9 @@ def build(args: SweepArgs) -> Sweep:
     if len(datasets) > 1:
         run["datasets"] = datasets
         run["hparams_per_dataset"] = {d: _floats(base[d]) for d in datasets}
+    if teachers:
+        run["teachers"] = teachers
+        run["teacher_margin"] = margins
     return Sweep(trainer, stacked, lane_seeds, demos, lanes, run)
 
 
@@ -182,7 +210,7 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     trainer, stacked, seeds, demos, lanes, run = sweep
-    name = args.field or "datasets"
+    name = args.field or ("teachers" if args.teachers else "datasets")
     out = pathlib.Path(args.out or f"results/sweeps/{args.task}-{args.method}-{name}")
     metrics_path, timing_path = out / "metrics.jsonl", out / "timing.jsonl"
     try:
@@ -303,8 +331,10 @@ def final_rows(rows: list[dict], lanes: list[dict], n_chunks: int) -> list[dict]
 
 
 def _lane_name(lane: dict, field: str | None, seed: int) -> str:
-    """``[<dataset>-][<field>=<value>-]seed<s>``: the lane's TensorBoard run and log label."""
+    """``[<dataset>-][<teacher>-][<field>=<value>-]seed<s>``: the lane's TensorBoard run and
+    log label."""
     parts = [lane["dataset"]] if "dataset" in lane else []
+    parts += [lane["teacher"]] if "teacher" in lane else []
     parts += [f"{field}={lane[field]:g}"] if field is not None else []
     return "-".join([*parts, f"seed{seed}"])
 

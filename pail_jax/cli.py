@@ -22,7 +22,7 @@ import tyro
 from tyro.constructors import PrimitiveConstructorSpec
 
 from pail_jax.algorithms.methods import METHOD_SPECS
-from pail_jax.tasks import DMC_TASKS, MUJOCO_TASKS, TASKS
+from pail_jax.tasks import DMC_TASKS, MUJOCO_TASKS, TASKS, TEACHERS
 
 METHODS = tuple(METHOD_SPECS)
 Task = Literal[TASKS]  # type: ignore[valid-type]
@@ -159,8 +159,9 @@ class ExpertsArgs:
 
 @dataclasses.dataclass
 class SweepArgs:
-    """Sweep one traced hyperparameter and/or the dataset, every value, dataset and seed
-    vmapped in one program; writes results/sweeps/<task>-<method>-<field or datasets>/
+    """Sweep one traced hyperparameter, the dataset and/or B-Pref's teachers, every value,
+    dataset, teacher and seed vmapped in one program; writes
+    results/sweeps/<task>-<method>-<field, teachers or datasets>/
     (checkpointed like run: --resume, --max-wall).
     Exit 0 done, 2 bad input, 75 stopped by --max-wall, 128+N after signal N."""
 
@@ -174,12 +175,16 @@ class SweepArgs:
     datasets: Annotated[tuple[str, ...], comma_list(str, ("L", "M", "H"), "dataset")] = ()
     """several datasets as lanes of the one program, e.g. L,M,H (each with every value and
     seed; empty: --dataset alone)"""
+    teachers: Annotated[tuple[str, ...], comma_list(str, TEACHERS, "teacher")] = ()
+    """B-Pref's scripted teachers as lanes, e.g. oracle,stoc,mistake,skip,equal,myopic (each
+    with every dataset, value and seed; empty: the preset's teacher)"""
     seeds: Annotated[tuple[int, ...], comma_list(int)] = ()
     """one seed per value, or without --field the seeds (empty: 0 for each value, or 0)"""
     set: Overrides = ()
     """FIELD=VALUE: override a config or hyperparameter field"""
     out: str | None = None
-    """results directory (None: results/sweeps/<task>-<method>-<field>)"""
+    """results directory (None: results/sweeps/<task>-<method>-<field, teachers or
+    datasets>)"""
     keep: int = 3
     """checkpoints kept"""
     control: Annotated[RunControl, tyro.conf.OmitArgPrefixes] = dataclasses.field(

@@ -1,4 +1,5 @@
-"""Task and dataset names, importable without jax (for the CLI's choices and quick ``--help``).
+"""Task, dataset and teacher names, importable without jax (for the CLI's choices and quick
+``--help``).
 
 ``envs`` builds the tasks named here; ``pail_jax.presets`` has each one's configuration.
 """
@@ -13,3 +14,5 @@ DATASETS: dict[str, tuple[str, ...]] = {
     **{t: ("L", "M", "H") for t in MUJOCO_TASKS},
     **{t: ("M",) for t in DMC_TASKS},
 }
+# B-Pref's named scripted teachers (Lee et al. 2021b, Section 3.3; ``teacher.bpref_teacher``).
+TEACHERS = ("oracle", "stoc", "mistake", "skip", "equal", "myopic")

@@ -67,3 +67,32 @@ def teacher_labels(
     label = jnp.where(flip, 1.0 - label, label)
     label = jnp.where(jnp.abs(ret1 - ret0) < params.equal_threshold, 0.5, label)
     return label, answered
+
+
+def segment_margin(oracle_reward: jax.Array, length: jax.Array, segment_length: int) -> jax.Array:
+    """The scale of B-Pref's relative thresholds: the mean oracle return per step of
+    ``[N, L]`` trajectories (``length [N]`` valid steps each) times the segment length. B-Pref
+    takes the agent's mean training return per step (rising as it learns); ours is the initial
+    demonstrations', fixed for the run, so the thresholds stay traced constants."""
+    mask = jnp.arange(oracle_reward.shape[1]) < length[:, None]
+    per_step = jnp.sum(oracle_reward * mask) / jnp.maximum(jnp.sum(length), 1)
+    return per_step * segment_length
+
+
+def bpref_teacher(name: str, margin: float | jax.Array) -> TeacherParams:
+    """B-Pref's named teacher ``name`` (``pail_jax.tasks.TEACHERS``) with the values of its
+    experiments: ``oracle`` (rational), ``stoc`` (beta = 1), ``mistake`` (10 % of hard labels
+    flipped), ``skip`` (a query is skipped when both segment returns are below 0.1 of
+    ``margin``), ``equal`` (0.5 when the returns differ by less than 0.1 of ``margin``) and
+    ``myopic`` (gamma = 0.9). ``margin``: ``segment_margin`` of the run's demonstrations."""
+    table = {
+        "oracle": {},
+        "stoc": {"rationality": 1.0},
+        "mistake": {"mistake_prob": 0.1},
+        "skip": {"skip_threshold": 0.1 * margin},
+        "equal": {"equal_threshold": 0.1 * margin},
+        "myopic": {"myopic_gamma": 0.9},
+    }
+    if name not in table:
+        raise ValueError(f"unknown teacher {name!r}; valid teachers: {', '.join(table)}")
+    return TeacherParams(**table[name])

@@ -68,8 +68,53 @@ def test_datasets_are_lanes_with_their_own_hyperparameters():
         (["--datasets", "M,M", "--method", "bc_pebble"], "takes no demonstrations per lane"),
         (["--task", "halfcheetah", "--datasets", "L,M"], "another configuration"),
         (["--datasets", "L,M"], "unknown dataset 'L' for gridworld"),
+        (["--teachers", "oracle,oracle"], "each teacher once"),
+        (["--teachers", "stoc", "--method", "mce_irl"], "asks no queries"),
+        (["--teachers", "stoc", "--set", "teacher.mistake_prob=0.2"], "leave --set teacher"),
     ],
 )
 def test_sweep_lanes_refuse_bad_input(argv, message, capsys):
     assert main(argv) == 2
     assert message in capsys.readouterr().err
+
+
+def test_teachers_are_lanes_with_b_prefs_parameters():
+    """hopper M x B-Pref's six teachers x 2 seeds: 12 lanes of one program, each lane's
+    teacher as B-Pref's experiments set it, the skip and equal thresholds 0.1 of the segment
+    margin of the dataset's demonstrations (mean oracle return per step x segment length)."""
+    from pail_jax.tasks import TEACHERS
+
+    sweep = _build("--task", "hopper", "--teachers", ",".join(TEACHERS), "--seeds", "0,1")
+    assert [(r["lane"], r["teacher"]) for r in sweep.lanes][:4] == [
+        (0, "oracle"), (1, "oracle"), (2, "stoc"), (3, "stoc")
+    ]  # fmt: skip
+    assert sweep.seeds == [0, 1] * 6 and sweep.run["teachers"] == list(TEACHERS)
+    t = sweep.hparams.teacher
+    margin = sweep.run["teacher_margin"]["M"]
+    d = sweep.trainer.config
+    assert margin > 0 and d.segment_length == 100
+    expect = {  # field: value of each teacher's two lanes, the rest at the oracle's
+        "rationality": dict(stoc=1.0),
+        "mistake_prob": dict(mistake=0.1),
+        "skip_threshold": dict(skip=0.1 * margin),
+        "equal_threshold": dict(equal=0.1 * margin),
+        "myopic_gamma": dict(myopic=0.9),
+    }
+    oracle = {"rationality": np.inf, "mistake_prob": 0.0, "skip_threshold": -np.inf,
+              "equal_threshold": 0.0, "myopic_gamma": 1.0}  # fmt: skip
+    for field, special in expect.items():
+        want = [special.get(name, oracle[field]) for name in TEACHERS for _ in (0, 1)]
+        np.testing.assert_allclose(getattr(t, field), want, rtol=1e-6, err_msg=field)
+    np.testing.assert_allclose(sweep.hparams.beta, PRESETS["hopper"]("pail", "M")[1].beta)
+
+
+def test_segment_margin_is_the_mean_return_per_step_times_the_segment():
+    import jax.numpy as jnp
+
+    from pail_jax.teacher import bpref_teacher, segment_margin
+
+    rewards = jnp.array([[1.0, 1.0, 9.0], [2.0, 4.0, 6.0]])  # the first has 2 valid steps
+    margin = segment_margin(rewards, jnp.array([2, 3]), segment_length=10)
+    np.testing.assert_allclose(margin, (1 + 1 + 2 + 4 + 6) / 5 * 10, rtol=1e-6)
+    with pytest.raises(ValueError, match="valid teachers: oracle, stoc"):
+        bpref_teacher("lazy", 1.0)
