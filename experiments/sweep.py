@@ -15,7 +15,9 @@ by the same command plus ``--resume``. It writes:
 - ``timing.jsonl`` (a row per chunk: command, hardware, date, wall seconds),
   ``tensorboard/<field>=<value>-seed<seed>/`` and ``checkpoints/``;
 - at the end, ``summary.json``: per lane the last evaluation and the mean of the last three
-  (the paper's rule), with the command, hardware, versions, date and wall time.
+  (the paper's rule), with the command, hardware, versions, date and wall time, and
+  ``table.md`` / ``report.json`` (``experiments.sweep_report``): each group of lanes (dataset,
+  teacher, value) as mean ± std over its seeds.
 
 (Sweeps before 2026-12-17 appended their evaluations to ``results/sweeps/<...>.jsonl``.)
 """
@@ -33,6 +35,7 @@ import numpy as np
 
 import envs
 from experiments.demos import DemoFileError, dataset_path, load_env_demos
+from experiments.sweep_report import report
 from pail_jax.algorithms.methods import method_spec
 from pail_jax.buffers import TrajectoryBatch
 from pail_jax.checkpoint import Checkpointer
@@ -307,6 +310,8 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
         "run": run,
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    report(out)  # table.md: each group of lanes (dataset, teacher, value) over its seeds
+    print((out / "table.md").read_text(), end="")
     print(f"results in {out}/")
     return 0
 

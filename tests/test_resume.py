@@ -120,6 +120,10 @@ def test_a_sweep_lane_is_the_run_of_its_value_and_seed(uninterrupted, tmp_path, 
         assert final["eval/return"] == mine[-1]["eval/return"]
         last3 = np.mean([r["eval/return"] for r in mine[-3:]])
         np.testing.assert_allclose(final["eval/return_last3"], last3)
+    table = json.loads((out / "report.json").read_text())["rows"]  # a group per beta
+    assert [(r["beta"], r["seeds"]) for r in table] == [(5.0, [0]), (20.0, [1])]
+    want = 100 * summary["final"][1]["eval/arrival_rate_last3"]
+    np.testing.assert_allclose(table[1]["arrival %"][0], want, rtol=1e-6)
     assert sorted(p.name for p in (out / "tensorboard").iterdir()) == [
         "beta=20-seed1", "beta=5-seed0"
     ]  # fmt: skip

@@ -118,3 +118,29 @@ def test_segment_margin_is_the_mean_return_per_step_times_the_segment():
     np.testing.assert_allclose(margin, (1 + 1 + 2 + 4 + 6) / 5 * 10, rtol=1e-6)
     with pytest.raises(ValueError, match="valid teachers: oracle, stoc"):
         bpref_teacher("lazy", 1.0)
+
+
+def test_sweep_report_groups_lanes_and_normalises(tmp_path, capsys):
+    """A sweep's table: lanes grouped by teacher, mean ± std over seeds of the last-3 mean,
+    normalised by the task's expert and random returns (no compile: a written summary)."""
+    import json
+
+    from experiments.locomotion_report import normalisation
+    from experiments.sweep_report import main as report_main
+
+    lo, hi = normalisation("hopper")
+    final = [
+        {"lane": i, "teacher": t, "seed": s, "eval/return_last3": lo + f * (hi - lo)}
+        for i, (t, s, f) in enumerate([("oracle", 0, 0.8), ("oracle", 1, 0.6), ("skip", 0, 0.5),
+                                       ("skip", 1, 0.5)])
+    ]  # fmt: skip
+    summary = {"task": "hopper", "method": "pail", "field": None, "final": final,
+               "command": "c", "hardware": "h", "date": "d"}  # fmt: skip
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    assert report_main(["--run", str(tmp_path)]) == 0
+    rows = json.loads((tmp_path / "report.json").read_text())["rows"]
+    assert [(r["teacher"], r["seeds"]) for r in rows] == [("oracle", [0, 1]), ("skip", [0, 1])]
+    np.testing.assert_allclose(rows[0]["normalised return"], [0.7, 0.1], rtol=1e-6)
+    np.testing.assert_allclose(rows[1]["normalised return"], [0.5, 0.0], atol=1e-9)
+    assert "| oracle | 0, 1 | 0.70 ± 0.10 |" in capsys.readouterr().out
+    assert report_main(["--run", str(tmp_path / "none")]) == 2
