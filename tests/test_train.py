@@ -221,9 +221,12 @@ def test_host_rounds_with_the_scripted_teacher_equal_the_in_step_run(
 ):
     """The chunk cut into its steps, the round and its end (``run_seeds`` of a ``host_queries``
     trainer, the scripted teacher answering on the host with the in-step teacher's keys) gives
-    the in-step run of the same seeds: every chunk's metrics and the final state."""
+    the in-step run of the same seeds: every chunk's metrics and the final state. With
+    ``eval_points=2`` (its stretches' actors pass from the chunk's steps to its end through
+    the host) it also has the chunk's middle evaluations."""
     state, in_step = tiny_two_seed_run
-    host = make_train(tiny_config(host_queries=True), tiny_env, tiny_demos, tiny_hparams)
+    cfg = tiny_config(host_queries=True, eval_points=2)
+    host = make_train(cfg, tiny_env, tiny_demos, tiny_hparams)
     rounds = []
     on_labels = lambda proposal, _state, label, answered: rounds.append(answered.shape)
     hs, history, timing = run_seeds(host, [0, 1], progress=False, on_labels=on_labels)
@@ -233,9 +236,13 @@ def test_host_rounds_with_the_scripted_teacher_equal_the_in_step_run(
     assert rounds == [(2, cfg.queries_initial)] + [(2, cfg.queries_per_round)] * cfg.n_aug_rounds
     assert len(history) == cfg.n_chunks
     for c, m in enumerate(history):
-        assert m.keys() == in_step.keys()
-        for k, v in m.items():
-            np.testing.assert_allclose(v, in_step[k][c], rtol=1e-5, atol=1e-6, err_msg=f"{c} {k}")
+        assert m.keys() - in_step.keys() == {"evalpoints/env_steps", "evalpoints/return",
+                                             "evalpoints/arrival_rate", "evalpoints/out_rate",
+                                             "evalpoints/out_rate_target_outside",
+                                             "evalpoints/out_steps"}  # fmt: skip
+        np.testing.assert_array_equal(m["evalpoints/return"][:, -1], m["eval/return"])
+        for k, v in in_step.items():
+            np.testing.assert_allclose(m[k], v[c], rtol=1e-5, atol=1e-6, err_msg=f"{c} {k}")
     for a, b in zip(jax.tree_util.tree_leaves(hs), jax.tree_util.tree_leaves(state), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
     np.testing.assert_array_equal(hs.pref.buffer.pairs.label, state.pref.buffer.pairs.label)
