@@ -13,6 +13,7 @@ STEPS   ?=
 RESUME  ?=
 MAX_WALL ?=
 LABELLER ?=
+TEACHER ?=
 LABELS  ?=
 TEST_WORKERS ?= 2
 
@@ -46,7 +47,7 @@ experiment: $(STAMP)
 		$(CLI) demos --task $(TASK) || exit 1; fi
 	$(CLI) run --task $(TASK) --dataset $(DATASET) --seeds $(SEEDS) \
 		$(if $(METHOD),--methods $(METHOD)) $(if $(STEPS),--steps $(STEPS)) $(if $(RESUME),--resume) \
-		$(if $(MAX_WALL),--max-wall $(MAX_WALL)) $(if $(LABELLER),--labeller $(LABELLER)) \
+		$(if $(MAX_WALL),--max-wall $(MAX_WALL)) $(if $(LABELLER),--labeller $(LABELLER)) $(if $(TEACHER),--teacher $(TEACHER)) \
 		$(if $(LABELS),--labels $(LABELS))
 
 experts: $(STAMP)

@@ -86,6 +86,7 @@ from pail_jax.runner import (
     take_seed,
 )
 from pail_jax.ssrr import SSRRConfig
+from pail_jax.teacher import bpref_teacher, segment_margin
 from pail_jax.train import make_train
 
 LABELS = "labels.jsonl"  # every host-side round's answers: a person's, a file's, the teacher's
@@ -128,6 +129,10 @@ def build(args) -> tuple[dict, dict]:
         raise ValueError("--labels answers the queries itself: leave --labeller out")
     if args.labels and not pathlib.Path(args.labels).is_file():
         raise ValueError(f"--labels {args.labels}: no such file")
+    if args.teacher and any(item.startswith("teacher.") for item in args.set):
+        raise ValueError("--teacher sets every teacher field: leave --set teacher.* out")
+    if args.teacher and (args.labels or args.labeller == "human"):
+        raise ValueError("--teacher is a scripted teacher: a person or --labels answers instead")
     env = envs.make(args.task, args.solver)
     scfg, overrides = ssrr_settings(args)
     if scfg != SSRRConfig() and "ssrr" not in methods:
@@ -150,6 +155,15 @@ def build(args) -> tuple[dict, dict]:
             if args.demos is None and not path.exists():
                 raise DemoFileError(missing_dataset_message(args.task, args.dataset))
             demos = load_env_demos(env, path, cfg.n_demos)
+        if args.teacher and method_spec(method).preferences:
+            # B-Pref's thresholds relative to the dataset's demonstrations (the run's D^d)
+            ref = (
+                demos
+                if demos is not None
+                else load_env_demos(env, dataset_path(args.task, args.dataset), cfg.n_demos)
+            )
+            margin = segment_margin(ref.oracle_reward, ref.length, cfg.segment_length)
+            hp = hp.replace(teacher=bpref_teacher(args.teacher, float(margin)))
         trainer = make_train(cfg, env, demos, hp)
         trainers[method] = trainer
         record[method] = {

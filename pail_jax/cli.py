@@ -116,6 +116,9 @@ class RunArgs:
     (pail-jax config lists them)"""
     wandb: str | None = None
     """also log to this Weights & Biases project (needs the wandb package)"""
+    teacher: Literal[TEACHERS] | None = None  # type: ignore[valid-type]
+    """one of B-Pref's scripted teachers (thresholds relative to the demonstrations; None:
+    the preset's oracle, or --set teacher.*)"""
     labeller: Literal["step", "oracle-host", "human"] = "step"
     """the scripted teacher in the step or on the host, or a person on the page (GridWorld)"""
     labels: str | None = None

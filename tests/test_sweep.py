@@ -144,3 +144,27 @@ def test_sweep_report_groups_lanes_and_normalises(tmp_path, capsys):
     np.testing.assert_allclose(rows[1]["normalised return"], [0.5, 0.0], atol=1e-9)
     assert "| oracle | 0, 1 | 0.70 ± 0.10 |" in capsys.readouterr().out
     assert report_main(["--run", str(tmp_path / "none")]) == 2
+
+
+def test_run_takes_one_named_teacher(capsys):
+    """``experiments.run --teacher mistake``: PAIL's trainer gets B-Pref's teacher (its run
+    record too), MCE-IRL (no queries) keeps the oracle; beside ``--set teacher.*`` or a
+    person it is refused (nothing compiles here)."""
+    from experiments import run
+    from pail_jax.teacher import bpref_teacher
+
+    args = run.RunArgs(task="gridworld", methods=("pail", "mce_irl"), teacher="skip", steps=5000)
+    trainers, record = run.build(args)
+    got = trainers["pail"].default_hparams.teacher
+    assert record["methods"]["pail"]["hparams"]["teacher"]["skip_threshold"] == float(
+        got.skip_threshold
+    )
+    assert float(got.skip_threshold) != bpref_teacher("oracle", 1.0).skip_threshold
+    assert float(trainers["mce_irl"].default_hparams.teacher.skip_threshold) == -np.inf
+    assert (
+        run.main(["--task", "gridworld", "--teacher", "stoc", "--set", "teacher.mistake_prob=0.2"])
+        == 2
+    )
+    assert "leave --set teacher" in capsys.readouterr().err
+    assert run.main(["--task", "gridworld", "--teacher", "stoc", "--labeller", "human"]) == 2
+    assert "a person or --labels answers" in capsys.readouterr().err
