@@ -217,15 +217,24 @@ def test_target_entropy_per_dim_reaches_the_temperature_update(
 
 
 def test_host_rounds_with_the_scripted_teacher_equal_the_in_step_run(
-    tiny_env, tiny_demos, tiny_hparams, tiny_trainer, tiny_two_seed_run
+    tiny_env, tiny_demos, tiny_hparams, tiny_two_seed_run, tmp_path
 ):
     """The chunk cut into its steps, the round and its end (``run_seeds`` of a ``host_queries``
     trainer, the scripted teacher answering on the host with the in-step teacher's keys) gives
-    the in-step run of the same seeds: every chunk's metrics and the final state. With
-    ``eval_points=2`` (its stretches' actors pass from the chunk's steps to its end through
-    the host) it also has the chunk's middle evaluations."""
+    the in-step run of the same seeds: every chunk's metrics and the final state.
+
+    The same program (one compile, CI time) also carries two options that must not change the
+    run: ``presample_batches`` (the same minibatches drawn in one gather per buffer; bit for
+    bit by ``tools/step_fingerprint.py``) and ``eval_points=2`` (the same iterations in two
+    stretches, whose actors pass from the chunk's steps to its end through the host). The two
+    points (the chunk's middle and end) are evaluated in one rollout: ``eval/*`` is the end's,
+    ``evalpoints/*`` both with their env steps; chunk 0's middle is still the warm-up, so its
+    point is the initial actor's evaluation. The JSONL and TensorBoard writers keep every
+    point at its env step."""
+    from pail_jax.metrics import JsonlWriter, TensorBoardWriter, read_jsonl
+
     state, in_step = tiny_two_seed_run
-    cfg = tiny_config(host_queries=True, eval_points=2)
+    cfg = tiny_config(host_queries=True, eval_points=2, presample_batches=True)
     host = make_train(cfg, tiny_env, tiny_demos, tiny_hparams)
     rounds = []
     on_labels = lambda proposal, _state, label, answered: rounds.append(answered.shape)
@@ -235,17 +244,33 @@ def test_host_rounds_with_the_scripted_teacher_equal_the_in_step_run(
     # the first round after init (none inside it), then one after each augmentation
     assert rounds == [(2, cfg.queries_initial)] + [(2, cfg.queries_per_round)] * cfg.n_aug_rounds
     assert len(history) == cfg.n_chunks
+    half = cfg.n_envs * cfg.iterations_per_chunk // 2
+    points = {"evalpoints/" + k.removeprefix("eval/") for k in in_step if k.startswith("eval/")}
     for c, m in enumerate(history):
-        assert m.keys() - in_step.keys() == {"evalpoints/env_steps", "evalpoints/return",
-                                             "evalpoints/arrival_rate", "evalpoints/out_rate",
-                                             "evalpoints/out_rate_target_outside",
-                                             "evalpoints/out_steps"}  # fmt: skip
+        assert m.keys() - in_step.keys() == points | {"evalpoints/env_steps"}
+        at = [(2 * c + 1) * half, (2 * c + 2) * half]
+        np.testing.assert_array_equal(m["evalpoints/env_steps"][0], at)
         np.testing.assert_array_equal(m["evalpoints/return"][:, -1], m["eval/return"])
         for k, v in in_step.items():
             np.testing.assert_allclose(m[k], v[c], rtol=1e-5, atol=1e-6, err_msg=f"{c} {k}")
     for a, b in zip(jax.tree_util.tree_leaves(hs), jax.tree_util.tree_leaves(state), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
     np.testing.assert_array_equal(hs.pref.buffer.pairs.label, state.pref.buffer.pairs.label)
+    assert cfg.warmup_env_steps >= half
+    init = host.init(jax.random.PRNGKey(0))
+    first = host.evaluate(init.sac.actor, init.eval_key)["eval/return"]
+    np.testing.assert_allclose(history[0]["evalpoints/return"][0, 0], first, rtol=1e-5)
+
+    JsonlWriter(tmp_path / "m.jsonl").write_chunk(0, history[0], [0, 1])
+    row = read_jsonl(tmp_path / "m.jsonl")[1]
+    assert row["evalpoints/env_steps"] == [half, 2 * half]
+    assert row["evalpoints/return"] == pytest.approx(history[0]["evalpoints/return"][1].tolist())
+    board = TensorBoardWriter([tmp_path / "tb0", tmp_path / "tb1"])
+    board.write_chunk(history[0])
+    board.close()
+    got = tensorboard_scalars(tmp_path / "tb1")["evalpoints/return"]
+    assert [s for s, _ in got] == [half, 2 * half]
+    np.testing.assert_allclose([v for _, v in got], history[0]["evalpoints/return"][1], 1e-6)
 
 
 def test_host_queries_refuse_the_in_step_paths(tiny_env, tiny_demos):
@@ -305,46 +330,3 @@ def test_sharded_seeds_equal_the_unsharded_run(tiny_two_seed_run):
     # seeds do above.
     for k, v in plain.items():
         np.testing.assert_allclose(sharded["metrics"][k], v, rtol=2e-3, atol=1e-5, err_msg=k)
-
-
-def test_eval_points_and_presampled_batches_leave_the_run_alone(
-    tiny_env, tiny_demos, tiny_hparams, tiny_two_seed_run, tmp_path
-):
-    """One program for two options that must not change the run (one compile, CI time):
-    ``presample_batches`` draws the same minibatches in one gather per buffer, and
-    ``eval_points=2`` runs the same iterations in two stretches; the final state is bit for bit
-    the two-seed run's. The two points (the chunk's middle and end) are evaluated in one
-    rollout: ``eval/*`` is the end's, ``evalpoints/*`` both with their env steps; chunk 0's
-    middle is still the warm-up, so its point is the initial actor's evaluation. The JSONL and
-    TensorBoard writers keep every point at its env step."""
-    from pail_jax.metrics import JsonlWriter, TensorBoardWriter, read_jsonl
-
-    plain_state, plain = tiny_two_seed_run
-    cfg = tiny_config(eval_points=2, presample_batches=True)
-    trainer = make_train(cfg, tiny_env, tiny_demos, tiny_hparams)
-    state, history, _ = run_seeds(trainer, [0, 1], progress=False)
-    assert _leaves_equal(state, plain_state)
-    cfg = trainer.config
-    half = cfg.n_envs * cfg.iterations_per_chunk // 2
-    for c, m in enumerate(history):
-        points = [(2 * c + 1) * half, (2 * c + 2) * half]
-        np.testing.assert_array_equal(m["evalpoints/env_steps"][0], points)
-        np.testing.assert_array_equal(m["evalpoints/return"][:, -1], m["eval/return"])
-        np.testing.assert_allclose(m["eval/return"], plain["eval/return"][c], rtol=1e-5)
-        assert set(plain) | {"evalpoints/return", "evalpoints/env_steps"} <= set(m)
-    assert cfg.warmup_env_steps >= half
-    init = trainer.init(jax.random.PRNGKey(0))
-    first = trainer.evaluate(init.sac.actor, init.eval_key)["eval/return"]
-    np.testing.assert_allclose(history[0]["evalpoints/return"][0, 0], first, rtol=1e-5)
-
-    JsonlWriter(tmp_path / "m.jsonl").write_chunk(0, history[0], [0, 1])
-    row = read_jsonl(tmp_path / "m.jsonl")[1]
-    assert row["evalpoints/env_steps"] == [half, 2 * half]
-    assert row["evalpoints/return"] == pytest.approx(history[0]["evalpoints/return"][1].tolist())
-    board = TensorBoardWriter([tmp_path / "tb0", tmp_path / "tb1"])
-    board.write_chunk(history[0])
-    board.close()
-    got = tensorboard_scalars(tmp_path / "tb1")["evalpoints/return"]
-    want = history[0]["evalpoints/return"][1]
-    assert [s for s, _ in got] == [half, 2 * half]
-    np.testing.assert_allclose([v for _, v in got], want, rtol=1e-6)
