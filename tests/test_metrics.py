@@ -45,3 +45,28 @@ def test_wandb_writer_logs_each_seed_under_its_prefix(monkeypatch):
     monkeypatch.setitem(sys.modules, "wandb", None)  # not installed: import fails
     with pytest.raises(ValueError, match="pip install wandb"):
         WandbWriter("proj", "x", {}, [0])
+
+
+def test_wandb_writer_logs_eval_points_at_their_steps(monkeypatch):
+    """``evalpoints/*`` (``[S, K]``): each point at its env step, before the chunk's scalars."""
+    import types
+
+    import numpy as np
+
+    from pail_jax.metrics import WandbWriter
+
+    logged = []
+    run = types.SimpleNamespace(log=lambda row, step: logged.append((step, row)), finish=None)
+    monkeypatch.setitem(sys.modules, "wandb", types.SimpleNamespace(init=lambda **kw: run))
+    w = WandbWriter("proj", "hopper/pail", {}, [0, 3])
+    w.write_chunk({
+        "env_steps": np.array([200, 200]),
+        "eval/return": np.array([2.0, 4.0]),
+        "evalpoints/return": np.array([[1.0, 2.0], [3.0, 4.0]]),
+        "evalpoints/env_steps": np.array([[100, 200], [100, 200]]),
+    })  # fmt: skip
+    assert logged == [
+        (100, {"seed0/evalpoints/return": 1.0, "seed3/evalpoints/return": 3.0}),
+        (200, {"seed0/evalpoints/return": 2.0, "seed3/evalpoints/return": 4.0}),
+        (200, {"seed0/eval/return": 2.0, "seed3/eval/return": 4.0}),
+    ]
