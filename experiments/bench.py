@@ -305,17 +305,17 @@ def main(argv: list[str] | None = None) -> int:
         for v in variants:
             cfg = variant_config(preset, v, iterations, args.chunks, evals)
             trainers[v] = make_train(cfg, env, None if cfg.method == "sac" else demos, hp)
-        lever_trainers = {}
+        # the full variant with one change each: a lever switched on, or K evaluations
+        extras = []
         for lever in args.levers.split(",") if args.levers else []:
             if not isinstance(getattr(preset, lever, None), bool):
                 raise ValueError(f"--levers: {lever!r} is not a switch of TrainConfig")
-            full = variant_config(preset, "full", iterations, args.chunks, evals)
-            cfg = dataclasses.replace(full, **{lever: True})
-            lever_trainers[lever] = make_train(cfg, env, demos, hp)
-        point_trainers = {}
+            extras.append(({"lever": lever}, {lever: True, "eval_points": evals}))
         for k in [int(x) for x in args.eval_points.split(",")] if args.eval_points else []:
-            cfg = variant_config(preset, "full", iterations, args.chunks, k)
-            point_trainers[k] = make_train(cfg, env, demos, hp)
+            extras.append(({"eval_points": k}, {"eval_points": k}))
+        full = variant_config(preset, "full", iterations, args.chunks)
+        extras = [(tag, make_train(dataclasses.replace(full, **change), env, demos, hp))
+                  for tag, change in extras]  # fmt: skip
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -355,22 +355,19 @@ def main(argv: list[str] | None = None) -> int:
             rows[v] = timed[(v, s)] = {"variant": v, **time_trainer(trainers[v], s, args.chunks)}
             emit(rows[v])
             table(rows[v])
-        for lever, trainer in lever_trainers.items():
-            row = {"variant": "full", "lever": lever, **time_trainer(trainer, s, args.chunks)}
-            if "full" in rows:
-                before = rows["full"]["steady_s_per_chunk"]
-                row["speedup_vs_full"] = round(before / row["steady_s_per_chunk"], 3)
+        no_eval = None  # the 0-evaluation row, once timed: the others' evaluation share
+        for tag, trainer in extras:
+            row = {"variant": "full", **tag, **time_trainer(trainer, s, args.chunks)}
+            t = row["steady_s_per_chunk"]
+            if "lever" in tag and "full" in rows:
+                row["speedup_vs_full"] = round(rows["full"]["steady_s_per_chunk"] / t, 3)
+            if tag.get("eval_points") == 0:
+                no_eval = t
+            elif "eval_points" in tag and no_eval is not None:
+                row["eval_share_of_chunk"] = round((t - no_eval) / t, 4)
             emit(row)
-            table(row | {"variant": f"full + {lever}"})
-        points = {}
-        for k, trainer in point_trainers.items():
-            points[k] = {"variant": "full", "eval_points": k,
-                         **time_trainer(trainer, s, args.chunks)}  # fmt: skip
-            if 0 in points:  # the evaluations' share of the chunk's time
-                t0, t = points[0]["steady_s_per_chunk"], points[k]["steady_s_per_chunk"]
-                points[k]["eval_share_of_chunk"] = round((t - t0) / t, 4)
-            emit(points[k])
-            table(points[k] | {"variant": f"full, {k} eval points"})
+            lever, k = tag.get("lever"), tag.get("eval_points")
+            table(row | {"variant": f"full + {lever}" if lever else f"full, {k} eval points"})
         if lane_demos is not None:
             row = time_trainer(trainers["full"], s, args.chunks, lane_demos)
             row = {"variant": "full", "datasets": args.datasets, **row}

@@ -38,7 +38,7 @@ def curves(
     """``(env_steps [C], normalised eval return [S, C])`` of one method, over the C chunks that
     every seed has: the chunk-end evaluations, or with ``points`` every evaluation of a run
     with ``eval_points > 1`` (``evalpoints/*``: K a chunk, the last the chunk's end; the
-    chunk ends where a row has none)."""
+    chunk ends alone unless every row has them)."""
     mine = [r for r in rows if r["method"] == method]
     seeds = sorted({r["seed"] for r in mine})
     by = {(r["seed"], r["chunk"]): r for r in mine}

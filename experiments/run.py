@@ -162,7 +162,7 @@ def build(args) -> tuple[dict, dict]:
                 if demos is not None
                 else load_env_demos(env, dataset_path(args.task, args.dataset), cfg.n_demos)
             )
-            margin = segment_margin(ref.oracle_reward, ref.length, cfg.segment_length)
+            margin = segment_margin(ref, cfg.segment_length)
             hp = hp.replace(teacher=bpref_teacher(args.teacher, float(margin)))
         trainer = make_train(cfg, env, demos, hp)
         trainers[method] = trainer

@@ -109,6 +109,10 @@ def build(args: SweepArgs) -> Sweep:
         raise ValueError(f"--seeds needs one seed per value ({len(values)})")
     args.control.validate(args.keep)
     spec = method_spec(args.method)
+    if teachers and not spec.preferences:
+        raise ValueError(f"--teachers: method {args.method!r} asks no queries")
+    if teachers and any(item.startswith("teacher.") for item in args.set):
+        raise ValueError("--teachers sets every teacher field: leave --set teacher.* out")
     if spec.policy_reward == "regression":
         raise ValueError(
             "SSRR's reward nets come from an AIRL run (experiments.run --methods ssrr); "
@@ -142,8 +146,6 @@ def build(args: SweepArgs) -> Sweep:
     if spec.needs_demos:
         loaded = {d: load_env_demos(env, dataset_path(args.task, d), cfg.n_demos) for d in datasets}
     trainer = make_train(cfg, env, loaded.get(datasets[0]), hp)
-    if teachers and not spec.preferences:
-        raise ValueError(f"--teachers: method {args.method!r} asks no queries")
     lanes, lane_seeds, lane_values, lane_demos, lane_teachers = [], [], [], [], []
     for d in datasets:
         for teacher in teachers or [None]:
@@ -166,12 +168,10 @@ def build(args: SweepArgs) -> Sweep:
     per_lane = [base[d] for d in lane_demos]
     margins = {}
     if teachers:  # B-Pref's thresholds relative to each dataset's demonstrations
-        if any(item.startswith("teacher.") for item in args.set):
-            raise ValueError("--teachers sets every teacher field: leave --set teacher.* out")
         for d in datasets:
             path = dataset_path(args.task, d)
             demo = loaded[d] if d in loaded else load_env_demos(env, path, cfg.n_demos)
-            margins[d] = float(segment_margin(demo.oracle_reward, demo.length, cfg.segment_length))
+            margins[d] = float(segment_margin(demo, cfg.segment_length))
         per_lane = [
             hp_l.replace(teacher=bpref_teacher(t, margins[d])).as_arrays()
             for hp_l, t, d in zip(per_lane, lane_teachers, lane_demos, strict=True)

@@ -148,11 +148,10 @@ def _scalars(metrics: dict[str, np.ndarray], i: int) -> dict[str, float]:
     return out
 
 
-def eval_points(metrics: dict[str, Any], i: int | None = None) -> list[tuple[str, list, list]]:
-    """``(name, env steps, values)`` of each ``evalpoints/<name>`` series of a chunk
-    (``eval_points > 1``): seed ``i``'s from ``[S, K]`` arrays, or a JSONL row's lists with
-    ``i = None``. Empty without them."""
-    pick = (lambda v: list(v)) if i is None else (lambda v: np.asarray(v)[i].tolist())
+def eval_points(metrics: dict[str, Any], i: int) -> list[tuple[str, list, list]]:
+    """``(name, env steps, values)`` of seed ``i``'s ``evalpoints/<name>`` series of a chunk
+    (``[S, K]`` arrays, ``eval_points > 1``); empty without them."""
+    pick = lambda v: np.asarray(v)[i].tolist()
     if "evalpoints/env_steps" not in metrics:
         return []
     steps = pick(metrics["evalpoints/env_steps"])

@@ -69,14 +69,13 @@ def teacher_labels(
     return label, answered
 
 
-def segment_margin(oracle_reward: jax.Array, length: jax.Array, segment_length: int) -> jax.Array:
-    """The scale of B-Pref's relative thresholds: the mean oracle return per step of
-    ``[N, L]`` trajectories (``length [N]`` valid steps each) times the segment length. B-Pref
-    takes the agent's mean training return per step (rising as it learns); ours is the initial
-    demonstrations', fixed for the run, so the thresholds stay traced constants."""
-    mask = jnp.arange(oracle_reward.shape[1]) < length[:, None]
-    per_step = jnp.sum(oracle_reward * mask) / jnp.maximum(jnp.sum(length), 1)
-    return per_step * segment_length
+def segment_margin(trajs, segment_length: int) -> jax.Array:
+    """The scale of B-Pref's relative thresholds: the mean oracle return per step of ``trajs``
+    (a ``TrajectoryBatch``, ``[N, L]``) times the segment length. B-Pref takes the agent's mean
+    training return per step (rising as it learns); ours is the initial demonstrations', fixed
+    for the run, so the thresholds stay traced constants."""
+    steps = jnp.sum(trajs.step_mask())
+    return jnp.sum(trajs.oracle_reward * trajs.step_mask()) / jnp.maximum(steps, 1) * segment_length
 
 
 def bpref_teacher(name: str, margin: float | jax.Array) -> TeacherParams:

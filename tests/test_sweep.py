@@ -111,10 +111,13 @@ def test_teachers_are_lanes_with_b_prefs_parameters():
 def test_segment_margin_is_the_mean_return_per_step_times_the_segment():
     import jax.numpy as jnp
 
+    from pail_jax.buffers import TrajectoryBatch
     from pail_jax.teacher import bpref_teacher, segment_margin
 
     rewards = jnp.array([[1.0, 1.0, 9.0], [2.0, 4.0, 6.0]])  # the first has 2 valid steps
-    margin = segment_margin(rewards, jnp.array([2, 3]), segment_length=10)
+    trajs = TrajectoryBatch(obs=jnp.zeros((2, 3, 1)), action=jnp.zeros((2, 3, 1)),
+                            oracle_reward=rewards, length=jnp.array([2, 3]))  # fmt: skip
+    margin = segment_margin(trajs, segment_length=10)
     np.testing.assert_allclose(margin, (1 + 1 + 2 + 4 + 6) / 5 * 10, rtol=1e-6)
     with pytest.raises(ValueError, match="valid teachers: oracle, stoc"):
         bpref_teacher("lazy", 1.0)

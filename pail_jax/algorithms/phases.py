@@ -357,13 +357,6 @@ def split_keys(key: jax.Array, n: int, parts_per_update: int) -> tuple[jax.Array
     return jax.lax.scan(split, key, None, length=n)
 
 
-def presample(sample: Callable, keys: jax.Array):
-    """``sample(key)`` for each of ``keys [n]`` in one batched call: each minibatch of an
-    iteration's updates gathered by one gather over the buffer, not ``n`` (``presample_batches``;
-    the same rows, so the same run bit for bit)."""
-    return jax.vmap(sample)(keys)
-
-
 def sail_demo_weights(
     parts: Parts,
     disc_params,
@@ -501,12 +494,14 @@ def discriminator_updates(
         return DiscState(carry[0], carry[1]), carry[2], m
     pre = None
     if cfg.presample_batches and cfg.n_disc_updates:
+        # every update's minibatches in one gather per buffer (vmapped over the same keys the
+        # updates would draw: the same rows, so the same run bit for bit)
         last, ks = split_keys(key, cfg.n_disc_updates, 4)
-        agent = presample(lambda k: parts.replay.sample(replay, k, cfg.disc_batch), ks[:, 0])
+        agent = jax.vmap(lambda k: parts.replay.sample(replay, k, cfg.disc_batch))(ks[:, 0])
         draw = lambda k: parts.demo_store.sample_steps(
             demos.store, k, demos.weights, cfg.disc_batch
         )
-        pre = (agent, presample(draw, ks[:, 1]), ks[:, 2])
+        pre = (agent, jax.vmap(draw)(ks[:, 1]), ks[:, 2])
     (params, opt, key), m = repeat_updates(
         step, (disc.params, disc.opt, key), cfg.n_disc_updates, cfg.scan_updates, pre
     )
@@ -582,8 +577,8 @@ def policy_updates(
     pre = None
     if cfg.presample_batches and n:
         _, ks = split_keys(key, n, 3)
-        pre = (presample(lambda k: parts.replay.sample(replay, k, cfg.sac_batch), ks[:, 0]),
-               ks[:, 1])  # fmt: skip
+        draw = lambda k: parts.replay.sample(replay, k, cfg.sac_batch)
+        pre = (jax.vmap(draw)(ks[:, 0]), ks[:, 1])  # as the discriminator's, above
     (sac, _), m = repeat_updates(step, (sac, key), n, scan, pre)
     return sac, m
 
