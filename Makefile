@@ -17,7 +17,7 @@ TEACHER ?=
 LABELS  ?=
 TEST_WORKERS ?= 2
 
-.PHONY: setup lock experiment experts demos table test browser lint format bench bench-envs clean
+.PHONY: setup lock experiment experts demos table test browser lint format bench bench-compile bench-envs clean
 
 # The MuJoCo stack of the committed GPU results; everything else as pip resolves it today.
 LOCK_PINS ?= mujoco==4.0.1 mujoco-mjx==3.17.0 dm-control==1.0.52
@@ -96,6 +96,10 @@ format: $(STAMP)
 
 bench: $(STAMP)
 	$(PYTHON) -m experiments.bench --task $(TASK) --brax
+
+# A run's two programs compiled with no persistent cache, an empty one and a warm one.
+bench-compile: $(STAMP)
+	$(PYTHON) -m experiments.bench_compile --task $(TASK)
 
 # n = 4096 on one core: XLA's 2-thread CPU pool deadlocks there (experiments/bench_envs.py).
 bench-envs: $(STAMP)

@@ -1,10 +1,12 @@
-"""``python -m experiments.readme_tables [--write README.md]``: the README's results tables,
-generated from ``results/*/summary.json`` and the paper's numbers
-(``experiments/data/paper_tables.json``), so that no number in them is typed by hand.
+"""``python -m experiments.readme_tables [--write README.md]``: the README's results and speed
+tables, generated from ``results/*/summary.json`` and the paper's numbers
+(``experiments/data/paper_tables.json``), and from ``bench/*.jsonl``, so that no number in
+them is typed by hand.
 
 Without ``--write`` it prints the tables; with it, it replaces the text between
-``<!-- results:begin -->`` and ``<!-- results:end -->`` in the given file. ``--check`` exits 1
-when the file's block differs from what the results give (the test suite runs it).
+``<!-- results:begin -->`` and ``<!-- results:end -->`` (the results) and between
+``<!-- bench:begin -->`` and ``<!-- bench:end -->`` (the speed) in the given file. ``--check``
+exits 1 when a block differs from what the records give (the test suite runs it).
 """
 
 import argparse
@@ -19,6 +21,10 @@ from pail_jax.algorithms.methods import method_spec
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAPER = ROOT / "experiments" / "data" / "paper_tables.json"
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
+BENCH_BEGIN, BENCH_END = "<!-- bench:begin -->", "<!-- bench:end -->"
+BENCH = ROOT / "bench"
+# experiments.bench's variants as the speed table names them, one phase more each
+BENCH_VARIANTS = {"env": "env only", "sac": "+ SAC", "disc": "+ discriminator", "full": "PAIL"}
 # The run that stands for a cell where a cell was run more than once (the others are in
 # docs/locomotion.md); every other cell is results/<task>-<dataset>/.
 CANONICAL = {("halfcheetah", "M"): "halfcheetah-M-1to2"}
@@ -169,13 +175,91 @@ def tables(results: pathlib.Path = ROOT / "results") -> str:
     return gridworld_table(results, paper) + "\n\n" + locomotion_table(results, paper)
 
 
-def replace_block(text: str, block: str) -> str:
-    """``text`` with the part between the markers replaced by ``block``."""
-    if BEGIN not in text or END not in text:
-        raise ValueError(f"the file has no {BEGIN} ... {END} block")
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    return f"{head}{BEGIN}\n{block}\n{END}{tail}"
+def _read_rows(path: pathlib.Path) -> list[dict]:
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def _device(hardware: str) -> str:
+    """``gpu:NVIDIA H200, 16 cpus, jax 0.11.2`` -> ``NVIDIA H200``; a CPU -> ``2-core CPU``."""
+    kind, _, rest = hardware.partition(":")
+    if kind == "cpu":
+        return f"{rest.split(', ')[1].split()[0]}-core CPU"
+    return rest.split(", ")[0]
+
+
+def speed_table(bench: pathlib.Path = BENCH, task: str = "hopper") -> str:
+    """``task``'s train step by phase, steady env steps/s per seed, from the newest full
+    ``experiments.bench`` run (all four variants) on each device in ``bench/<task>*.jsonl``,
+    with brax's SAC where that run timed it."""
+    runs: dict[tuple, list[dict]] = {}
+    for path in sorted(bench.glob(f"{task}*.jsonl")):
+        for r in _read_rows(path):
+            if r.get("task") == task and "command" in r:
+                runs.setdefault((r["hardware"], r["date"], r["command"]), []).append(r)
+    newest: dict[str, tuple] = {}
+    for key, rows in runs.items():
+        plain = {r["variant"] for r in rows if "lever" not in r and "eval_points" not in r}
+        if set(BENCH_VARIANTS) <= plain and key[1] >= newest.get(key[0], ("", ""))[1]:
+            newest[key[0]] = key
+    head = " | ".join(BENCH_VARIANTS.values())
+    lines = [
+        f"| {task} M, device (date) | seeds | {head} | brax's SAC | chunk (iterations) |",
+        "| --- | --- | " + "--- | " * len(BENCH_VARIANTS) + "--- | --- |",
+    ]
+    for hardware, key in sorted(newest.items(), key=lambda kv: kv[0].startswith("cpu")):
+        rows = runs[key]
+        # brax's SAC: the newest row on this device (a run of its own may have timed it)
+        brax = [r for k, rs in runs.items() if k[0] == hardware for r in rs
+                if r["variant"] == "brax_sac"][::-1]  # fmt: skip
+        brax.sort(key=lambda r: r["date"], reverse=True)  # stable: the file's last first
+        for seeds in sorted({r["seeds"] for r in rows if r["variant"] == "full"}):
+            at = {r["variant"]: r for r in rows if r["seeds"] == seeds and "lever" not in r
+                  and "eval_points" not in r and "datasets" not in r}  # fmt: skip
+            cells = " | ".join(f"{at[v]['env_steps_per_s_per_seed']:,.0f}" for v in BENCH_VARIANTS)
+            ref = f"{brax[0]['env_steps_per_s_per_seed']:,.0f}" if brax and seeds == 1 else "-"
+            lines.append(f"| {_device(hardware)} ({key[1]}) | {seeds} | {cells} | {ref} | "
+                         f"{rows[0]['iterations_per_chunk']} |")  # fmt: skip
+    return "\n".join(lines)
+
+
+def compile_table(bench: pathlib.Path = BENCH) -> str:
+    """``bench/compile.jsonl``'s newest ``experiments.bench_compile`` run per (device, task,
+    seeds): the seconds a process takes to trace + lower and to compile (or load) a run's two
+    programs, with no persistent cache, an empty one and a warm one."""
+    path = bench / "compile.jsonl"
+    runs: dict[tuple, dict[str, dict]] = {}
+    for r in _read_rows(path) if path.exists() else []:  # in order: the newest run wins
+        key = (r["hardware"], r["task"], r["method"], r["seeds"])
+        started = r.get("started", (r["date"], r.get("command")))
+        if runs.get(key, {}).get("started") != started:
+            runs[key] = {"started": started}
+        runs[key][r["mode"]] = r
+    lines = [
+        "| compile, device (date) | run | cache | trace + lower (s) | compile (s) | process (s) |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for (hardware, task, method, seeds), modes in runs.items():
+        for mode in ("none", "cold", "warm"):
+            if (r := modes.get(mode)) is None:
+                continue
+            traced = sum(r[p]["trace_s"] + r[p]["lower_s"] for p in ("init", "chunk"))
+            compiled = sum(r[p]["compile_s"] for p in ("init", "chunk"))
+            run = f"{_device(hardware)} ({r['date']}) | {task} {method}, {seeds} seeds"
+            lines.append(f"| {run} | {mode} | {traced:.1f} | {compiled:.1f} | {r['total_s']:.1f} |")
+    return "\n".join(lines)
+
+
+def bench_tables(bench: pathlib.Path = BENCH) -> str:
+    return speed_table(bench) + "\n\n" + compile_table(bench)
+
+
+def replace_block(text: str, block: str, begin: str = BEGIN, end: str = END) -> str:
+    """``text`` with the part between the markers ``begin`` and ``end`` replaced by ``block``."""
+    if begin not in text or end not in text:
+        raise ValueError(f"the file has no {begin} ... {end} block")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{begin}\n{block}\n{end}{tail}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -183,20 +267,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--write", metavar="FILE", help="replace the results block of FILE")
     p.add_argument("--check", metavar="FILE", help="exit 1 if FILE's block is out of date")
     args = p.parse_args(argv)
-    block = tables()
+    block, speed = tables(), bench_tables()
     target = args.write or args.check
     if target is None:
-        print(block)
+        print(block + "\n\n" + speed)
         return 0
     path = pathlib.Path(target)
     try:
         new = replace_block(path.read_text(), block)
+        new = replace_block(new, speed, BENCH_BEGIN, BENCH_END)
     except ValueError as e:
         print(f"error: {path}: {e}", file=sys.stderr)
         return 2
     if args.check:
         if new != path.read_text():
-            print(f"{path}: the results block is out of date; run --write {path}")
+            print(f"{path}: the results or speed block is out of date; run --write {path}")
             return 1
         return 0
     path.write_text(new)

@@ -14,6 +14,7 @@ teacher's (``teacher.mistake_prob``) and SSRR's stages' (``ssrr.n_snippets``), a
 import dataclasses
 import importlib
 import inspect
+import os
 import sys
 from collections.abc import Callable, Sequence
 from typing import Annotated, Literal, TypeVar
@@ -285,6 +286,24 @@ def parse(cls: type[A], argv: Sequence[str] | None, prog: str) -> A:
     )
 
 
+def compile_cache(environ: dict[str, str] | None = None) -> str:
+    """Turn on jax's persistent compilation cache for a command, before jax is imported: a run
+    of shapes compiled before then loads its programs instead of compiling them
+    (``python -m experiments.bench_compile`` times both). The folder is
+    ``$JAX_COMPILATION_CACHE_DIR`` where set (set it empty for no cache), else
+    ``$XDG_CACHE_HOME/pail-jax/xla`` (default ``~/.cache/pail-jax/xla``; it grows with every
+    new shape, and can be deleted at any time). Returns the folder (empty: no cache).
+    ``environ`` defaults to ``os.environ``."""
+    env = os.environ if environ is None else environ
+    if "JAX_COMPILATION_CACHE_DIR" in env:
+        return env["JAX_COMPILATION_CACHE_DIR"]
+    home = env.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    env["JAX_COMPILATION_CACHE_DIR"] = folder = os.path.join(home, "pail-jax", "xla")
+    if environ is None and "jax" in sys.modules:  # python -m experiments.run: jax read its
+        sys.modules["jax"].config.update("jax_compilation_cache_dir", folder)  # env at import
+    return folder
+
+
 def module_main(name: str, argv: Sequence[str] | None, execute: Callable[..., int]) -> int:
     """A command module's ``main``: parse ``argv`` as ``pail-jax <name>`` does, then
     ``execute(args, argv)``; returns the exit status (2 for arguments that do not parse)."""
@@ -294,6 +313,7 @@ def module_main(name: str, argv: Sequence[str] | None, execute: Callable[..., in
         args = parse(cls, argv, f"python -m {module}")
     except SystemExit as e:
         return int(e.code or 0)
+    compile_cache()
     return execute(args, argv)
 
 
@@ -318,6 +338,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parse(cls, rest, f"pail-jax {name}")
     except SystemExit as e:
         return int(e.code or 0)
+    compile_cache()
     return importlib.import_module(module).execute(args, rest)
 
 

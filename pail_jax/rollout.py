@@ -15,6 +15,7 @@ def rollout(
     key: jax.Array,
     n: int,
     timed: bool = False,
+    copies: int = 1,
 ) -> tuple[TrajectoryBatch, dict[str, jax.Array]]:
     """Run ``n`` episodes to termination or the time limit, without auto-reset.
 
@@ -22,9 +23,18 @@ def rollout(
     also gets the step index ``t`` (a scalar). Returns padded trajectories ``[n, L, ...]``
     (steps after the episode ended are zeros, ``length`` says where) and the per-step task
     metrics ``[n, L]`` (masked the same way).
+
+    ``copies = C`` runs the same ``n`` initial states ``C`` times side by side, as one batch of
+    ``C * n`` envs (copy-major: env ``c * n + i`` starts where episode ``i`` does), with the
+    same action keys: ``action_fn`` then sees ``[C * n, ...]`` and so does every output. C
+    policies evaluated on the same episodes (``phases.evaluate_actors``) are one rollout, not a
+    vmap of C rollouts (whose scan jax batches again: tracing and compiling it cost more).
     """
     k_reset, k_act = jax.random.split(key)
     env0 = jax.vmap(env.reset)(jax.random.split(jax.random.split(k_reset)[0], n))
+    if copies > 1:
+        env0 = jax.tree_util.tree_map(lambda x: jnp.tile(x, (copies,) + (1,) * (x.ndim - 1)), env0)
+        n = copies * n
 
     def step(carry, x):
         s, alive = carry

@@ -460,9 +460,9 @@ def _finite(tree) -> jax.Array:
 
 def evaluations(parts: Parts, state: TrainState, snapshots: Any = None) -> Metrics:
     """The chunk's evaluation of the state's actor (``eval/*``); with ``snapshots`` (K - 1
-    earlier actors, ``[K - 1, ...]``) every point's in one rollout batched over the K actors
-    (``evalpoints/*``, ``[K]``, with the env steps of each point), ``eval/*`` the last's; none
-    with ``eval_points = 0``."""
+    earlier actors, ``[K - 1, ...]``) every point's in one rollout of the K actors side by side
+    (``phases.evaluate_actors``; ``evalpoints/*``, ``[K]``, with the env steps of each point),
+    ``eval/*`` the last's; none with ``eval_points = 0``."""
     if parts.cfg.eval_points == 0:
         return {}
     if snapshots is None:
@@ -470,7 +470,7 @@ def evaluations(parts: Parts, state: TrainState, snapshots: Any = None) -> Metri
     actors = jax.tree_util.tree_map(
         lambda a, b: jnp.concatenate([a, b[None]]), snapshots, state.sac.actor
     )
-    points = jax.vmap(lambda a: phases.evaluate(parts, a, state.eval_key))(actors)
+    points = phases.evaluate_actors(parts, actors, state.eval_key)
     cfg = parts.cfg
     stretch = cfg.n_envs * cfg.iterations_per_chunk // cfg.eval_points
     back = jnp.arange(cfg.eval_points - 1, -1, -1)

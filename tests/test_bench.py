@@ -45,3 +45,18 @@ def test_phase_split_differences_and_amortised_reward_model():
     assert split["preset_env_steps_per_s_per_seed"] == pytest.approx(1e5 / total, abs=0.1)
     assert split["preset_env_steps_per_s_total"] == pytest.approx(5e5 / total, abs=0.5)
     assert sum(split["fraction"].values()) == pytest.approx(1.0, abs=2e-3)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--task", "chess"], "unknown task 'chess'"),
+        (["--modes", "cold,hot"], "unknown modes ['hot']"),
+        (["--seeds", "0"], "--seeds must be >= 1"),
+    ],
+)
+def test_compile_bench_refuses_bad_arguments_before_compiling(argv, message, capsys):
+    from experiments import bench_compile
+
+    assert bench_compile.main(argv) == 2
+    assert message in capsys.readouterr().err

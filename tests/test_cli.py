@@ -95,3 +95,22 @@ def test_config_lists_the_preset_with_overrides(capsys):
     assert row["task"] == "'gridworld'" and row["n_envs"] == json.dumps(10)
     assert cli.main(["config", "--task", "gridworld", "--set", "auto_alpha=ture"]) == 2
     assert "'ture' is not a bool" in capsys.readouterr().err
+
+
+def test_commands_turn_on_the_persistent_compilation_cache(tmp_path):
+    """A command keeps ``JAX_COMPILATION_CACHE_DIR`` where given (empty: no cache) and else
+    caches under ``$XDG_CACHE_HOME/pail-jax/xla`` (or ``~/.cache``)."""
+    env = {"XDG_CACHE_HOME": str(tmp_path)}
+    assert cli.compile_cache(env) == str(tmp_path / "pail-jax" / "xla")
+    assert env["JAX_COMPILATION_CACHE_DIR"] == str(tmp_path / "pail-jax" / "xla")
+    assert cli.compile_cache({"JAX_COMPILATION_CACHE_DIR": ""}) == ""
+    assert cli.compile_cache({"JAX_COMPILATION_CACHE_DIR": "/x", "XDG_CACHE_HOME": "/y"}) == "/x"
+    assert cli.compile_cache({}).endswith("/.cache/pail-jax/xla")
+    # python -m experiments.run imports jax first: the folder goes into jax's config then
+    code = (
+        "import os, sys, jax; os.environ.pop('JAX_COMPILATION_CACHE_DIR', None); "
+        f"os.environ['XDG_CACHE_HOME'] = {str(tmp_path)!r}; from pail_jax import cli; "
+        "cli.compile_cache(); print(jax.config.jax_compilation_cache_dir)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == str(tmp_path / "pail-jax" / "xla")

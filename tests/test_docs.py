@@ -66,3 +66,44 @@ def test_a_methods_wall_time_sums_its_own_chunks_over_invocations(tmp_path):
     assert readme_tables.method_wall_s(tmp_path, "pail") == 30.0
     assert readme_tables.method_wall_s(tmp_path, "mce_irl") == 40.0 + 20.0
     assert readme_tables.method_wall_s(tmp_path, "sac") == 0.0
+
+
+def test_speed_tables_take_each_devices_newest_run(tmp_path):
+    """The README's speed block: per device the newest ``experiments.bench`` run with all
+    four variants (a lever's or an eval-points row is not a variant's), brax's SAC from the
+    newest row that timed it; compile rows from the newest ``bench_compile`` invocation."""
+    gpu, cpu = "gpu:NVIDIA H100 80GB HBM3, 16 cpus, jax 0.11.2", "cpu:cpu, 2 cpus, jax 0.10.2"
+
+    def run(hardware, date, command, per_s, seeds=(1,)):
+        rows = [{"task": "hopper", "hardware": hardware, "date": date, "command": command,
+                 "variant": v, "seeds": s, "iterations_per_chunk": 500,
+                 "env_steps_per_s_per_seed": per_s + i}
+                for s in seeds for i, v in enumerate(readme_tables.BENCH_VARIANTS)]  # fmt: skip
+        return rows
+
+    rows = run(gpu, "2026-12-13", "old", 100.0) + run(gpu, "2026-12-14", "new", 200.0, (1, 5))
+    rows += [rows[-1] | {"lever": "presample_batches", "env_steps_per_s_per_seed": 9e9}]
+    rows += run(cpu, "2026-12-13", "c", 10.0)
+    brax = {"task": "hopper", "hardware": cpu, "date": "2026-12-13", "command": "b",
+            "variant": "brax_sac", "seeds": 1, "env_steps_per_s_per_seed": 50.0}  # fmt: skip
+    rows += [brax, brax | {"env_steps_per_s_per_seed": 60.0}]
+    (tmp_path / "hopper.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    lines = readme_tables.speed_table(tmp_path).splitlines()
+    assert (
+        lines[2] == "| NVIDIA H100 80GB HBM3 (2026-12-14) | 1 | 200 | 201 | 202 | 203 | - | 500 |"
+    )
+    assert lines[3].startswith("| NVIDIA H100 80GB HBM3 (2026-12-14) | 5 | 200 |")
+    assert lines[4] == "| 2-core CPU (2026-12-13) | 1 | 10 | 11 | 12 | 13 | 60 | 500 |"
+    assert len(lines) == 5 and "9,000" not in "".join(lines)
+
+    stage = {"trace_s": 1.0, "lower_s": 0.5, "compile_s": 10.0}
+    row = {"hardware": cpu, "task": "hopper", "method": "pail", "seeds": 5, "date": "d",
+           "init": stage, "chunk": stage, "total_s": 30.0}  # fmt: skip
+    old = [row | {"mode": m, "started": "t0"} for m in ("none", "cold", "warm")]
+    new = [row | {"mode": m, "started": "t1", "total_s": 20.0} for m in ("cold", "warm")]
+    (tmp_path / "compile.jsonl").write_text("".join(json.dumps(r) + "\n" for r in old + new))
+    lines = readme_tables.compile_table(tmp_path).splitlines()
+    assert lines[2:] == [
+        f"| 2-core CPU (d) | hopper pail, 5 seeds | {m} | 3.0 | 20.0 | 20.0 |"
+        for m in ("cold", "warm")
+    ]

@@ -711,3 +711,23 @@ def evaluate(parts: Parts, actor_params, key: jax.Array) -> Metrics:
     trajs, metrics = rollout(parts.env, policy, key, parts.cfg.n_eval_envs)
     out = parts.env.episode_metrics(metrics, trajs.oracle_reward, trajs.step_mask())
     return {f"eval/{k}": v for k, v in out.items()}
+
+
+def evaluate_actors(parts: Parts, actors, key: jax.Array) -> Metrics:
+    """``evaluate`` of K actors (leaves ``[K, ...]``) on the same ``n_eval_envs`` episodes, as
+    one rollout of ``K * n_eval_envs`` envs (``rollout(copies=K)``); every metric ``[K]``,
+    actor k's what ``evaluate(parts, actor k, key)`` gives."""
+    nets, n = parts.nets, parts.cfg.n_eval_envs
+    k_actors = jax.tree_util.tree_leaves(actors)[0].shape[0]
+    per_actor = lambda x: x.reshape((k_actors, n, *x.shape[1:]))
+
+    def policy(obs, k):
+        act = lambda a, o: policy_action(nets.actor, a, o, k, stochastic=False)
+        return jax.vmap(act)(actors, per_actor(obs)).reshape((obs.shape[0], -1))
+
+    trajs, metrics = rollout(parts.env, policy, key, n, copies=k_actors)
+    trajs, metrics = jax.tree_util.tree_map(per_actor, (trajs, metrics))
+    out = jax.vmap(lambda m, t: parts.env.episode_metrics(m, t.oracle_reward, t.step_mask()))(
+        metrics, trajs
+    )
+    return {f"eval/{k}": v for k, v in out.items()}

@@ -1,0 +1,162 @@
+"""``python -m experiments.bench_compile --task hopper``: compile time, cold and warm.
+
+Times the compile of a run's two programs (the seed-vmapped ``init`` and ``chunk`` of the
+task's preset, as ``runner.run_seeds`` jits them) in fresh processes that share one persistent
+XLA compilation cache (``JAX_COMPILATION_CACHE_DIR``, a new folder unless ``--cache-dir``):
+
+  ``none``  no persistent cache (what a run did before the CLI turned the cache on);
+  ``cold``  an empty cache: XLA compiles, and the programs are written to the cache;
+  ``warm``  the same cache again: a second ``make experiment`` of the same shapes.
+
+Each program is traced, lowered and compiled ahead of time (``jax.jit(...).trace``, ``.lower``,
+``.compile``), so the three stages are timed apart; nothing runs. ``cache_hits`` /
+``cache_misses`` come from jax's monitoring events. Tracing and lowering happen in every
+process (the cache holds compiled executables, keyed by the lowered program), so a warm start
+still pays them. ``program_chars`` is the size of the lowered StableHLO text: a measure of how
+much code the step traces (a phase traced twice shows up there). Appends one JSON line per
+mode to ``bench/compile.jsonl`` (``started`` names the invocation).
+"""
+
+import argparse
+import datetime
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+import time
+
+MODES = ("none", "cold", "warm")
+
+
+def child(task: str, method: str, dataset: str, seeds: int) -> dict:
+    """One process's trace / lower / compile times of ``init`` and ``chunk`` (seconds)."""
+    import jax
+    import jax.numpy as jnp
+    from jax import monitoring
+
+    import envs
+    from experiments.demos import dataset_path, load_env_demos
+    from pail_jax.metrics import hardware
+    from pail_jax.presets import PRESETS
+    from pail_jax.runner import compile_fns, seed_keys
+    from pail_jax.train import make_train
+
+    events = {"hits": 0, "misses": 0}
+
+    def on_event(event: str, **_kw) -> None:
+        for name in events:
+            if event == f"/jax/compilation_cache/cache_{name}":
+                events[name] += 1
+
+    monitoring.register_event_listener(on_event)
+    t0 = time.perf_counter()
+    cfg, hp = PRESETS[task](method, dataset)
+    env = envs.make(task)
+    demos = (
+        None if method == "sac" else load_env_demos(env, dataset_path(task, dataset), cfg.n_demos)
+    )
+    trainer = make_train(cfg, env, demos, hp)
+    build_s = time.perf_counter() - t0
+    init, chunk = compile_fns(trainer)
+    device = jax.local_devices()[0]
+    sharding = jax.sharding.SingleDeviceSharding(device)
+    keys = jax.device_put(seed_keys(list(range(seeds))), device)
+    row = {"hardware": hardware(), "build_s": round(build_s, 2)}
+    for name, fn, args in (
+        ("init", init, (keys, trainer.default_hparams)),
+        ("chunk", chunk, None),
+    ):
+        if args is None:  # the chunk takes the committed state (runner.commit), as a run does
+            shapes = jax.eval_shape(init, keys, trainer.default_hparams)
+            state = jax.tree_util.tree_map(
+                lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding), shapes
+            )
+            args = (state, jnp.int32(0))
+        t = time.perf_counter()
+        traced = fn.trace(*args)
+        t_trace = time.perf_counter()
+        lowered = traced.lower()
+        t_lower = time.perf_counter()
+        lowered.compile()
+        t_compile = time.perf_counter()
+        row[name] = {
+            "trace_s": round(t_trace - t, 2),
+            "lower_s": round(t_lower - t_trace, 2),
+            "compile_s": round(t_compile - t_lower, 2),
+            "program_chars": len(lowered.as_text()),
+        }
+    row["total_s"] = round(time.perf_counter() - t0, 2)
+    row["cache_hits"], row["cache_misses"] = events["hits"], events["misses"]
+    return row
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--task", default="hopper")
+    p.add_argument("--method", default="pail")
+    p.add_argument("--dataset", default="M")
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--modes", default=",".join(MODES), help="of none, cold, warm (in order)")
+    p.add_argument("--cache-dir", default=None, help="default: a new temporary folder")
+    p.add_argument("--out", default="bench/compile.jsonl")
+    p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.child:
+        print(json.dumps(child(args.task, args.method, args.dataset, args.seeds)), flush=True)
+        return 0
+    from pail_jax.metrics import command_line
+    from pail_jax.presets import PRESETS, check_dataset
+
+    modes = args.modes.split(",")
+    try:
+        if args.task not in PRESETS:
+            raise ValueError(f"unknown task {args.task!r}; valid tasks: {', '.join(PRESETS)}")
+        check_dataset(args.task, args.dataset)
+        if bad := [m for m in modes if m not in MODES]:
+            raise ValueError(f"unknown modes {bad}; valid: {', '.join(MODES)}")
+        if args.seeds < 1:
+            raise ValueError("--seeds must be >= 1")
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    cache = args.cache_dir or tempfile.mkdtemp(prefix="pail-jax-compile-bench-")
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [sys.executable, "-m", "experiments.bench_compile", "--child", "--task", args.task]
+    cmd += ["--method", args.method, "--dataset", args.dataset, "--seeds", str(args.seeds)]
+    print(f"| {args.task} {args.method}, {args.seeds} seeds | init trace / lower / compile (s) "
+          "| chunk trace / lower / compile (s) | process total (s) | cache hits |")  # fmt: skip
+    print("| --- | --- | --- | --- | --- |")
+    status, started = 0, datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+    for mode in modes:
+        env = dict(os.environ, JAX_COMPILATION_CACHE_DIR="" if mode == "none" else cache)
+        done = subprocess.run(cmd, env=env, capture_output=True, text=True)
+        if done.returncode:
+            print(f"error: the {mode} process failed:\n{done.stderr[-3000:]}", file=sys.stderr)
+            status = 1
+            continue
+        row = json.loads(done.stdout.strip().splitlines()[-1])
+        row = {
+            "task": args.task,
+            "method": args.method,
+            "dataset": args.dataset,
+            "seeds": args.seeds,
+            "mode": mode,
+            **row,
+            "xla_flags": os.environ.get("XLA_FLAGS", ""),
+            "date": datetime.date.today().isoformat(),
+            "started": started,  # one invocation's rows (README's table: the newest)
+            "command": command_line("experiments.bench_compile", argv),
+        }
+        with out.open("a") as f:
+            f.write(json.dumps(row) + "\n")
+        stages = lambda r: f"{r['trace_s']} / {r['lower_s']} / {r['compile_s']}"
+        print(f"| {mode} | {stages(row['init'])} | {stages(row['chunk'])} | {row['total_s']} "
+              f"| {row['cache_hits']} |", flush=True)  # fmt: skip
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
