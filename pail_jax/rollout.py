@@ -28,7 +28,7 @@ def rollout(
     ``C * n`` envs (copy-major: env ``c * n + i`` starts where episode ``i`` does), with the
     same action keys: ``action_fn`` then sees ``[C * n, ...]`` and so does every output. C
     policies evaluated on the same episodes (``phases.evaluate_actors``) are one rollout, not a
-    vmap of C rollouts (whose scan jax batches again: tracing and compiling it cost more).
+    vmap of C rollouts (whose scan jax batches again, which made tracing it slower).
     """
     k_reset, k_act = jax.random.split(key)
     env0 = jax.vmap(env.reset)(jax.random.split(jax.random.split(k_reset)[0], n))
