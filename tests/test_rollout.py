@@ -23,7 +23,8 @@ def test_copies_run_the_same_episodes_side_by_side(tiny_env):
     for c, scale in enumerate(scales):
         alone, alone_metrics = rollout(tiny_env, policy(scale), key, n)
         part = lambda x, c=c: x[c * n : (c + 1) * n]
-        for a, b in zip(jax.tree_util.tree_leaves(alone), jax.tree_util.tree_leaves(both)):
+        leaves = jax.tree_util.tree_leaves
+        for a, b in zip(leaves(alone), leaves(both), strict=True):
             np.testing.assert_allclose(part(b), a, rtol=1e-6, atol=1e-6)
         for k in alone_metrics:
             np.testing.assert_allclose(part(metrics[k]), alone_metrics[k], rtol=1e-6, atol=1e-6)
