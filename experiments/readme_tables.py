@@ -191,15 +191,16 @@ def speed_table(bench: pathlib.Path = BENCH, task: str = "hopper") -> str:
     """``task``'s train step by phase, steady env steps/s per seed, from the newest full
     ``experiments.bench`` run (all four variants) on each device in ``bench/<task>*.jsonl``,
     with brax's SAC where that run timed it."""
+    plain = lambda r: not {"lever", "eval_points", "datasets"} & r.keys()  # a variant's row
     runs: dict[tuple, list[dict]] = {}
     for path in sorted(bench.glob(f"{task}*.jsonl")):
         for r in _read_rows(path):
-            if r.get("task") == task and "command" in r:
+            if r.get("task") == task and "command" in r and plain(r):
                 runs.setdefault((r["hardware"], r["date"], r["command"]), []).append(r)
     newest: dict[str, tuple] = {}
     for key, rows in runs.items():
-        plain = {r["variant"] for r in rows if "lever" not in r and "eval_points" not in r}
-        if set(BENCH_VARIANTS) <= plain and key[1] >= newest.get(key[0], ("", ""))[1]:
+        full = set(BENCH_VARIANTS) <= {r["variant"] for r in rows}
+        if full and key[1] >= newest.get(key[0], ("", ""))[1]:
             newest[key[0]] = key
     head = " | ".join(BENCH_VARIANTS.values())
     lines = [
@@ -208,16 +209,18 @@ def speed_table(bench: pathlib.Path = BENCH, task: str = "hopper") -> str:
     ]
     for hardware, key in sorted(newest.items(), key=lambda kv: kv[0].startswith("cpu")):
         rows = runs[key]
-        # brax's SAC: the newest row on this device (a run of its own may have timed it)
+        # brax's SAC: the newest row on this device (a run of its own may have timed it; of
+        # one date, the file's last)
         brax = [r for k, rs in runs.items() if k[0] == hardware for r in rs
-                if r["variant"] == "brax_sac"][::-1]  # fmt: skip
-        brax.sort(key=lambda r: r["date"], reverse=True)  # stable: the file's last first
-        for seeds in sorted({r["seeds"] for r in rows if r["variant"] == "full"}):
-            at = {r["variant"]: r for r in rows if r["seeds"] == seeds and "lever" not in r
-                  and "eval_points" not in r and "datasets" not in r}  # fmt: skip
+                if r["variant"] == "brax_sac"]  # fmt: skip
+        ref = max(reversed(brax), key=lambda r: r["date"], default=None)
+        for seeds in sorted({r["seeds"] for r in rows}):
+            at = {r["variant"]: r for r in rows if r["seeds"] == seeds}
+            if not set(BENCH_VARIANTS) <= at.keys():
+                continue
             cells = " | ".join(f"{at[v]['env_steps_per_s_per_seed']:,.0f}" for v in BENCH_VARIANTS)
-            ref = f"{brax[0]['env_steps_per_s_per_seed']:,.0f}" if brax and seeds == 1 else "-"
-            lines.append(f"| {_device(hardware)} ({key[1]}) | {seeds} | {cells} | {ref} | "
+            brax_cell = f"{ref['env_steps_per_s_per_seed']:,.0f}" if ref and seeds == 1 else "-"
+            lines.append(f"| {_device(hardware)} ({key[1]}) | {seeds} | {cells} | {brax_cell} | "
                          f"{rows[0]['iterations_per_chunk']} |")  # fmt: skip
     return "\n".join(lines)
 
