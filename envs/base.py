@@ -37,6 +37,9 @@ class Env(Protocol):
     action_size: int
     episode_length: int
     reset_pool: int  # 0: a fresh reset per finished episode; P > 0: draw from P start states
+    # Optional: ``pose_size = P > 0`` and ``pose(state) -> [P]`` give the simulator coordinates
+    # that the observation leaves out and a clip of the task needs (quadruped_walk's root);
+    # trajectories then store them per step (``TrajectoryBatch.pose``). Absent means 0.
 
     def reset(self, key: jax.Array) -> EnvState: ...
 
@@ -47,6 +50,11 @@ class Env(Protocol):
     ) -> dict[str, jax.Array]:
         """Summaries of ``[E, T]`` per-step metrics over E finished evaluation episodes."""
         ...
+
+
+def pose_size(env: Env) -> int:
+    """``P``, the per-step coordinates ``env.pose`` gives (0 for an env without ``pose``)."""
+    return int(getattr(env, "pose_size", 0))
 
 
 @flax.struct.dataclass

@@ -101,6 +101,8 @@ class _Spec:
     init: Callable[["DMCTask", jax.Array, mjx.Data], mjx.Data]
     observation: Callable[["DMCTask", mjx.Data], jax.Array]
     reward: Callable[["DMCTask", mjx.Data], jax.Array]
+    # qpos[:pose_size]: what the observation leaves out of the pose (the labelling page's clips)
+    pose_size: int = 0
 
 
 def _randomize_joints(task: "DMCTask", key: jax.Array, qpos: jax.Array) -> jax.Array:
@@ -262,8 +264,9 @@ SPECS = {
         "cheetah", 0.01, _cheetah_model, _cheetah_init, _cheetah_obs, _cheetah_reward
     ),
     "walker_walk": _Spec("walker", 0.025, _walker_model, _walker_init, _walker_obs, _walker_reward),
+    # quadruped's observation has its hinges, not its root's position and quaternion (qpos[:7])
     "quadruped_walk": _Spec(
-        "quadruped", 0.02, _quadruped_model, _quadruped_init, _quadruped_obs, _quadruped_reward
+        "quadruped", 0.02, _quadruped_model, _quadruped_init, _quadruped_obs, _quadruped_reward, 7
     ),
 }
 
@@ -320,6 +323,7 @@ class DMCTask:
         # search and forward) took 7 s more
         obs_shape = jax.eval_shape(lambda: self.observe(mjx.make_data(self.model))[0]).shape
         self.obs_size = int(obs_shape[-1])
+        self.pose_size = spec.pose_size
 
     # Lookups (static, from the MuJoCo model).
     def body(self, name: str) -> int:
@@ -348,6 +352,10 @@ class DMCTask:
         """``(observation [O], reward [])`` of a synced state."""
         obs = self.spec.observation(self, data).astype(jnp.float32)
         return obs, self.spec.reward(self, data).astype(jnp.float32)
+
+    def pose(self, state: EnvState) -> jax.Array:
+        """``[pose_size]``: the coordinates ``qpos[:pose_size]`` the observation leaves out."""
+        return state.internal.qpos[: self.pose_size]
 
     def _wrap(self, data, t, reward) -> EnvState:
         obs, _ = self.observe(data)

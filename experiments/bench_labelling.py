@@ -38,15 +38,19 @@ def dataset_proposal(task: str, dataset: str, n_pairs: int, length: int, seed: i
     data = np.load(dataset_path(task, dataset))
     rng = np.random.default_rng(seed)
     obs, lengths = data["obs"], data["length"]
+    pose = data["pose"] if "pose" in data else None  # the tasks that store poses (quadruped)
     out = {}
     for side in ("0", "1"):
-        seg, mask = [], []
+        seg, mask, seg_pose = [], [], []
         for _ in range(n_pairs):
             i = rng.integers(len(obs))
             start = rng.integers(0, max(1, int(lengths[i]) - length + 1))
             seg.append(obs[i, start : start + length])
             mask.append(np.arange(start, start + length) < lengths[i])
+            if pose is not None:
+                seg_pose.append(pose[i, start : start + length])
         out["obs" + side], out["mask" + side] = np.stack(seg)[None], np.stack(mask)[None]
+        out["pose" + side] = None if pose is None else np.stack(seg_pose)[None]
     proposal = types.SimpleNamespace(pairs=types.SimpleNamespace(**out))
     state = types.SimpleNamespace(
         pref=types.SimpleNamespace(buffer=types.SimpleNamespace(ptr=np.zeros(1, np.int32)))

@@ -63,12 +63,15 @@ def arrays_sha256(arrays: dict[str, np.ndarray]) -> str:
 
 def load_env_demos(env, path: str | pathlib.Path, n: int | None = None) -> TrajectoryBatch:
     """``load_demos`` with the sizes taken from ``env`` (an ``envs.base.Env``)."""
+    from envs.base import pose_size
+
     return load_demos(
         path,
         obs_size=env.obs_size,
         action_size=env.action_size,
         max_len=env.episode_length,
         n=n,
+        pose_size=pose_size(env),
     )
 
 
@@ -79,13 +82,16 @@ def load_demos(
     action_size: int,
     max_len: int,
     n: int | None = None,
+    pose_size: int = 0,
 ) -> TrajectoryBatch:
     """Read a ``.npz`` dataset and check it against the env before anything compiles.
 
     Expected arrays: ``obs [N, max_len, obs_size]`` and ``action [N, max_len, action_size]``
     (float), ``oracle_reward [N, max_len]`` (float), ``length [N]`` (int, 1..max_len), all
-    finite. ``n`` takes the first ``n`` trajectories. Any mismatch raises ``DemoFileError`` with
-    one sentence naming the file and what was expected.
+    finite. ``n`` takes the first ``n`` trajectories. With ``pose_size`` P > 0 an optional
+    ``pose [N, max_len, P]`` (the coordinates the env's observation leaves out, which the
+    labelling page draws from) is read too; without one, ``pose`` is ``None``. Any mismatch
+    raises ``DemoFileError`` with one sentence naming the file and what was expected.
     """
     path = pathlib.Path(path)
     if not path.exists():
@@ -95,10 +101,14 @@ def load_demos(
         if missing:
             raise DemoFileError(f"{path} lacks the field(s) {', '.join(missing)}")
         data = {k: f[k] for k in FIELDS}
+        if pose_size and "pose" in f:
+            data["pose"] = f["pose"]
     for k, ndim in FIELDS.items():
         if data[k].ndim != ndim:
             raise DemoFileError(f"{path}: {k} must have {ndim} dimensions, got {data[k].shape}")
-    for k in ("obs", "action", "oracle_reward"):
+    for k in ("obs", "action", "oracle_reward", "pose"):
+        if k not in data:
+            continue
         if not np.issubdtype(data[k].dtype, np.floating):
             raise DemoFileError(f"{path}: {k} must be floating point, got {data[k].dtype}")
         if not np.all(np.isfinite(data[k])):
@@ -110,9 +120,10 @@ def load_demos(
         "obs": (N, max_len, obs_size),
         "action": (N, max_len, action_size),
         "oracle_reward": (N, max_len),
+        "pose": (N, max_len, pose_size),
     }
     for k, shape in expect.items():
-        if data[k].shape != shape:
+        if k in data and data[k].shape != shape:
             raise DemoFileError(
                 f"{path}: {k} must have shape {shape} for this env, got {data[k].shape}"
             )
@@ -127,4 +138,5 @@ def load_demos(
         action=data["action"].astype(np.float32),
         oracle_reward=data["oracle_reward"].astype(np.float32),
         length=data["length"].astype(np.int32),
+        pose=data["pose"].astype(np.float32) if "pose" in data else None,
     )

@@ -18,6 +18,7 @@ import jax
 import numpy as np
 
 import envs
+from envs.base import pose_size
 from pail_jax.networks import policy_action
 from pail_jax.presets import expert_preset
 from pail_jax.rollout import rollout
@@ -46,7 +47,8 @@ def rollout_snapshots(
     episodes_per_snapshot: int,
     solver: str | None = None,
 ) -> dict[str, np.ndarray]:
-    """Stochastic-policy episodes of every snapshot: padded arrays plus ``snapshot [N]``."""
+    """Stochastic-policy episodes of every snapshot: padded arrays plus ``snapshot [N]`` (and
+    ``pose`` for a task that stores poses, ``envs.base.pose_size``)."""
     from experiments.experts import load_actor
 
     env = envs.make(task, solver)
@@ -60,6 +62,8 @@ def rollout_snapshots(
         return rollout(env, act, key, episodes_per_snapshot)[0]
 
     out: dict[str, list] = {"obs": [], "action": [], "oracle_reward": [], "length": []}
+    if pose_size(env):
+        out["pose"] = []
     steps = []
     for i, (step, path) in enumerate(snapshots):
         trajs = jax.device_get(
@@ -104,6 +108,7 @@ def build_pools(
             "demo_best_pool": float(norm[take].max()) if take.size else None,
         }
         if take.size:
-            pools[name] = {k: arrays[k][take] for k in ("obs", "action", "oracle_reward", "length")}
+            fields = ("obs", "action", "oracle_reward", "length", "pose")
+            pools[name] = {k: arrays[k][take] for k in fields if k in arrays}
             pools[name]["normalised_return"] = norm[take].astype(np.float32)
     return pools, cards

@@ -56,6 +56,7 @@ from pail_jax.labelling import FileLabeller, HumanLabeller, LabelServer, LabelSt
 from pail_jax.labelling.labellers import (
     LabelsMissing,
     RoundInterrupted,
+    check_demo_poses,
     check_drawable,
     make_drawer,
     record_round,
@@ -155,6 +156,8 @@ def build(args) -> tuple[dict, dict]:
             if args.demos is None and not path.exists():
                 raise DemoFileError(missing_dataset_message(args.task, args.dataset))
             demos = load_env_demos(env, path, cfg.n_demos)
+            if args.labeller == "human":
+                check_demo_poses(env, demos, path)
         if args.teacher and method_spec(method).preferences:
             # B-Pref's thresholds relative to the dataset's demonstrations (the run's D^d)
             ref = (

@@ -23,12 +23,13 @@ def sample_segments(
     n: int,
     segment_length: int,
     pool: jax.Array | None = None,
-) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array, jax.Array | None]:
     """``n`` segments from valid trajectories (uniform over trajectories, then over starts).
 
     ``pool [C]`` (bool, optional) narrows the trajectories to the valid ones it marks; where it
     marks none, all valid trajectories are used.
-    Returns ``(obs [n, H, O], action [n, H, A], oracle_reward [n, H], mask [n, H])``.
+    Returns ``(obs [n, H, O], action [n, H, A], oracle_reward [n, H], mask [n, H], pose)``,
+    ``pose [n, H, P]`` where the store keeps poses (``TrajectoryBatch.pose``), else ``None``.
     """
     k_traj, k_start = jax.random.split(key)
     weights = store.valid.astype(jnp.float32)
@@ -47,8 +48,10 @@ def sample_segments(
     obs = jax.vmap(cut, (None, 0, 0))(store.trajs.obs, traj, start)
     action = jax.vmap(cut, (None, 0, 0))(store.trajs.action, traj, start)
     oracle = jax.vmap(cut, (None, 0, 0))(store.trajs.oracle_reward, traj, start)
+    poses = store.trajs.pose
+    pose = None if poses is None else jax.vmap(cut, (None, 0, 0))(poses, traj, start)
     mask = (jnp.arange(segment_length)[None] < (length - start)[:, None]).astype(jnp.float32)
-    return obs, action, oracle, mask
+    return obs, action, oracle, mask, pose
 
 
 def sample_pairs(
@@ -62,9 +65,9 @@ def sample_pairs(
     marks a valid trajectory (see ``sample_segments``). Returns ``(pairs, oracle0 [n, H],
     oracle1 [n, H])``; the pairs' labels are zero until the teacher fills them."""
     k0, k1 = jax.random.split(key)
-    o0, a0, r0, m0 = sample_segments(store, k0, n, segment_length, first_pool)
-    o1, a1, r1, m1 = sample_segments(store, k1, n, segment_length)
-    pairs = SegmentPair(o0, a0, m0, o1, a1, m1, jnp.zeros((n,), jnp.float32))
+    o0, a0, r0, m0, p0 = sample_segments(store, k0, n, segment_length, first_pool)
+    o1, a1, r1, m1, p1 = sample_segments(store, k1, n, segment_length)
+    pairs = SegmentPair(o0, a0, m0, o1, a1, m1, jnp.zeros((n,), jnp.float32), p0, p1)
     return pairs, r0, r1
 
 

@@ -5,7 +5,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from envs.base import Env
+from envs.base import Env, pose_size
 from pail_jax.buffers.trajectory import TrajectoryBatch
 
 
@@ -22,7 +22,8 @@ def rollout(
     ``action_fn(obs [n, O], key) -> action [n, A]``; with ``timed``, ``action_fn(obs, key, t)``
     also gets the step index ``t`` (a scalar). Returns padded trajectories ``[n, L, ...]``
     (steps after the episode ended are zeros, ``length`` says where) and the per-step task
-    metrics ``[n, L]`` (masked the same way).
+    metrics ``[n, L]`` (masked the same way). An env with a ``pose`` (``envs.base.pose_size``)
+    also fills ``trajs.pose [n, L, P]``.
 
     ``copies = C`` runs the same ``n`` initial states ``C`` times side by side, as one batch of
     ``C * n`` envs (copy-major: env ``c * n + i`` starts where episode ``i`` does), with the
@@ -45,11 +46,14 @@ def rollout(
         mask = alive.astype(jnp.float32)
         # ``where``, not a product: a physics state stepped past its end may hold inf/NaN.
         reward = jnp.where(alive, nxt.reward, 0.0)
-        return (nxt, alive & ~done), (s.obs, action, reward, nxt.metrics, mask)
+        pose = jax.vmap(env.pose)(s) if with_pose else None
+        return (nxt, alive & ~done), (s.obs, action, reward, nxt.metrics, mask, pose)
 
+    with_pose = pose_size(env) > 0
     keys = jax.random.split(k_act, env.episode_length)
     xs = (keys, jnp.arange(env.episode_length))
-    _, (obs, action, reward, metrics, mask) = jax.lax.scan(step, (env0, jnp.ones((n,), bool)), xs)
+    carry = (env0, jnp.ones((n,), bool))
+    _, (obs, action, reward, metrics, mask, pose) = jax.lax.scan(step, carry, xs)
     swap = lambda x: jnp.swapaxes(x, 0, 1)
     mask = swap(mask)
     keep = lambda x: jnp.where(mask.reshape(mask.shape + (1,) * (x.ndim - 2)) > 0, x, 0.0)
@@ -58,6 +62,7 @@ def rollout(
         action=keep(swap(action)),
         oracle_reward=swap(reward),
         length=jnp.sum(mask, axis=1).astype(jnp.int32),
+        pose=None if pose is None else keep(swap(pose)),
     )
     metrics = jax.tree_util.tree_map(lambda x: keep(swap(x)), metrics)
     return trajs, metrics

@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from envs.base import Env, VecEnv
+from envs.base import Env, VecEnv, pose_size
 from pail_jax.algorithms import phases
 from pail_jax.algorithms.methods import MethodSpec, method_spec
 from pail_jax.algorithms.phases import (
@@ -113,12 +113,17 @@ def eval_key_for(key: jax.Array) -> jax.Array:
     return init_keys(key).eval
 
 
-def _as_batch(demos: TrajectoryBatch) -> TrajectoryBatch:
+def _as_batch(demos: TrajectoryBatch, pose: int = 0) -> TrajectoryBatch:
+    """``demos`` as float32/int32 arrays, with a ``pose [N, L, pose]`` where the env has one
+    (zeros where ``demos`` brings none: its clips cannot be drawn, training is the same)."""
+    if pose and demos.pose is None:
+        demos = demos.replace(pose=np.zeros((*np.shape(demos.obs)[:2], pose), np.float32))
     return TrajectoryBatch(
         obs=jnp.asarray(demos.obs, jnp.float32),
         action=jnp.asarray(demos.action, jnp.float32),
         oracle_reward=jnp.asarray(demos.oracle_reward, jnp.float32),
         length=jnp.asarray(demos.length, jnp.int32),
+        pose=jnp.asarray(demos.pose, jnp.float32) if pose else None,
     )
 
 
@@ -142,6 +147,12 @@ def check_inputs(cfg: TrainConfig, env: Env, demos: TrajectoryBatch | None) -> N
                 f"demonstrations must be obs [{cfg.n_demos}, {L}, {O}] and action "
                 f"[{cfg.n_demos}, {L}, {A}]; got {shape} and {tuple(demos.action.shape)}"
             )
+        P = pose_size(env)
+        if P and demos.pose is not None and tuple(demos.pose.shape) != (cfg.n_demos, L, P):
+            raise ValueError(
+                f"demonstrations' pose must be [{cfg.n_demos}, {L}, {P}] for {env.name}; got "
+                f"{tuple(demos.pose.shape)}"
+            )
     if method.ring_sessions:
         if max(cfg.queries_initial, cfg.queries_per_round) > cfg.aug_recent**2:
             raise ValueError(
@@ -163,7 +174,7 @@ def check_inputs(cfg: TrainConfig, env: Env, demos: TrajectoryBatch | None) -> N
 
 def make_parts(cfg: TrainConfig, env: Env) -> Parts:
     """The static pieces of a run: networks, buffers sized by ``cfg``, the vectorised env."""
-    L, O, A = env.episode_length, env.obs_size, env.action_size
+    L, O, A, P = env.episode_length, env.obs_size, env.action_size, pose_size(env)
     return Parts(
         cfg=cfg,
         method=method_spec(cfg.method),
@@ -171,8 +182,8 @@ def make_parts(cfg: TrainConfig, env: Env) -> Parts:
         vec=VecEnv(env, cfg.n_envs),
         nets=make_networks(cfg, O, A),
         replay=make_replay_buffer(cfg.replay_capacity, O, A),
-        demo_store=make_trajectory_store(max(cfg.demo_capacity, 1), L, O, A),
-        ring_store=make_trajectory_store(cfg.aug_recent, L, O, A),
+        demo_store=make_trajectory_store(max(cfg.demo_capacity, 1), L, O, A, P),
+        ring_store=make_trajectory_store(cfg.aug_recent, L, O, A, P),
         pref_buf=make_preference_buffer(max(cfg.total_queries, 1), cfg.segment_length, O, A),
         target_entropy=cfg.target_entropy_per_dim * float(A),
         traces={"iteration": 0, "chunk": 0},
@@ -209,6 +220,7 @@ def init(
     (methods with preferences) the first uniform query round on D^d."""
     cfg, nets, n = parts.cfg, parts.nets, parts.cfg.n_envs
     L, O, A = parts.env.episode_length, parts.env.obs_size, parts.env.action_size
+    P = pose_size(parts.env)
     ks = init_keys(key)
     actor = nets.actor.init(ks.actor)
     critic = nets.critic.init(ks.critic)
@@ -246,7 +258,9 @@ def init(
             env=parts.vec.reset(ks.env),
             replay=parts.replay.init(),
             ring=parts.ring_store.init(),
-            current=TrajectoryBatch(zeros(O), zeros(A), zeros(), jnp.zeros((n,), jnp.int32)),
+            current=TrajectoryBatch(
+                zeros(O), zeros(A), zeros(), jnp.zeros((n,), jnp.int32), zeros(P) if P else None
+            ),
             episode_return=jnp.zeros((n,), jnp.float32),
             env_steps=jnp.zeros((), jnp.int32),
         ),
@@ -643,7 +657,7 @@ def make_train(
     hp_default = parts.method.hyperparams(hparams or Hyperparams())
     hp_default.validate()
     hp_default = hp_default.as_arrays()
-    demo_batch = _as_batch(demos) if parts.method.needs_demos else None
+    demo_batch = _as_batch(demos, pose_size(env)) if parts.method.needs_demos else None
     if parts.method.demos_in_replay:
         rows = phases.demo_transition_rows(np.asarray(demos.length), env.episode_length)
         parts = parts._replace(demo_rows=rows)
@@ -667,7 +681,7 @@ def make_train(
                 f"method {config.method!r} takes no demonstrations per lane (it has none, or "
                 "writes them into the replay at rows fixed by make_train's)"
             )
-        lane = _as_batch(demos)
+        lane = _as_batch(demos, pose_size(env))
         want = jax.tree_util.tree_map(jnp.shape, demo_batch)
         if jax.tree_util.tree_map(jnp.shape, lane) != want:
             raise ValueError(

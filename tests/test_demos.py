@@ -122,3 +122,32 @@ def test_arrays_sha256_sees_values_dtypes_and_names():
     assert base != arrays_sha256({**a, "obs": a["obs"].astype(np.float64)})
     assert base != arrays_sha256({**a, "obs": a["obs"].reshape(3, 2)})
     assert base != arrays_sha256({"observation": a["obs"], "length": a["length"]})
+
+
+def test_loader_reads_poses_where_the_env_stores_them(tmp_path):
+    """``pose [N, L, P]`` is read for an env with ``pose_size`` P (quadruped's root), checked like
+    the other fields, and ``None`` where the file has none: the labelling page then refuses."""
+    from types import SimpleNamespace
+
+    from pail_jax.labelling.labellers import check_demo_poses
+
+    good = {
+        "obs": np.zeros((3, 100, 4), np.float32),
+        "action": np.zeros((3, 100, 2), np.float32),
+        "oracle_reward": np.zeros((3, 100), np.float32),
+        "length": np.full(3, 100, np.int32),
+    }
+    path = tmp_path / "posed.npz"
+    np.savez(path, **good, pose=np.ones((3, 100, 7), np.float32))
+    assert _load(path, pose_size=7).pose.shape == (3, 100, 7)
+    assert _load(path).pose is None  # an env without poses ignores them
+    np.savez(path, **good, pose=np.ones((3, 100, 6), np.float32))
+    with pytest.raises(DemoFileError, match=r"pose must have shape \(3, 100, 7\)"):
+        _load(path, pose_size=7)
+    np.savez(path, **good)
+    demos = _load(path, pose_size=7)
+    assert demos.pose is None
+    env = SimpleNamespace(name="quadruped_walk", pose_size=7)
+    with pytest.raises(ValueError, match="has no poses.*make demos TASK=quadruped_walk"):
+        check_demo_poses(env, demos, path)
+    check_demo_poses(SimpleNamespace(name="hopper"), demos, path)  # hopper stores none

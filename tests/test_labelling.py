@@ -298,7 +298,8 @@ def _dmc_episode(task: str, steps: int):
 def test_dmc_poses_are_read_back_from_their_observations(task):
     """The page's poses of a dm_control segment: every joint but the root's x as the state's
     (walker: from its bodies' orientations and the torso's height), the root's x integrated
-    from its velocity to within 1 cm over 50 steps; quadruped_walk is refused in one sentence."""
+    from its velocity to within 1 cm over 50 steps; a task the page cannot draw is refused in
+    one sentence."""
     from types import SimpleNamespace
 
     from pail_jax.labelling.labellers import check_drawable
@@ -311,26 +312,41 @@ def test_dmc_poses_are_read_back_from_their_observations(task):
     np.testing.assert_allclose(got[:, others], qpos[:, others], atol=1e-6)
     assert np.abs(got[:, x] - (qpos[:, x] - qpos[0, x])).max() < 0.01
     check_drawable(SimpleNamespace(name=task))
-    with pytest.raises(ValueError, match="quadruped_walk's observations do not give its poses"):
-        check_drawable(SimpleNamespace(name="quadruped_walk"))
+    with pytest.raises(ValueError, match="pendulum's observations do not give its poses"):
+        check_drawable(SimpleNamespace(name="pendulum"))
+
+
+def test_quadruped_poses_are_its_stored_root_and_observed_hinges():
+    """quadruped_walk's segments come as ``[root qpos (7) | observation]`` (its trajectories
+    store the root, ``DMCTask.pose``): the page's poses are the states' qpos exactly, and the
+    camera's heading is the root's yaw."""
+    from pail_jax.labelling.render import heading_degrees, poses
+
+    obs, qpos, model, dt = _dmc_episode("quadruped_walk", 30)
+    got = poses("quadruped_walk", np.concatenate([qpos[:, :7], obs], 1), model, dt)
+    np.testing.assert_allclose(got, qpos, atol=1e-6)
+    yaw = np.radians(30.0)
+    assert heading_degrees(np.array([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)])) == pytest.approx(30)
 
 
 @pytest.mark.skipif(
     not _has_egl() and not os.environ.get("PAIL_JAX_REQUIRE_BROWSER"),
     reason="needs EGL (Debian: libegl1 libegl-mesa0; make test installs them as root)",
 )
-def test_a_walker_walk_clip_is_drawn():
-    """dm_control's walker drawn by the page's renderer: one frame per second step of a
-    20-step segment, not blank."""
+@pytest.mark.parametrize("task", ["walker_walk", "quadruped_walk"])
+def test_a_dmc_clip_is_drawn(task):
+    """dm_control's walker and quadruped (with its stored root) drawn by the page's renderer:
+    one frame per second step of a 20-step segment, not blank."""
     from PIL import Image
 
     import envs
     from pail_jax.labelling.render import ClipRenderer
 
-    obs, _, _, _ = _dmc_episode("walker_walk", 20)
-    renderer = ClipRenderer(envs.make("walker_walk"), workers=1)
+    obs, qpos, _, _ = _dmc_episode(task, 20)
+    seg = obs if task == "walker_walk" else np.concatenate([qpos[:, :7], obs], 1)
+    renderer = ClipRenderer(envs.make(task), workers=1)
     try:
-        ((jpeg, frames),) = renderer.strips([obs.astype(np.float32)])
+        ((jpeg, frames),) = renderer.strips([seg.astype(np.float32)])
     finally:
         renderer.close()
     image = np.asarray(Image.open(io.BytesIO(jpeg)))

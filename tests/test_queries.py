@@ -27,7 +27,7 @@ def ensemble_fn(params, obs, action):
 
 def test_short_trajectories_are_masked_not_padded():
     state = _store([4, 4, 4])
-    obs, _, oracle, mask = sample_segments(state, jax.random.PRNGKey(0), 16, 6)
+    obs, _, oracle, mask, _ = sample_segments(state, jax.random.PRNGKey(0), 16, 6)
     assert obs.shape == (16, 6, 2) and mask.shape == (16, 6)
     np.testing.assert_array_equal(mask.sum(1), 4.0)
     np.testing.assert_array_equal(oracle * (1 - mask), 0.0)  # no invented reward
@@ -35,7 +35,7 @@ def test_short_trajectories_are_masked_not_padded():
 
 def test_segments_stay_inside_long_trajectories():
     state = _store([12, 9])
-    _, _, _, mask = sample_segments(state, jax.random.PRNGKey(1), 64, 5)
+    _, _, _, mask, _ = sample_segments(state, jax.random.PRNGKey(1), 64, 5)
     np.testing.assert_array_equal(mask, 1.0)
 
 

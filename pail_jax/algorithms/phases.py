@@ -148,11 +148,13 @@ def collect(
     )
     rows = jnp.arange(n)
     cur = cs.current
+    pose = None if cur.pose is None else jax.vmap(parts.env.pose)(cs.env.env)
     cur = TrajectoryBatch(
         obs=cur.obs.at[rows, t].set(obs),
         action=cur.action.at[rows, t].set(action),
         oracle_reward=cur.oracle_reward.at[rows, t].set(out.reward),
         length=t + 1,
+        pose=None if pose is None else cur.pose.at[rows, t].set(pose),
     )
     done = (out.terminated + out.truncated) > 0
     ring = parts.ring_store.add(cs.ring, cur, done) if parts.method.keeps_ring else cs.ring

@@ -10,7 +10,12 @@ import jax.numpy as jnp
 
 @flax.struct.dataclass
 class SegmentPair:
-    """``[n, H, ...]`` segment pairs with step masks and labels ``[n]`` (P[segment 1 preferred])."""
+    """``[n, H, ...]`` segment pairs with step masks and labels ``[n]`` (P[segment 1 preferred]).
+
+    ``pose0, pose1 [n, H, P]``: the segments' stored poses (``TrajectoryBatch.pose``) in a query
+    round's proposal, for the labelling page; ``None`` otherwise and in the buffer, which keeps
+    what the fit reads.
+    """
 
     obs0: jax.Array
     action0: jax.Array
@@ -19,6 +24,8 @@ class SegmentPair:
     action1: jax.Array
     mask1: jax.Array
     label: jax.Array
+    pose0: jax.Array | None = None
+    pose1: jax.Array | None = None
 
 
 @flax.struct.dataclass
@@ -64,6 +71,7 @@ def make_preference_buffer(
     def add(state: PreferenceState, pairs: SegmentPair, answered: jax.Array) -> PreferenceState:
         """Append ``[n]`` queries at the pointer; ``answered [n]`` marks the ones that count for
         training (the skip teacher leaves some unanswered). Writes past capacity are dropped."""
+        pairs = pairs.replace(pose0=None, pose1=None)  # the fit reads no poses
         n = pairs.label.shape[0]
         slot = state.ptr + jnp.arange(n)
         new = jax.tree_util.tree_map(

@@ -15,12 +15,19 @@ import jax.numpy as jnp
 
 @flax.struct.dataclass
 class TrajectoryBatch:
-    """``[N, L, ...]`` padded trajectories with ``length [N]`` (int32)."""
+    """``[N, L, ...]`` padded trajectories with ``length [N]`` (int32).
+
+    ``pose [N, L, P]``, for an env with ``pose_size`` P > 0 (``envs.base.pose_size``), holds the
+    simulator coordinates its observation leaves out, which only the labelling page's clips read
+    (quadruped_walk's root position and quaternion); ``None`` otherwise, so that the other tasks'
+    states and programs are as they were.
+    """
 
     obs: jax.Array
     action: jax.Array
     oracle_reward: jax.Array
     length: jax.Array
+    pose: jax.Array | None = None
 
     def step_mask(self) -> jax.Array:
         """``[N, L]`` float mask of the valid steps."""
@@ -57,9 +64,10 @@ class TrajectoryStore(NamedTuple):
 
 
 def make_trajectory_store(
-    capacity: int, max_len: int, obs_size: int, action_size: int
+    capacity: int, max_len: int, obs_size: int, action_size: int, pose_size: int = 0
 ) -> TrajectoryStore:
-    """A fixed-capacity ring of padded trajectories. Sizes are checked here, once."""
+    """A fixed-capacity ring of padded trajectories (with ``pose`` where ``pose_size > 0``).
+    Sizes are checked here, once."""
     if capacity <= 0 or max_len <= 0:
         raise ValueError(
             f"trajectory store needs capacity > 0 and max_len > 0, got {capacity}, {max_len}"
@@ -71,6 +79,7 @@ def make_trajectory_store(
             action=jnp.zeros((capacity, max_len, action_size), jnp.float32),
             oracle_reward=jnp.zeros((capacity, max_len), jnp.float32),
             length=jnp.zeros((capacity,), jnp.int32),
+            pose=jnp.zeros((capacity, max_len, pose_size), jnp.float32) if pose_size else None,
         )
         zero = jnp.zeros((), jnp.int32)
         return TrajectoryStoreState(trajs, jnp.zeros((capacity,), bool), zero, zero)
@@ -89,6 +98,7 @@ def make_trajectory_store(
             action=batch.action * step_mask[..., None],
             oracle_reward=batch.oracle_reward * step_mask,
             length=batch.length.astype(jnp.int32),
+            pose=None if batch.pose is None else batch.pose * step_mask[..., None],
         )
         trajs = jax.tree_util.tree_map(
             lambda buf, x: buf.at[slot].set(x.astype(buf.dtype), mode="drop"), state.trajs, clean

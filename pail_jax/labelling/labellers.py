@@ -62,7 +62,9 @@ class GridWorldDrawer:
             "without ever leaving the circle (the red area is out).",
         }
 
-    def segment(self, obs: np.ndarray, url: str) -> tuple[dict, np.ndarray | None]:
+    def segment(
+        self, obs: np.ndarray, url: str, pose: np.ndarray | None = None
+    ) -> tuple[dict, np.ndarray | None]:
         """A segment's valid steps ``[T, O]`` (observation = (position, target)) as the page
         draws it; nothing to render."""
         return {
@@ -85,6 +87,7 @@ MOVES = {
     "humanoid": "walk forward as fast as it can without falling",
     "cheetah_run": "run forward (to the right) as fast as it can",
     "walker_walk": "walk forward (to the right), upright, at walking speed or faster",
+    "quadruped_walk": "walk forward (the way it faces), upright, at walking speed or faster",
 }
 
 
@@ -103,9 +106,14 @@ class MujocoDrawer:
             "instructions": f"The {env.name} should {MOVES[env.name]}.",
         }
 
-    def segment(self, obs: np.ndarray, url: str) -> tuple[dict, np.ndarray]:
+    def segment(
+        self, obs: np.ndarray, url: str, pose: np.ndarray | None = None
+    ) -> tuple[dict, np.ndarray]:
+        """The page's view of a segment's valid steps ``[T, O]`` and what its clip is rendered
+        from: the observations, or ``[pose | obs]`` for a task that stores poses."""
         frames = -(-len(obs) // self.clips.stride)
-        return {"sprite": url, "frames": frames}, obs
+        raw = obs if pose is None else np.concatenate([pose, obs], axis=1)
+        return {"sprite": url, "frames": frames}, raw
 
     def render(self, todo: list[tuple[str, np.ndarray]]) -> dict[str, bytes]:
         strips = self.clips.strips([obs for _, obs in todo])
@@ -126,6 +134,19 @@ def check_drawable(env) -> None:
         )
 
 
+def check_demo_poses(env, demos, path) -> None:
+    """Raise ``ValueError`` (one sentence) where ``env`` stores poses (``envs.base.pose_size``)
+    but the demonstrations read from ``path`` bring none: their segments could not be drawn (a
+    dataset built before poses were stored; training itself does not read them)."""
+    from envs.base import pose_size
+
+    if pose_size(env) and demos is not None and demos.pose is None:
+        raise ValueError(
+            f"{path} has no poses, which the page needs to draw {env.name}'s segments: rebuild "
+            f"it with `make demos TASK={env.name}`"
+        )
+
+
 def make_drawer(env, **render_kwargs):
     """The page's drawer of ``env``'s segments (``check_drawable`` first)."""
     check_drawable(env)
@@ -141,6 +162,7 @@ def round_view(proposal, state, drawer=None, prefix: str = "") -> RoundView:
     needs)."""
     pairs = jax.device_get(proposal.pairs)
     obs0, obs1 = np.asarray(pairs.obs0), np.asarray(pairs.obs1)
+    pose0, pose1 = pairs.pose0, pairs.pose1  # [S, n, H, P] where the task stores poses
     mask0, mask1 = np.asarray(pairs.mask0).astype(bool), np.asarray(pairs.mask1).astype(bool)
     first = np.asarray(jax.device_get(state.pref.buffer.ptr)).reshape(-1)
     S, n = mask0.shape[:2]
@@ -155,9 +177,12 @@ def round_view(proposal, state, drawer=None, prefix: str = "") -> RoundView:
                 "digest": _digest(obs0[s, i], mask0[s, i], obs1[s, i], mask1[s, i]),
             }
             if drawer is not None:
-                for side, obs, mask in (("left", obs0, mask0), ("right", obs1, mask1)):
+                sides = (("left", obs0, mask0, pose0), ("right", obs1, mask1, pose1))
+                for side, obs, mask, pose in sides:
                     url = f"/clip/{pair['id']}-{side}.jpg"
-                    pair[side], raw = drawer.segment(obs[s, i][mask[s, i]], url)
+                    m = mask[s, i]
+                    seg_pose = None if pose is None else np.asarray(pose[s, i])[m]
+                    pair[side], raw = drawer.segment(obs[s, i][m], url, seg_pose)
                     if raw is not None:
                         todo.append((url, raw))
             out.append(pair)

@@ -5,7 +5,8 @@ cheetah the observation starts with ``qpos`` less the root's ground position (x,
 and humanoid) followed by ``qvel``, so the pose is read back from it and the ground position
 integrated from the root's velocity (the camera tracks the torso, so only the floor's motion
 shows it); dm_control's walker gives its bodies' orientations and the torso's height, from
-which ``walker_qpos_from_obs`` reads the joint angles back. Frames come from
+which ``walker_qpos_from_obs`` reads the joint angles back; quadruped's observation has its
+hinges but not its root, whose qpos its trajectories store per step. Frames come from
 MuJoCo's renderer through EGL (Mesa's software renderer where there is no GPU: Debian's
 ``libegl1`` and ``libegl-mesa0``), every ``stride``-th step of a segment, one JPEG strip per
 segment.
@@ -29,10 +30,11 @@ import numpy as np
 # Root coordinates that the observation leaves out: brax's exclude_current_positions, and
 # dm_control's cheetah (its "position" is qpos[1:], then "velocity" qvel, as brax's).
 EXCLUDED = {"hopper": 1, "walker2d": 1, "halfcheetah": 1, "ant": 2, "humanoid": 2, "cheetah_run": 1}
-# The tasks the page draws: those above, and dm_control's walker (``walker_qpos_from_obs``).
-# quadruped_walk is not drawn: its observation gives the joints but neither the root's
-# position nor its full orientation.
-DRAWABLE = (*EXCLUDED, "walker_walk")
+# The tasks the page draws: those above, dm_control's walker (``walker_qpos_from_obs``) and
+# quadruped, whose observation gives the hinges but not the root: its trajectories store the
+# root's qpos per step (``envs.dmc.DMCTask.pose``), and its segments come ``[pose | obs]``.
+DRAWABLE = (*EXCLUDED, "walker_walk", "quadruped_walk")
+ROOT = {"quadruped_walk": 7}  # the stored root coordinates: qpos[:7] (position, quaternion)
 
 
 def integrate(v: np.ndarray, dt: float) -> np.ndarray:
@@ -82,8 +84,25 @@ def walker_qpos_from_obs(obs: np.ndarray, model, dt: float) -> np.ndarray:
     return qpos
 
 
+def quadruped_qpos(seg: np.ndarray, model) -> np.ndarray:
+    """``[T, nq]`` quadruped poses of ``seg = [root qpos (7) | observation]`` ``[T, 7 + O]``: the
+    stored root, then the hinges, which the observation's ``egocentric_state`` starts with (in
+    qpos order: qpos[7:] are the 16 hinges)."""
+    k = ROOT["quadruped_walk"]
+    return np.concatenate([seg[:, :k], seg[:, k : k + model.nq - k]], axis=1)
+
+
+def heading_degrees(quat: np.ndarray) -> float:
+    """The yaw (degrees) of a root quaternion ``(w, x, y, z)``: where the body's x axis points."""
+    w, x, y, z = quat
+    return float(np.degrees(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))))
+
+
 def poses(task: str, obs: np.ndarray, model, dt: float) -> np.ndarray:
-    """``[T, nq]`` poses of a segment of ``task`` (one of ``DRAWABLE``) from its observations."""
+    """``[T, nq]`` poses of a segment of ``task`` (one of ``DRAWABLE``) from its observations
+    (for ``ROOT``'s tasks, ``[stored root | observation]``)."""
+    if task == "quadruped_walk":
+        return quadruped_qpos(obs, model)
     if task == "walker_walk":
         return walker_qpos_from_obs(obs, model, dt)
     return qpos_from_obs(obs, model.nq, EXCLUDED[task], dt)
@@ -178,7 +197,7 @@ def _worker() -> int:
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
     camera.trackbodyid = 1
-    camera.distance = 4.5 if EXCLUDED.get(task) == 2 else 3.0  # the 3D tasks from further
+    camera.distance = 4.5 if EXCLUDED.get(task) == 2 else 3.0  # ant and humanoid from further
     camera.elevation = -12.0
     camera.azimuth = 90.0  # from the side: the tasks move along +x
     off = (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
@@ -187,7 +206,12 @@ def _worker() -> int:
         result = {}
         for j in range(len(request)):
             frames = []
-            for q in poses(task, request[f"seg{j}"], model, dt)[::stride]:
+            segment = poses(task, request[f"seg{j}"], model, dt)
+            # the quadruped walks the way it faces (its start heading is random): the camera
+            # keeps to its side, at its heading halfway through the segment
+            if task in ROOT:
+                camera.azimuth = 90.0 + heading_degrees(segment[len(segment) // 2, 3:7])
+            for q in segment[::stride]:
                 mj.qpos[:] = q
                 mujoco.mj_kinematics(model, mj)  # poses, then what the tracking camera and
                 mujoco.mj_comPos(model, mj)  # the lights follow (mj_forward's first steps)
