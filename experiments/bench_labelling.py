@@ -38,7 +38,7 @@ def dataset_proposal(task: str, dataset: str, n_pairs: int, length: int, seed: i
     data = np.load(dataset_path(task, dataset))
     rng = np.random.default_rng(seed)
     obs, lengths = data["obs"], data["length"]
-    pose = data["pose"] if "pose" in data else None  # the tasks that store poses (quadruped)
+    pose = data.get("pose")  # the tasks that store poses (quadruped)
     out = {}
     for side in ("0", "1"):
         seg, mask, seg_pose = [], [], []

@@ -148,6 +148,6 @@ def test_loader_reads_poses_where_the_env_stores_them(tmp_path):
     demos = _load(path, pose_size=7)
     assert demos.pose is None
     env = SimpleNamespace(name="quadruped_walk", pose_size=7)
-    with pytest.raises(ValueError, match="has no poses.*make demos TASK=quadruped_walk"):
+    with pytest.raises(ValueError, match=r"has no poses.*make demos TASK=quadruped_walk"):
         check_demo_poses(env, demos, path)
     check_demo_poses(SimpleNamespace(name="hopper"), demos, path)  # hopper stores none

@@ -66,7 +66,7 @@ def test_poses_reach_the_proposal_of_a_host_round(posed_env):
     _check(store.trajs.obs, store.trajs.pose, store.trajs.step_mask(), t0=0)
     proposal = jax.jit(trainer.propose_initial)(state, key)
     pairs = proposal.pairs
-    assert pairs.pose0.shape == pairs.obs0.shape[:-1] + (3,)
+    assert pairs.pose0.shape == (*pairs.obs0.shape[:-1], 3)
     for side in "01":
         _check(getattr(pairs, "obs" + side), getattr(pairs, "pose" + side),
                getattr(pairs, "mask" + side))  # fmt: skip
