@@ -59,6 +59,7 @@ FILE_SECONDS = {
     "test_ailp.py": 33,
     "test_phases.py": 28,
     "test_queries.py": 19,
+    "test_poses.py": 19,
     "test_buffers.py": 12,
     "test_docs.py": 8,
     "test_teacher.py": 7,
