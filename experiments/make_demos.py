@@ -97,6 +97,27 @@ def card_episodes(task: str) -> int | None:
     return counts.pop() if counts else None
 
 
+def rebuild_warning(card_path: pathlib.Path, card: dict) -> str | None:
+    """One sentence where a rebuild from shipped snapshots differs from the card already at
+    ``card_path`` (another install or device rolls the snapshots out differently: the shipped
+    cards of ant, humanoid and quadruped_walk stopped matching after the locked install of
+    2026-12-16), naming the Demo values before and after; ``None`` where they agree or there is
+    no card yet. The new card replaces the old one: it describes the file now on disk."""
+    if not card_path.exists():
+        return None
+    old = json.loads(card_path.read_text())
+    if old.get("arrays_sha256") == card.get("arrays_sha256"):
+        return None
+    keys = ("demo_avg_first10", "demo_best_first10")
+    show = lambda c: "/".join(f"{c.get(k) or 0:.3f}" for k in keys)
+    return (
+        f"warning: the rebuilt {card_path.stem} differs from its card (arrays_sha256 "
+        f"{str(old.get('arrays_sha256'))[:12]} -> {str(card.get('arrays_sha256'))[:12]}; Demo "
+        f"avg/best {show(old)} -> {show(card)}): this install or device rolls the snapshots out "
+        "differently, and the card now describes this build"
+    )
+
+
 def default_expert_dir(task: str) -> pathlib.Path:
     """The shipped snapshots of ``task`` where there are some, else ``experts/<task>``."""
     shipped = shipped_expert_dir(task)
@@ -185,6 +206,8 @@ def _locomotion(args: DemosArgs, argv: list[str]) -> int:
         if name in pools:
             card["arrays_sha256"] = arrays_sha256(pools[name])
             np.savez_compressed(stem.with_suffix(".npz"), **pools[name])
+        if shipped and (warning := rebuild_warning(stem.with_suffix(".json"), card)):
+            print(warning, file=sys.stderr)
         stem.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
         print(json.dumps(card))
     table = read_normalisation()

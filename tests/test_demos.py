@@ -151,3 +151,19 @@ def test_loader_reads_poses_where_the_env_stores_them(tmp_path):
     with pytest.raises(ValueError, match=r"has no poses.*make demos TASK=quadruped_walk"):
         check_demo_poses(env, demos, path)
     check_demo_poses(SimpleNamespace(name="hopper"), demos, path)  # hopper stores none
+
+
+def test_a_rebuild_that_differs_from_its_card_is_named(tmp_path):
+    """``make demos`` from shipped snapshots warns, in one sentence with the Demo values before
+    and after, when the rebuilt arrays differ from the card already there."""
+    import json
+
+    from experiments.make_demos import rebuild_warning
+
+    card = {"arrays_sha256": "a" * 64, "demo_avg_first10": 0.5, "demo_best_first10": 0.8}
+    path = tmp_path / "ant_M.json"
+    assert rebuild_warning(path, card) is None  # no card yet
+    path.write_text(json.dumps(card))
+    assert rebuild_warning(path, dict(card)) is None
+    got = rebuild_warning(path, {**card, "arrays_sha256": "b" * 64, "demo_best_first10": 0.7})
+    assert "ant_M differs from its card" in got and "0.500/0.800 -> 0.500/0.700" in got
