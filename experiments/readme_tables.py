@@ -5,8 +5,10 @@ them is typed by hand.
 
 Without ``--write`` it prints the tables; with it, it replaces the text between
 ``<!-- results:begin -->`` and ``<!-- results:end -->`` (the results) and between
-``<!-- bench:begin -->`` and ``<!-- bench:end -->`` (the speed) in the given file. ``--check``
-exits 1 when a block differs from what the records give (the test suite runs it).
+``<!-- bench:begin -->`` and ``<!-- bench:end -->`` (the speed) in the given file, and between
+``<!-- datasets:begin -->`` and ``<!-- datasets:end -->`` the datasets' table from their cards
+(docs/tasks.md): each of these blocks that the file has. ``--check`` exits 1 when a block differs
+from what the records give (the test suite runs it on README.md and docs/tasks.md).
 """
 
 import argparse
@@ -22,6 +24,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAPER = ROOT / "experiments" / "data" / "paper_tables.json"
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
 BENCH_BEGIN, BENCH_END = "<!-- bench:begin -->", "<!-- bench:end -->"
+DATASETS_BEGIN, DATASETS_END = "<!-- datasets:begin -->", "<!-- datasets:end -->"
+DATA = ROOT / "experiments" / "data"
 BENCH = ROOT / "bench"
 # experiments.bench's variants as the speed table names them, one phase more each
 BENCH_VARIANTS = {"env": "env only", "sac": "+ SAC", "disc": "+ discriminator", "full": "PAIL"}
@@ -170,6 +174,39 @@ def locomotion_table(results: pathlib.Path, paper: dict) -> str:
     return "\n".join(lines)
 
 
+# docs/tasks.md's order of the datasets' rows
+DATASET_ORDER = ("hopper", "halfcheetah", "walker2d", "cheetah_run", "walker_walk",
+                 "quadruped_walk", "humanoid", "ant")  # fmt: skip
+
+
+def dataset_table(data: pathlib.Path = DATA) -> str:
+    """docs/tasks.md's table of our datasets from their cards (``<task>_<L|M|H>.json``): the
+    trajectories in the bin, the pool where it is short of 30, Demo (avg) and (best) of the first
+    10 (the run's D^d), beside the paper's Table 2."""
+    paper = json.loads(PAPER.read_text())["table2"]
+    lines = [
+        "| dataset | in bin | Demo (avg), first 10 | Demo (best), first 10 | "
+        "paper Demo (avg) / (best) |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for task in DATASET_ORDER:
+        for d in "LMH":
+            path = data / f"{task}_{d}.json"
+            if not path.exists():
+                continue
+            card = json.loads(path.read_text())
+            if not card.get("pool"):
+                continue
+            pool = f" (pool {card['pool']})" if card["pool"] < 30 else ""
+            ref = paper.get(f"{task}/{d}", {})
+            theirs = f"{ref['demo_avg']:.2f} / {ref['demo_best']:.2f}" if ref else ""
+            lines.append(
+                f"| {task} {d} | {card['candidates_in_bin']}{pool} | "
+                f"{card['demo_avg_first10']:.2f} | {card['demo_best_first10']:.2f} | {theirs} |"
+            )
+    return "\n".join(lines)
+
+
 def tables(results: pathlib.Path = ROOT / "results") -> str:
     paper = json.loads(PAPER.read_text())
     return gridworld_table(results, paper) + "\n\n" + locomotion_table(results, paper)
@@ -270,21 +307,31 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--write", metavar="FILE", help="replace the results block of FILE")
     p.add_argument("--check", metavar="FILE", help="exit 1 if FILE's block is out of date")
     args = p.parse_args(argv)
-    block, speed = tables(), bench_tables()
+    blocks = {
+        (BEGIN, END): tables,
+        (BENCH_BEGIN, BENCH_END): bench_tables,
+        (DATASETS_BEGIN, DATASETS_END): dataset_table,
+    }
     target = args.write or args.check
     if target is None:
-        print(block + "\n\n" + speed)
+        print("\n\n".join(make() for make in blocks.values()))
         return 0
     path = pathlib.Path(target)
+    old = path.read_text()
+    present = [(marks, make) for marks, make in blocks.items() if marks[0] in old]
+    if not present:
+        print(f"error: {path}: the file has none of the generated blocks", file=sys.stderr)
+        return 2
+    new = old
     try:
-        new = replace_block(path.read_text(), block)
-        new = replace_block(new, speed, BENCH_BEGIN, BENCH_END)
+        for (begin, end), make in present:
+            new = replace_block(new, make(), begin, end)
     except ValueError as e:
         print(f"error: {path}: {e}", file=sys.stderr)
         return 2
     if args.check:
-        if new != path.read_text():
-            print(f"{path}: the results or speed block is out of date; run --write {path}")
+        if new != old:
+            print(f"{path}: a generated block is out of date; run --write {path}")
             return 1
         return 0
     path.write_text(new)

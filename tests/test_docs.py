@@ -11,6 +11,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 def test_readme_results_block_is_generated_from_results():
     assert readme_tables.main(["--check", str(ROOT / "README.md")]) == 0
+    assert readme_tables.main(["--check", str(ROOT / "docs" / "tasks.md")]) == 0
     block = readme_tables.tables()
     assert "| PAIL |" in block and "results/hopper-M/" in block
 
@@ -107,3 +108,14 @@ def test_speed_tables_take_each_devices_newest_run(tmp_path):
         f"| 2-core CPU (d) | hopper pail, 5 seeds | {m} | 3.0 | 20.0 | 20.0 |"
         for m in ("cold", "warm")
     ]
+
+
+def test_dataset_table_rows_come_from_the_cards(tmp_path):
+    import json
+
+    card = {"pool": 28, "candidates_in_bin": 28, "demo_avg_first10": 0.584}
+    card["demo_best_first10"] = 0.8
+    (tmp_path / "humanoid_M.json").write_text(json.dumps(card))
+    (tmp_path / "ant_L.json").write_text(json.dumps({**card, "pool": 0}))  # an empty bin: no row
+    rows = readme_tables.dataset_table(tmp_path).splitlines()
+    assert rows[2:] == ["| humanoid M | 28 (pool 28) | 0.58 | 0.80 | 0.59 / 0.82 |"]
