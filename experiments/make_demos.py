@@ -99,9 +99,8 @@ def card_episodes(task: str) -> int | None:
 
 def rebuild_warning(card_path: pathlib.Path, card: dict) -> str | None:
     """One sentence where a rebuild from shipped snapshots differs from the card already at
-    ``card_path`` (another install or device rolls the snapshots out differently: the shipped
-    cards of ant, humanoid and quadruped_walk stopped matching after the locked install of
-    2026-12-16), naming the Demo values before and after; ``None`` where they agree or there is
+    ``card_path`` (another install or device rolls the snapshots out differently; docs/tasks.md
+    has a case), naming the Demo values before and after; ``None`` where they agree or there is
     no card yet. The new card replaces the old one: it describes the file now on disk."""
     if not card_path.exists():
         return None

@@ -304,8 +304,8 @@ def replace_block(text: str, block: str, begin: str = BEGIN, end: str = END) -> 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--write", metavar="FILE", help="replace the results block of FILE")
-    p.add_argument("--check", metavar="FILE", help="exit 1 if FILE's block is out of date")
+    p.add_argument("--write", metavar="FILE", help="replace the generated blocks of FILE")
+    p.add_argument("--check", metavar="FILE", help="exit 1 if a block of FILE is out of date")
     args = p.parse_args(argv)
     blocks = {
         (BEGIN, END): tables,

@@ -323,7 +323,7 @@ def test_quadruped_poses_are_its_stored_root_and_observed_hinges():
     from pail_jax.labelling.render import heading_degrees, poses
 
     obs, qpos, model, dt = _dmc_episode("quadruped_walk", 30)
-    got = poses("quadruped_walk", np.concatenate([qpos[:, :7], obs], 1), model, dt)
+    got = poses("quadruped_walk", np.concatenate([qpos[:, :7], obs], 1), model, dt, stored=7)
     np.testing.assert_allclose(got, qpos, atol=1e-6)
     yaw = np.radians(30.0)
     assert heading_degrees(np.array([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)])) == pytest.approx(30)

@@ -32,9 +32,9 @@ import numpy as np
 EXCLUDED = {"hopper": 1, "walker2d": 1, "halfcheetah": 1, "ant": 2, "humanoid": 2, "cheetah_run": 1}
 # The tasks the page draws: those above, dm_control's walker (``walker_qpos_from_obs``) and
 # quadruped, whose observation gives the hinges but not the root: its trajectories store the
-# root's qpos per step (``envs.dmc.DMCTask.pose``), and its segments come ``[pose | obs]``.
+# root's qpos per step (``envs.dmc.DMCTask.pose``, ``envs.base.pose_size`` of them), and its
+# segments come ``[pose | obs]``.
 DRAWABLE = (*EXCLUDED, "walker_walk", "quadruped_walk")
-ROOT = {"quadruped_walk": 7}  # the stored root coordinates: qpos[:7] (position, quaternion)
 
 
 def integrate(v: np.ndarray, dt: float) -> np.ndarray:
@@ -84,12 +84,11 @@ def walker_qpos_from_obs(obs: np.ndarray, model, dt: float) -> np.ndarray:
     return qpos
 
 
-def quadruped_qpos(seg: np.ndarray, model) -> np.ndarray:
-    """``[T, nq]`` quadruped poses of ``seg = [root qpos (7) | observation]`` ``[T, 7 + O]``: the
-    stored root, then the hinges, which the observation's ``egocentric_state`` starts with (in
-    qpos order: qpos[7:] are the 16 hinges)."""
-    k = ROOT["quadruped_walk"]
-    return np.concatenate([seg[:, :k], seg[:, k : k + model.nq - k]], axis=1)
+def stored_root_qpos(seg: np.ndarray, nq: int, k: int) -> np.ndarray:
+    """``[T, nq]`` poses of ``seg = [stored qpos[:k] | observation]`` ``[T, k + O]`` whose
+    observation starts with the rest of qpos (quadruped's ``egocentric_state``: its 16 hinges
+    in qpos order)."""
+    return np.concatenate([seg[:, :k], seg[:, k : k + nq - k]], axis=1)
 
 
 def heading_degrees(quat: np.ndarray) -> float:
@@ -98,11 +97,11 @@ def heading_degrees(quat: np.ndarray) -> float:
     return float(np.degrees(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))))
 
 
-def poses(task: str, obs: np.ndarray, model, dt: float) -> np.ndarray:
-    """``[T, nq]`` poses of a segment of ``task`` (one of ``DRAWABLE``) from its observations
-    (for ``ROOT``'s tasks, ``[stored root | observation]``)."""
-    if task == "quadruped_walk":
-        return quadruped_qpos(obs, model)
+def poses(task: str, obs: np.ndarray, model, dt: float, stored: int = 0) -> np.ndarray:
+    """``[T, nq]`` poses of a segment of ``task`` (one of ``DRAWABLE``) from its observations;
+    for a task that stores ``stored`` > 0 root coordinates, ``[stored root | observation]``."""
+    if stored:
+        return stored_root_qpos(obs, model.nq, stored)
     if task == "walker_walk":
         return walker_qpos_from_obs(obs, model, dt)
     return qpos_from_obs(obs, model.nq, EXCLUDED[task], dt)
@@ -129,10 +128,12 @@ class ClipRenderer:
     once (their imports and OpenGL set-up take seconds), each drawing its share of a round."""
 
     def __init__(self, env, *, size: int = 112, stride: int = 2, workers: int = 2):
+        from envs.base import pose_size
+
         self.size, self.stride = size, stride
         init = {
             "model": np.frombuffer(model_bytes(env), np.uint8),
-            "meta": np.array([size, stride], np.int64),
+            "meta": np.array([size, stride, pose_size(env)], np.int64),
             "task": np.frombuffer(env.name.encode(), np.uint8),
             "dt": np.float64(env.dt),
         }
@@ -181,7 +182,7 @@ def _worker() -> int:
     from PIL import Image
 
     init = _receive(proto_in)
-    size, stride = (int(x) for x in init["meta"])
+    size, stride, stored = (int(x) for x in init["meta"])
     task = init["task"].tobytes().decode()
     dt = float(init["dt"])
     path = f"/tmp/pail-jax-render-{os.getpid()}.mjb"
@@ -206,10 +207,10 @@ def _worker() -> int:
         result = {}
         for j in range(len(request)):
             frames = []
-            segment = poses(task, request[f"seg{j}"], model, dt)
+            segment = poses(task, request[f"seg{j}"], model, dt, stored)
             # the quadruped walks the way it faces (its start heading is random): the camera
             # keeps to its side, at its heading halfway through the segment
-            if task in ROOT:
+            if stored:
                 camera.azimuth = 90.0 + heading_degrees(segment[len(segment) // 2, 3:7])
             for q in segment[::stride]:
                 mj.qpos[:] = q
