@@ -159,6 +159,27 @@ def estimates(runs: list[Run]) -> dict[str, float]:
     return left
 
 
+def own_pace(run: Run) -> tuple[str, float] | None:
+    """A partial run's device (its last invocation's ``hardware``) and its steady seconds per
+    chunk there, from ``timing.jsonl``: the chunks after each invocation's first, whose
+    ``wall_s`` also holds the compile. ``None`` without two such chunks."""
+    file = run.path / "timing.jsonl"
+    if not file.exists():
+        return None
+    rows = [json.loads(line) for line in file.read_text().splitlines() if line.strip()]
+    rows = [r for r in rows if r.get("method") == run.method]
+    if not rows:
+        return None
+    device = rows[-1]["hardware"]
+    seconds, chunks = 0.0, 0
+    for inv in sorted({r["invocation"] for r in rows}):
+        mine = [r for r in rows if r["invocation"] == inv and r["hardware"] == device]
+        if len(mine) >= 2:
+            seconds += mine[-1]["wall_s"] - mine[0]["wall_s"]
+            chunks += mine[-1]["chunk"] - mine[0]["chunk"]
+    return (device, seconds / chunks) if chunks > 0 else None
+
+
 def status_text(runs: list[Run]) -> str:
     """Every run's state and the device time left, as printed by ``--status``."""
     left = estimates(runs)
@@ -181,6 +202,13 @@ def status_text(runs: list[Run]) -> str:
         elif r.state == "partial":
             done, total = r.chunks
             what = f"partial   {done}/{total} chunks, ~{left[r.name] / 60:.0f} min left"
+            pace = own_pace(r)
+            if pace is not None and not pace[0].startswith("gpu:"):
+                device, per_chunk = pace
+                what += (
+                    f" (running on {device.split(',')[0]}: {per_chunk:.0f} s a chunk, "
+                    f"~{per_chunk * (total - done) / 3600:.1f} h left at that pace)"
+                )
         else:
             what = f"missing   ~{left[r.name] / 60:.0f} min"
         lines.append(f"  {r.name:<{width}}  {what}")

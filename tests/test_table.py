@@ -56,6 +56,19 @@ def test_states_estimates_and_status(tmp_path):
     config = {"total_env_steps": 1_000_000, "n_envs": 32, "iterations_per_chunk": 3125}
     record = {"methods": {"mce_irl": {"config": config}}}
     (partial / "run_config.json").write_text(json.dumps(record))
+    # its chunks so far, on a CPU: the first of each invocation holds the compile
+    cpu, gpu = "cpu:cpu, 2 cpus, jax 0.10.2", "gpu:NVIDIA H100"
+    chunks = [(1, 0, 300.0, cpu), (1, 1, 420.0, cpu), (1, 2, 560.0, cpu), (2, 3, 90.0, cpu)]
+    chunks += [(2, 4, 190.0, cpu), (3, 5, 50.0, gpu), (3, 6, 51.0, gpu)]  # fmt: skip
+    (partial / "timing.jsonl").write_text(
+        "".join(
+            json.dumps(
+                {"invocation": i, "chunk": c, "wall_s": w, "hardware": h, "method": "mce_irl"}
+            )
+            + "\n"
+            for i, c, w, h in chunks
+        )
+    )
     cells, methods = ["hopper-L", "hopper-M", "hopper-H"], ["pail", "mce_irl"]
     runs = [table.inspect(r, results) for r in table.planned(cells, methods, out)]
     states = {r.name: r.state for r in runs}
@@ -72,6 +85,14 @@ def test_states_estimates_and_status(tmp_path):
     text = table.status_text(runs)
     assert "3 of 6 runs done, 1 partial, 2 missing" in text
     assert "partial   4/10 chunks, ~5 min left" in text
+    # the pace of its last device, a GPU: none shown; then on the CPU alone, 120 s a chunk
+    assert table.own_pace(next(r for r in runs if r.name == "hopper-M/mce_irl"))[0] == gpu
+    assert "running on" not in text
+    (partial / "timing.jsonl").write_text(
+        "".join(line + "\n" for line in (partial / "timing.jsonl").read_text().splitlines()[:5])
+    )
+    text = table.status_text(runs)
+    assert "~5 min left (running on cpu:cpu: 120 s a chunk, ~0.2 h left at that pace)" in text
     assert "0.87 ± 0.09" in text
 
 
