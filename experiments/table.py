@@ -206,7 +206,7 @@ def status_text(runs: list[Run]) -> str:
             if pace is not None and not pace[0].startswith("gpu:"):
                 device, per_chunk = pace
                 what += (
-                    f" (running on {device.split(',')[0]}: {per_chunk:.0f} s a chunk, "
+                    f" (so far on {device.split(',')[0]}: {per_chunk:.0f} s a chunk, "
                     f"~{per_chunk * (total - done) / 3600:.1f} h left at that pace)"
                 )
         else:

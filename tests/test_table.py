@@ -87,12 +87,12 @@ def test_states_estimates_and_status(tmp_path):
     assert "partial   4/10 chunks, ~5 min left" in text
     # the pace of its last device, a GPU: none shown; then on the CPU alone, 120 s a chunk
     assert table.own_pace(next(r for r in runs if r.name == "hopper-M/mce_irl"))[0] == gpu
-    assert "running on" not in text
+    assert "so far on" not in text
     (partial / "timing.jsonl").write_text(
         "".join(line + "\n" for line in (partial / "timing.jsonl").read_text().splitlines()[:5])
     )
     text = table.status_text(runs)
-    assert "~5 min left (running on cpu:cpu: 120 s a chunk, ~0.2 h left at that pace)" in text
+    assert "~5 min left (so far on cpu:cpu: 120 s a chunk, ~0.2 h left at that pace)" in text
     assert "0.87 ± 0.09" in text
 
 
