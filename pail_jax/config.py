@@ -43,6 +43,10 @@ class TrainConfig:
     # Envs (of n_envs, the first ones) that act by tanh of the mean after warmup, so that the
     # replay also holds states where the evaluation policy stalls (ours; the paper samples).
     mean_action_envs: int = 0
+    # Actor and critic see observations normalised by running statistics of every observation
+    # collected (their params carry the statistics, so an actor's snapshot does too); off in
+    # the paper's setting. BC-PEBBLE's statistics start from the demonstrations.
+    obs_norm: bool = False
     # SAC (Table 9).
     actor_hidden: tuple[int, ...] = (128, 128)
     critic_hidden: tuple[int, ...] = (128, 128)

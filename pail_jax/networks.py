@@ -49,10 +49,79 @@ class MLP(nn.Module):
         return nn.Dense(self.out)(x)
 
 
-def make_actor(obs_size: int, action_size: int, hidden: Sequence[int]) -> Network:
+OBS_CLIP = 5.0  # normalised observations are clipped to [-OBS_CLIP, OBS_CLIP]
+OBS_VAR_EPS = 1e-6
+
+
+def init_obs_stats(obs_size: int) -> dict[str, jax.Array]:
+    """Running observation statistics before any observation: mean 0, variance 1, count 0
+    (normalising with them is the identity)."""
+    return {
+        "mean": jnp.zeros((obs_size,), jnp.float32),
+        "var": jnp.ones((obs_size,), jnp.float32),
+        "count": jnp.zeros((), jnp.float32),
+    }
+
+
+def update_obs_stats(
+    stats: dict[str, jax.Array], obs: jax.Array, mask: jax.Array | None = None
+) -> dict[str, jax.Array]:
+    """``stats`` with the observations ``obs [..., O]`` added (where ``mask [...]``, if given),
+    by Chan et al.'s parallel update of the count, mean and (population) variance, so that
+    adding a batch equals adding its rows one by one. The variance starts at 1 but carries no
+    weight: after the first batch it is that batch's variance. A batch with no row (all of
+    ``mask`` false) leaves ``stats`` as they were."""
+    x = obs.reshape(-1, obs.shape[-1]).astype(jnp.float32)
+    w = jnp.ones(x.shape[:1], jnp.float32) if mask is None else mask.reshape(-1).astype(jnp.float32)
+    n_b = jnp.sum(w)
+    mean_b = jnp.sum(w[:, None] * x, 0) / jnp.maximum(n_b, 1.0)
+    m2_b = jnp.sum(w[:, None] * (x - mean_b) ** 2, 0)
+    n_a, mean_a = stats["count"], stats["mean"]
+    n = n_a + n_b
+    delta = mean_b - mean_a
+    mean = mean_a + delta * n_b / jnp.maximum(n, 1.0)
+    m2 = stats["var"] * n_a + m2_b + delta**2 * n_a * n_b / jnp.maximum(n, 1.0)
+    new = {"mean": mean, "var": m2 / jnp.maximum(n, 1.0), "count": n}
+    # no row: the statistics unchanged, bit for bit
+    return jax.tree_util.tree_map(lambda a, b: jnp.where(n_b > 0, a, b), new, stats)
+
+
+def normalise_obs(stats: dict[str, jax.Array], obs: jax.Array) -> jax.Array:
+    """``(obs - mean) / sqrt(var + eps)``, clipped to ``[-OBS_CLIP, OBS_CLIP]``; no gradient
+    flows into the statistics (they are set by ``update_obs_stats``, not trained)."""
+    stats = jax.lax.stop_gradient(stats)
+    z = (obs - stats["mean"]) / jnp.sqrt(stats["var"] + OBS_VAR_EPS)
+    return jnp.clip(z, -OBS_CLIP, OBS_CLIP)
+
+
+def with_obs_stats(params: Params, stats: dict[str, jax.Array]) -> Params:
+    """A normalising network's ``params`` (``{"net", "obs_stats"}``) with ``stats`` in."""
+    return {**params, "obs_stats": stats}
+
+
+def _normalising(init, apply, obs_size: int, obs_norm: bool) -> Network:
+    """``(init, apply)`` as given, or (``obs_norm``) with params ``{"net": ..., "obs_stats":
+    ...}`` whose ``apply`` normalises the observation (its first input) first."""
+    if not obs_norm:
+        return Network(init, apply)
+
+    def init_n(key: jax.Array) -> Params:
+        return {"net": init(key), "obs_stats": init_obs_stats(obs_size)}
+
+    def apply_n(params: Params, obs: jax.Array, *rest):
+        return apply(params["net"], normalise_obs(params["obs_stats"], obs), *rest)
+
+    return Network(init_n, apply_n)
+
+
+def make_actor(
+    obs_size: int, action_size: int, hidden: Sequence[int], obs_norm: bool = False
+) -> Network:
     """Tanh-Gaussian policy: ``apply(params, obs [..., O]) -> (mean, log_std)``, each ``[..., A]``.
 
     ``log_std`` is squashed into ``[LOG_STD_MIN, LOG_STD_MAX]`` with a tanh, as in SAC codebases.
+    With ``obs_norm`` the params also hold running observation statistics and ``apply``
+    normalises ``obs`` with them (``normalise_obs``; a snapshot of the actor carries them).
     """
     mlp = MLP(tuple(hidden), 2 * action_size)
 
@@ -64,7 +133,7 @@ def make_actor(obs_size: int, action_size: int, hidden: Sequence[int]) -> Networ
         log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (jnp.tanh(raw) + 1.0)
         return mean, log_std
 
-    return Network(init, apply)
+    return _normalising(init, apply, obs_size, obs_norm)
 
 
 def sample_tanh_gaussian(
@@ -93,8 +162,11 @@ def policy_action(
     return jnp.where(jnp.asarray(stochastic)[..., None], sampled, jnp.tanh(mean))
 
 
-def make_critic(obs_size: int, action_size: int, hidden: Sequence[int]) -> Network:
-    """Twin Q-network: ``apply(params, obs [B, O], action [B, A]) -> (q1, q2)`` each ``[B]``."""
+def make_critic(
+    obs_size: int, action_size: int, hidden: Sequence[int], obs_norm: bool = False
+) -> Network:
+    """Twin Q-network: ``apply(params, obs [B, O], action [B, A]) -> (q1, q2)`` each ``[B]``
+    (with ``obs_norm``, the observation normalised as in ``make_actor``)."""
 
     class Twin(nn.Module):
         @nn.compact
@@ -109,7 +181,7 @@ def make_critic(obs_size: int, action_size: int, hidden: Sequence[int]) -> Netwo
     def init(key: jax.Array) -> Params:
         return twin.init(key, jnp.zeros((1, obs_size)), jnp.zeros((1, action_size)))
 
-    return Network(init, twin.apply)
+    return _normalising(init, twin.apply, obs_size, obs_norm)
 
 
 DISC_OUTPUTS = ("tanh", "sigmoid", "linear")

@@ -273,6 +273,9 @@ def init(
     if method.demos_in_replay:
         replay = parts.replay.add(state.collect.replay, phases.demo_transitions(parts, demos))
         state = state.replace(collect=state.collect.replace(replay=replay))
+        if cfg.obs_norm:  # the replay (and behaviour cloning) starts with the demonstrations
+            steps = jnp.arange(demos.obs.shape[1]) < demos.length[:, None]
+            state = state.replace(sac=phases.observe(state.sac, demos.obs, steps))
     if method.bc_pretrain:
         sac, _ = phases.behaviour_cloning(parts, state.sac, state.demos, ks.bc)
         state = state.replace(sac=sac)
@@ -332,10 +335,13 @@ def iteration(
     parts.traces["iteration"] += 1
     cfg = parts.cfg
     key, k_act, k_learn = jax.random.split(state.key, 3)
+    obs = state.collect.env.env.obs
     collect, episodes = phases.collect(
         parts, state.collect, state.sac.actor, k_act, i * cfg.n_envs < cfg.warmup_env_steps
     )
     state = state.replace(key=key, collect=collect)
+    if cfg.obs_norm:  # the statistics take the step's observations, then the updates use them
+        state = state.replace(sac=phases.observe(state.sac, obs))
     learning = i * cfg.n_envs >= cfg.warmup_env_steps
     exploring = i * cfg.n_envs < cfg.first_session_env_steps
     # jitted so that the shapes below and the ``lax.cond`` share one trace of the phases (tracing

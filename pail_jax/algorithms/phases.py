@@ -57,7 +57,7 @@ from pail_jax.buffers import (
     sample_index,
 )
 from pail_jax.config import Hyperparams, TrainConfig
-from pail_jax.networks import policy_action
+from pail_jax.networks import policy_action, update_obs_stats, with_obs_stats
 from pail_jax.queries import select_queries
 from pail_jax.reweighting import augmentation_draw, discounted_return, softmax_weights
 from pail_jax.rollout import rollout
@@ -168,6 +168,17 @@ def collect(
         episode_return=jnp.where(done, 0.0, ep_return),
     )
     return cs, (ep_return, done)
+
+
+def observe(sac: SACParams, obs: jax.Array, mask: jax.Array | None = None) -> SACParams:
+    """``obs_norm``: the actor's running observation statistics with ``obs [..., O]`` added
+    (where ``mask [...]``), set into the actor, the critic and the target critic alike."""
+    stats = update_obs_stats(sac.actor["obs_stats"], obs, mask)
+    return sac._replace(
+        actor=with_obs_stats(sac.actor, stats),
+        critic=with_obs_stats(sac.critic, stats),
+        target_critic=with_obs_stats(sac.target_critic, stats),
+    )
 
 
 def preference_returns(parts: Parts, reward_params, trajs: TrajectoryBatch, hp: Hyperparams):
@@ -700,6 +711,8 @@ def reset_critic(parts: Parts, sac: SACParams, hp: Hyperparams, key: jax.Array) 
     optimizer; the actor, the temperature and their optimizers are kept (B-Pref
     ``reset_critic``)."""
     critic = parts.nets.critic.init(key)
+    if parts.cfg.obs_norm:  # the statistics describe the replay, which is kept
+        critic = with_obs_stats(critic, sac.critic["obs_stats"])
     return sac._replace(
         critic=critic, critic_opt=adam(hp.lr_critic).init(critic), target_critic=critic
     )
