@@ -92,7 +92,9 @@ def main(argv: list[str] | None = None) -> int:
     env_steps, path = snaps[-1] if args.env_steps is None else snaps[steps.index(args.env_steps)]
     env = run_env(run)
     cfg = run["methods"][args.method]["config"]
-    actor = make_actor(env.obs_size, env.action_size, tuple(cfg["actor_hidden"]))
+    actor = make_actor(
+        env.obs_size, env.action_size, tuple(cfg["actor_hidden"]), cfg.get("obs_norm", False)
+    )
     one = actor.init(jax.random.PRNGKey(0))
     like = jax.tree_util.tree_map(lambda x: jnp.zeros((run["seeds"], *x.shape), x.dtype), one)
     params = load_actor(path, like)

@@ -67,7 +67,7 @@ def main(argv=None) -> int:
         from pail_jax.presets import expert_preset
 
         cfg, _ = expert_preset(args.task)
-        actor = make_actor(ref_env.obs_size, ref_env.action_size, cfg.actor_hidden)
+        actor = make_actor(ref_env.obs_size, ref_env.action_size, cfg.actor_hidden, cfg.obs_norm)
         params = load_actor(args.snapshot, actor.init(jax.random.PRNGKey(0)))
         source = f"expert snapshot {args.snapshot}"
     else:
