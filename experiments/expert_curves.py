@@ -55,6 +55,10 @@ def plot(
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
+    # tab10 repeats after ten lines: past ten, take tab20 so that no two curves share a colour
+    runs = [run for d in directories for run in expert_runs(d)]
+    if len(runs) > 10:
+        ax.set_prop_cycle(color=[plt.get_cmap("tab20")(i % 20) for i in range(len(runs))])
     rows = []
     for directory in directories:
         for label, path in expert_runs(directory):
