@@ -60,25 +60,22 @@ def plot(
     if len(runs) > 10:
         ax.set_prop_cycle(color=[plt.get_cmap("tab20")(i % 20) for i in range(len(runs))])
     rows = []
-    for directory in directories:
-        for label, path in expert_runs(directory):
-            c = eval_curve(path)
-            if not len(c["mean"]):
-                continue
-            (line,) = ax.plot(c["env_steps"], c["mean"], marker=".", label=label)
-            if band:
-                ax.fill_between(
-                    c["env_steps"], c["min"], c["max"], color=line.get_color(), alpha=0.1
-                )
-            best = int(np.argmax(c["mean"]))
-            rows.append(
-                {
-                    "run": label,
-                    "evals": len(c["mean"]),
-                    "best": float(c["mean"][best]),
-                    "best_env_steps": int(c["env_steps"][best]),
-                }
-            )
+    for label, path in runs:
+        c = eval_curve(path)
+        if not len(c["mean"]):
+            continue
+        (line,) = ax.plot(c["env_steps"], c["mean"], marker=".", label=label)
+        if band:
+            ax.fill_between(c["env_steps"], c["min"], c["max"], color=line.get_color(), alpha=0.1)
+        best = int(np.argmax(c["mean"]))
+        rows.append(
+            {
+                "run": label,
+                "evals": len(c["mean"]),
+                "best": float(c["mean"][best]),
+                "best_env_steps": int(c["env_steps"][best]),
+            }
+        )
     if not rows:
         raise ValueError("no eval rows in any of the given runs")
     if target is not None:
