@@ -40,6 +40,10 @@ class TrainConfig:
     # Draw every minibatch of an iteration's updates before them, one gather per buffer instead
     # of one per update (the same rows: the same run bit for bit); a speed lever.
     presample_batches: bool = False
+    # Critic and actor gradients of each SAC update from one backward pass at its starting
+    # parameters, the actor's loss on the critic before the update (brax's order; BPref's actor
+    # sees the updated critic); a speed lever (``updates.sac_update``'s ``fused``).
+    sac_fused: bool = False
     # Envs (of n_envs, the first ones) that act by tanh of the mean after warmup, so that the
     # replay also holds states where the evaluation policy stalls (ours; the paper samples).
     mean_action_envs: int = 0

@@ -583,6 +583,7 @@ def policy_updates(
             tau=hp.tau,
             target_entropy=parts.target_entropy,
             auto_alpha=cfg.auto_alpha,
+            fused=cfg.sac_fused,
         )
         return (sac, key), m
 
@@ -633,6 +634,7 @@ def exploration_updates(
             tau=hp.tau,
             target_entropy=parts.target_entropy,
             auto_alpha=cfg.auto_alpha,
+            fused=cfg.sac_fused,
         )
         return (sac, moments, key), m
 

@@ -96,32 +96,62 @@ def sac_update(
     tau: jax.Array,
     target_entropy: float,
     auto_alpha: bool,
+    fused: bool = False,
 ) -> tuple[SACParams, dict[str, jax.Array]]:
-    """One SAC step on ``batch [B]`` with rewards ``reward [B]`` (discriminator or oracle)."""
+    """One SAC step on ``batch [B]`` with rewards ``reward [B]`` (discriminator or oracle).
+
+    The critic regresses on the soft Bellman target (Eqs. 3 and 5 of arXiv:1812.05905), then
+    the actor (Eq. 7) and, with ``auto_alpha``, the temperature (Eq. 18) step. By default the
+    actor's loss sees the critic just updated, as BPref's SAC does. ``fused`` (a speed lever,
+    ``TrainConfig.sac_fused``) takes critic and actor gradients from one backward pass of
+    their summed losses at the step's starting parameters, the actor's ``Q`` under
+    ``stop_gradient`` (brax's SAC order: the actor sees the critic of the step before), with
+    one actor forward over ``[obs; next_obs]`` (``2B`` rows) for the loss and the target.
+    """
     k_next, k_pi = jax.random.split(key)
     alpha = jnp.exp(sac.log_alpha)
+    n = batch.obs.shape[0]
 
-    next_mean, next_log_std = nets.actor.apply(sac.actor, batch.next_obs)
-    next_a, next_logp = sample_tanh_gaussian(k_next, next_mean, next_log_std)
-    nq1, nq2 = nets.critic.apply(sac.target_critic, batch.next_obs, next_a)
-    target = losses.sac_target(
-        reward, batch.terminated, nq1, nq2, next_logp, alpha=alpha, discount=discount
-    )
+    def target_from(next_mean, next_log_std):
+        next_a, next_logp = sample_tanh_gaussian(k_next, next_mean, next_log_std)
+        nq1, nq2 = nets.critic.apply(sac.target_critic, batch.next_obs, next_a)
+        return losses.sac_target(
+            reward, batch.terminated, nq1, nq2, next_logp, alpha=alpha, discount=discount
+        )
 
-    def critic_loss(p):
+    def critic_loss(p, target):
         q1, q2 = nets.critic.apply(p, batch.obs, batch.action)
         return jnp.mean(losses.sac_critic_loss(q1, q2, target)), jnp.mean(q1)
 
-    (c_loss, q_mean), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(sac.critic)
-    critic, critic_opt = apply_grads(sac.critic, sac.critic_opt, c_grads)
-
-    def actor_loss(p):
-        mean, log_std = nets.actor.apply(p, batch.obs)
+    def actor_loss(mean, log_std, critic_params):
         a, logp = sample_tanh_gaussian(k_pi, mean, log_std)
-        q1, q2 = nets.critic.apply(critic, batch.obs, a)
+        q1, q2 = nets.critic.apply(critic_params, batch.obs, a)
         return jnp.mean(losses.sac_actor_loss(logp, q1, q2, alpha=alpha)), logp
 
-    (a_loss, logp), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(sac.actor)
+    if fused:
+
+        def joint_loss(params):
+            critic_p, actor_p = params
+            mean, log_std = nets.actor.apply(
+                actor_p, jnp.concatenate([batch.obs, batch.next_obs], axis=0)
+            )
+            c_loss, q_mean = critic_loss(critic_p, target_from(mean[n:], log_std[n:]))
+            a_loss, logp = actor_loss(mean[:n], log_std[:n], jax.lax.stop_gradient(critic_p))
+            return c_loss + a_loss, (c_loss, q_mean, a_loss, logp)
+
+        (_, (c_loss, q_mean, a_loss, logp)), (c_grads, a_grads) = jax.value_and_grad(
+            joint_loss, has_aux=True
+        )((sac.critic, sac.actor))
+        critic, critic_opt = apply_grads(sac.critic, sac.critic_opt, c_grads)
+    else:
+        target = target_from(*nets.actor.apply(sac.actor, batch.next_obs))
+        (c_loss, q_mean), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
+            sac.critic, target
+        )
+        critic, critic_opt = apply_grads(sac.critic, sac.critic_opt, c_grads)
+        (a_loss, logp), a_grads = jax.value_and_grad(
+            lambda p: actor_loss(*nets.actor.apply(p, batch.obs), critic), has_aux=True
+        )(sac.actor)
     actor, actor_opt = apply_grads(sac.actor, sac.actor_opt, a_grads)
 
     log_alpha, alpha_opt = sac.log_alpha, sac.alpha_opt
