@@ -71,8 +71,9 @@ def test_a_methods_wall_time_sums_its_own_chunks_over_invocations(tmp_path):
 
 def test_speed_tables_take_each_devices_newest_run(tmp_path):
     """The README's speed block: per device the newest ``experiments.bench`` run with all
-    four variants (a lever's or an eval-points row is not a variant's), brax's SAC from the
-    newest row that timed it; compile rows from the newest ``bench_compile`` invocation."""
+    four variants (a lever's, an eval-points or a non-default ``XLA_FLAGS`` row is not a
+    variant's), brax's SAC from the newest row that timed it; compile rows from the newest
+    ``bench_compile`` invocation."""
     gpu, cpu = "gpu:NVIDIA H100 80GB HBM3, 16 cpus, jax 0.11.2", "cpu:cpu, 2 cpus, jax 0.10.2"
 
     def run(hardware, date, command, per_s, seeds=(1,)):
@@ -84,6 +85,9 @@ def test_speed_tables_take_each_devices_newest_run(tmp_path):
 
     rows = run(gpu, "2026-12-13", "old", 100.0) + run(gpu, "2026-12-14", "new", 200.0, (1, 5))
     rows += [rows[-1] | {"lever": "presample_batches", "env_steps_per_s_per_seed": 9e9}]
+    # a newer full run under other XLA flags (``xla_flags`` is in every row) is a lever's too
+    rows += [r | {"xla_flags": "--xla_gpu_enable_command_buffer="}
+             for r in run(gpu, "2026-12-15", "flags", 7e9)]  # fmt: skip
     rows += run(cpu, "2026-12-13", "c", 10.0)
     brax = {"task": "hopper", "hardware": cpu, "date": "2026-12-13", "command": "b",
             "variant": "brax_sac", "seeds": 1, "env_steps_per_s_per_seed": 50.0}  # fmt: skip
@@ -95,7 +99,7 @@ def test_speed_tables_take_each_devices_newest_run(tmp_path):
     )
     assert lines[3].startswith("| NVIDIA H100 80GB HBM3 (2026-12-14) | 5 | 200 |")
     assert lines[4] == "| 2-core CPU (2026-12-13) | 1 | 10 | 11 | 12 | 13 | 60 | 500 |"
-    assert len(lines) == 5 and "9,000" not in "".join(lines)
+    assert len(lines) == 5 and "9,000" not in "".join(lines) and "7,000" not in "".join(lines)
 
     stage = {"trace_s": 1.0, "lower_s": 0.5, "compile_s": 10.0}
     row = {"hardware": cpu, "task": "hopper", "method": "pail", "seeds": 5, "date": "d",
