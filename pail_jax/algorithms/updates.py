@@ -105,12 +105,11 @@ def sac_update(
     actor's loss sees the critic just updated, as BPref's SAC does. ``fused`` (a speed lever,
     ``TrainConfig.sac_fused``) takes critic and actor gradients from one backward pass of
     their summed losses at the step's starting parameters, the actor's ``Q`` under
-    ``stop_gradient`` (brax's SAC order: the actor sees the critic of the step before), with
-    one actor forward over ``[obs; next_obs]`` (``2B`` rows) for the loss and the target.
+    ``stop_gradient`` (brax's SAC order: the actor sees the critic of the step before), so
+    neither half waits for the other.
     """
     k_next, k_pi = jax.random.split(key)
     alpha = jnp.exp(sac.log_alpha)
-    n = batch.obs.shape[0]
 
     def target_from(next_mean, next_log_std):
         next_a, next_logp = sample_tanh_gaussian(k_next, next_mean, next_log_std)
@@ -128,15 +127,14 @@ def sac_update(
         q1, q2 = nets.critic.apply(critic_params, batch.obs, a)
         return jnp.mean(losses.sac_actor_loss(logp, q1, q2, alpha=alpha)), logp
 
+    target = target_from(*nets.actor.apply(sac.actor, batch.next_obs))
     if fused:
 
         def joint_loss(params):
             critic_p, actor_p = params
-            mean, log_std = nets.actor.apply(
-                actor_p, jnp.concatenate([batch.obs, batch.next_obs], axis=0)
-            )
-            c_loss, q_mean = critic_loss(critic_p, target_from(mean[n:], log_std[n:]))
-            a_loss, logp = actor_loss(mean[:n], log_std[:n], jax.lax.stop_gradient(critic_p))
+            c_loss, q_mean = critic_loss(critic_p, target)
+            mean, log_std = nets.actor.apply(actor_p, batch.obs)
+            a_loss, logp = actor_loss(mean, log_std, jax.lax.stop_gradient(critic_p))
             return c_loss + a_loss, (c_loss, q_mean, a_loss, logp)
 
         (_, (c_loss, q_mean, a_loss, logp)), (c_grads, a_grads) = jax.value_and_grad(
@@ -144,7 +142,6 @@ def sac_update(
         )((sac.critic, sac.actor))
         critic, critic_opt = apply_grads(sac.critic, sac.critic_opt, c_grads)
     else:
-        target = target_from(*nets.actor.apply(sac.actor, batch.next_obs))
         (c_loss, q_mean), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
             sac.critic, target
         )
