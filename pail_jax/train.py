@@ -531,9 +531,12 @@ def chunk_metrics(
         "health/actor_finite": _finite(state.sac.actor),
         "health/critic_finite": _finite(state.sac.critic),
         "health/discriminator_finite": _finite(state.disc.params),
-        "pref/weight_entropy": -jnp.sum(jnp.where(weights > 0, weights * jnp.log(weights), 0)),
-        "pref/augmented_weight": jnp.sum(jnp.where(is_init, 0.0, weights)),
     }
+    if parts.method.needs_demos:  # without demonstrations rho is 0/0 (PEBBLE, SAC)
+        extra["pref/weight_entropy"] = -jnp.sum(
+            jnp.where(weights > 0, weights * jnp.log(weights), 0)
+        )
+        extra["pref/augmented_weight"] = jnp.sum(jnp.where(is_init, 0.0, weights))
     if parts.method.uses_reward_nets:
         extra["health/reward_model_finite"] = _finite(state.pref.params)
     evals = evaluations(parts, state, snapshots)

@@ -127,6 +127,9 @@ def test_tiny_run_explores_then_learns_from_queries(tiny_env, tiny_hparams):
     count = explore_iters * cfg.n_policy_updates * cfg.sac_batch
     np.testing.assert_allclose(state.explore.count, count + 1e-4, rtol=1e-6)
     assert bool(np.all(metrics["health/critic_finite"])) and bool(np.all(state.collect.ring.valid))
+    # without demonstrations there is no rho to report (it was 0/0, logged as NaN)
+    assert "pref/weight_entropy" not in metrics and "pref/augmented_weight" not in metrics
+    assert all(bool(np.all(np.isfinite(v))) for v in metrics.values()), metrics.keys()
 
 
 def test_demo_transition_rows_keep_terminations_and_drop_truncated_ends():
