@@ -7,8 +7,10 @@ Without ``--write`` it prints the tables; with it, it replaces the text between
 ``<!-- results:begin -->`` and ``<!-- results:end -->`` (the results) and between
 ``<!-- bench:begin -->`` and ``<!-- bench:end -->`` (the speed) in the given file, and between
 ``<!-- datasets:begin -->`` and ``<!-- datasets:end -->`` the datasets' table from their cards
-(docs/tasks.md): each of these blocks that the file has. ``--check`` exits 1 when a block differs
-from what the records give (the test suite runs it on README.md and docs/tasks.md).
+(docs/tasks.md), and between ``<!-- controlled:begin -->`` and ``<!-- controlled:end -->``
+the controlled runs (``CONTROLLED_RUNS``): each of these blocks that the file has. ``--check``
+exits 1 when a block differs from what the records give (the test suite runs it on README.md
+and docs/tasks.md).
 """
 
 import argparse
@@ -25,6 +27,7 @@ PAPER = ROOT / "experiments" / "data" / "paper_tables.json"
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
 BENCH_BEGIN, BENCH_END = "<!-- bench:begin -->", "<!-- bench:end -->"
 DATASETS_BEGIN, DATASETS_END = "<!-- datasets:begin -->", "<!-- datasets:end -->"
+CONTROLLED_BEGIN, CONTROLLED_END = "<!-- controlled:begin -->", "<!-- controlled:end -->"
 DATA = ROOT / "experiments" / "data"
 BENCH = ROOT / "bench"
 # experiments.bench's variants as the speed table names them, one phase more each
@@ -112,6 +115,75 @@ def gridworld_table(results: pathlib.Path, paper: dict) -> str:
         f"The {len(walls)} runs above trained for {sum(walls.values()) / 3600:.1f} h of 2-core CPU "
         "in all (from each run's `timing.jsonl`, as it ran: some beside other jobs).",
     ]
+    return "\n".join(lines)
+
+
+# Controlled runs (issue 28): one change between two runs of one cell on the same seeds. Each row:
+# (what changed, the config fields that changed, the run before, the run after). The generator
+# checks the pair: the same task, dataset, method and seeds, and run configs that differ in no
+# field but these where both record it (a field added after the earlier run is missing there).
+CONTROLLED_RUNS = [
+    ("B-Pref's BT epoch, ceil(labelled / batch) steps (now the default)", ("bt_epoch_steps",),
+     "gridworld", "gridworld-btlabelled"),
+    ("BPref's reward model: LeakyReLU hidden layers, tanh output",
+     ("reward_hidden_activation", "reward_output_activation"),
+     "gridworld-sac_fused-ref", "gridworld-bpref_reward"),
+    ("`sac_fused` (issue 29's speed lever, off)", ("sac_fused",),
+     "gridworld-sac_fused-ref", "gridworld-sac_fused"),
+    ("Appendix D.5's 1 : 2 discriminator to SAC updates (now the preset)", ("n_disc_updates",),
+     "halfcheetah-M", "halfcheetah-M-1to2"),
+]  # fmt: skip
+
+
+def _fields(run_dir: pathlib.Path, method: str) -> dict:
+    """A run's config and hyperparameters of ``method`` as one flat dict (``teacher.`` nested)."""
+    cfg = json.loads((run_dir / "run_config.json").read_text())["methods"][method]
+    flat = {}
+    for part in ("config", "hparams"):
+        for k, v in cfg[part].items():
+            items = v.items() if isinstance(v, dict) else [("", v)]
+            flat |= {f"{k}.{sub}" if sub else k: x for sub, x in items}
+    return flat
+
+
+def _cell_result(s: dict, method: str) -> str:
+    """The cell's number: arrival / out (%) on GridWorld, else the normalised return."""
+    if s["task"] == "gridworld":
+        f = s["final"][method]
+        a, o = (100 * np.asarray(f[k]) for k in ("eval/arrival_rate", "eval/out_rate"))
+        return f"{_pm(a.mean(), a.std())} / {_pm(o.mean(), o.std())}"
+    return _pm(*s["results"][method]["final_normalised_return"])
+
+
+def controlled_table(results: pathlib.Path = ROOT / "results", runs=None, method: str = "pail"):
+    """Issue 28's controlled runs (``CONTROLLED_RUNS``): each change, its cell's number before
+    and after on the same seeds, with both runs' device and date; ``ValueError`` for a pair that
+    is not one change."""
+    lines = [
+        "| change | cell | before | after | runs (device, date) |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for label, changed, before, after in CONTROLLED_RUNS if runs is None else runs:
+        a, b = (json.loads((results / r / "summary.json").read_text()) for r in (before, after))
+        for key in ("task", "dataset", "seeds"):
+            if a[key] != b[key]:
+                raise ValueError(f"{before} and {after}: not the same {key}")
+        fa, fb = _fields(results / before, method), _fields(results / after, method)
+        other = sorted(k for k in fa.keys() & fb.keys() if fa[k] != fb[k] and k not in changed)
+        if other:
+            raise ValueError(f"{before} and {after} also differ in {', '.join(other)}")
+        if all(fa.get(k) == fb.get(k) for k in changed):
+            raise ValueError(f"{before} and {after} do not differ in {', '.join(changed)}")
+        where = " · ".join(
+            f"[`{r}`](results/{r}/) ({_device(s['hardware'])}, {s['date']})"
+            for r, s in ((before, a), (after, b))
+        )
+        what = "arrival / out (%)" if a["task"] == "gridworld" else "normalised return"
+        cell = f"{a['task']} {a['dataset']}, {len(a['seeds'])} seeds: {what}"
+        lines.append(
+            f"| {label} | {cell} | {_cell_result(a, method)} | {_cell_result(b, method)} | "
+            f"{where} |"
+        )
     return "\n".join(lines)
 
 
@@ -312,6 +384,7 @@ def main(argv: list[str] | None = None) -> int:
         (BEGIN, END): tables,
         (BENCH_BEGIN, BENCH_END): bench_tables,
         (DATASETS_BEGIN, DATASETS_END): dataset_table,
+        (CONTROLLED_BEGIN, CONTROLLED_END): controlled_table,
     }
     target = args.write or args.check
     if target is None:

@@ -4,6 +4,8 @@ import json
 import pathlib
 import subprocess
 
+import pytest
+
 from experiments import readme_tables
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -123,3 +125,38 @@ def test_dataset_table_rows_come_from_the_cards(tmp_path):
     (tmp_path / "ant_L.json").write_text(json.dumps({**card, "pool": 0}))  # an empty bin: no row
     rows = readme_tables.dataset_table(tmp_path).splitlines()
     assert rows[2:] == ["| humanoid M | 28 (pool 28) | 0.58 | 0.80 | 0.59 / 0.82 |"]
+
+
+def test_a_controlled_pair_is_one_change_on_the_same_seeds(tmp_path):
+    def run(name, seeds=(0, 1), drop=None, **fields):
+        config = {"n_disc_updates": 16, "obs_norm": False, "new_field": 1} | fields
+        config.pop(drop, None)  # a field the earlier run did not record yet
+        (tmp_path / name).mkdir()
+        final = {"env_steps": [1, 1]}
+        summary = {"task": "hopper", "dataset": "M", "seeds": list(seeds), "date": "d",
+                   "hardware": "gpu:NVIDIA H200, 16 cpus, jax 0.11.2", "final": final,
+                   "results": {"pail": {"final_normalised_return": [0.5, 0.1]}}}  # fmt: skip
+        (tmp_path / name / "summary.json").write_text(json.dumps(summary))
+        cfg = {"methods": {"pail": {"config": config, "hparams": {"teacher": {"skip": 0.0}}}}}
+        (tmp_path / name / "run_config.json").write_text(json.dumps(cfg))
+
+    run("a")
+    run("b", n_disc_updates=8)
+    run("old", drop="new_field", n_disc_updates=8)
+    run("two", n_disc_updates=8, obs_norm=True)
+    run("seeds", seeds=(0, 2), n_disc_updates=8)
+    table = lambda before, after, changed=("n_disc_updates",): readme_tables.controlled_table(
+        tmp_path, [("ratio", changed, before, after)]
+    )
+    row = table("a", "b").splitlines()[-1]
+    assert "hopper M, 2 seeds: normalised return | 0.50 ± 0.10 | 0.50 ± 0.10 |" in row
+    assert "(NVIDIA H200, d)" in row
+    assert "new_field" not in table("a", "old")  # missing on one side: not compared
+    for before, after, changed, why in [
+        ("a", "two", ("n_disc_updates",), "also differ in obs_norm"),
+        ("a", "seeds", ("n_disc_updates",), "not the same seeds"),
+        ("a", "b", ("obs_norm",), "also differ in n_disc_updates"),
+        ("a", "a", ("n_disc_updates",), "do not differ in n_disc_updates"),
+    ]:
+        with pytest.raises(ValueError, match=why):
+            table(before, after, changed)
