@@ -127,7 +127,7 @@ CONTROLLED_RUNS = [
      "gridworld", "gridworld-btlabelled"),
     ("BPref's reward model: LeakyReLU hidden layers, tanh output",
      ("reward_hidden_activation", "reward_output_activation"),
-     "gridworld-sac_fused-ref", "gridworld-bpref_reward"),
+     "gridworld-default-10seeds", "gridworld-bpref_reward-10seeds"),
     ("`sac_fused` (issue 29's speed lever, off)", ("sac_fused",),
      "gridworld-sac_fused-ref", "gridworld-sac_fused"),
     ("Appendix D.5's 1 : 2 discriminator to SAC updates (now the preset)", ("n_disc_updates",),
