@@ -78,6 +78,14 @@ def method_wall_s(run_dir: pathlib.Path, method: str) -> float:
     return total
 
 
+def _gridworld_rates(final: dict) -> tuple[str, str]:
+    """Arrival and out rate (%) of a GridWorld run's final evaluation, mean ± std over seeds."""
+    return tuple(
+        _pm(100 * np.mean(final[k]), 100 * np.std(final[k]))
+        for k in ("eval/arrival_rate", "eval/out_rate")
+    )
+
+
 def gridworld_table(results: pathlib.Path, paper: dict) -> str:
     """Table 1: arrival and out rate (%) of the final evaluation, mean ± std over seeds."""
     card = json.loads((ROOT / "experiments/data/gridworld_M.json").read_text())
@@ -95,10 +103,7 @@ def gridworld_table(results: pathlib.Path, paper: dict) -> str:
         if not path.exists():
             continue
         s = json.loads(path.read_text())
-        final = s["final"][method]
-        a = 100 * np.asarray(final["eval/arrival_rate"])
-        o = 100 * np.asarray(final["eval/out_rate"])
-        ours = f"{_pm(a.mean(), a.std())} | {_pm(o.mean(), o.std())}"
+        ours = " | ".join(_gridworld_rates(s["final"][method]))
         paper_row = method in p and not variant
         theirs = (
             " | ".join(_pm(*p[method][k]) for k in ("arrival", "out")) if paper_row else "- | -"
@@ -149,9 +154,7 @@ def _fields(run_dir: pathlib.Path, method: str) -> dict:
 def _cell_result(s: dict, method: str) -> str:
     """The cell's number: arrival / out (%) on GridWorld, else the normalised return."""
     if s["task"] == "gridworld":
-        f = s["final"][method]
-        a, o = (100 * np.asarray(f[k]) for k in ("eval/arrival_rate", "eval/out_rate"))
-        return f"{_pm(a.mean(), a.std())} / {_pm(o.mean(), o.std())}"
+        return " / ".join(_gridworld_rates(s["final"][method]))
     return _pm(*s["results"][method]["final_normalised_return"])
 
 

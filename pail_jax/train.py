@@ -514,8 +514,6 @@ def chunk_metrics(
     cfg = parts.cfg
     w = learning.astype(jnp.float32)
     agg = {k: jnp.sum(v * w) / jnp.maximum(jnp.sum(w), 1.0) for k, v in metrics.items()}
-    weights = state.demos.weights
-    is_init = jnp.arange(weights.shape[0]) < cfg.n_demos
     n_ep = jnp.sum(ep_done)
     extra = {
         "env_steps": state.collect.env_steps,
@@ -533,6 +531,8 @@ def chunk_metrics(
         "health/discriminator_finite": _finite(state.disc.params),
     }
     if parts.method.needs_demos:  # without demonstrations rho is 0/0 (PEBBLE, SAC)
+        weights = state.demos.weights
+        is_init = jnp.arange(weights.shape[0]) < cfg.n_demos
         extra["pref/weight_entropy"] = -jnp.sum(
             jnp.where(weights > 0, weights * jnp.log(weights), 0)
         )

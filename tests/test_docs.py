@@ -151,7 +151,7 @@ def test_a_controlled_pair_is_one_change_on_the_same_seeds(tmp_path):
     row = table("a", "b").splitlines()[-1]
     assert "hopper M, 2 seeds: normalised return | 0.50 ± 0.10 | 0.50 ± 0.10 |" in row
     assert "(NVIDIA H200, d)" in row
-    assert "new_field" not in table("a", "old")  # missing on one side: not compared
+    assert len(table("a", "old").splitlines()) == 3  # missing on one side: not compared
     for before, after, changed, why in [
         ("a", "two", ("n_disc_updates",), "also differ in obs_norm"),
         ("a", "seeds", ("n_disc_updates",), "not the same seeds"),
