@@ -322,11 +322,11 @@ def speed_table(bench: pathlib.Path = BENCH, task: str = "hopper") -> str:
     ]
     for hardware, key in sorted(newest.items(), key=lambda kv: kv[0].startswith("cpu")):
         rows = runs[key]
-        # brax's SAC: the newest row on this device (a run of its own may have timed it; of
-        # one date, the file's last)
-        brax = [r for k, rs in runs.items() if k[0] == hardware for r in rs
+        # brax's SAC: the file's last row on this device and date (a run of its own may have
+        # timed it), so a later day's reference never stands beside this day's variants
+        brax = [r for k, rs in runs.items() if k[:2] == key[:2] for r in rs
                 if r["variant"] == "brax_sac"]  # fmt: skip
-        ref = max(reversed(brax), key=lambda r: r["date"], default=None)
+        ref = brax[-1] if brax else None
         for seeds in sorted({r["seeds"] for r in rows}):
             at = {r["variant"]: r for r in rows if r["seeds"] == seeds}
             if not set(BENCH_VARIANTS) <= at.keys():

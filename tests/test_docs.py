@@ -74,7 +74,7 @@ def test_a_methods_wall_time_sums_its_own_chunks_over_invocations(tmp_path):
 def test_speed_tables_take_each_devices_newest_run(tmp_path):
     """The README's speed block: per device the newest ``experiments.bench`` run with all
     four variants (a lever's, an eval-points or a non-default ``XLA_FLAGS`` row is not a
-    variant's), brax's SAC from the newest row that timed it; compile rows from the newest
+    variant's), brax's SAC from the last row of that device and date; compile rows from the newest
     ``bench_compile`` invocation."""
     gpu, cpu = "gpu:NVIDIA H100 80GB HBM3, 16 cpus, jax 0.11.2", "cpu:cpu, 2 cpus, jax 0.10.2"
 
@@ -94,6 +94,8 @@ def test_speed_tables_take_each_devices_newest_run(tmp_path):
     brax = {"task": "hopper", "hardware": cpu, "date": "2026-12-13", "command": "b",
             "variant": "brax_sac", "seeds": 1, "env_steps_per_s_per_seed": 50.0}  # fmt: skip
     rows += [brax, brax | {"env_steps_per_s_per_seed": 60.0}]
+    # a later day's brax row (a run of its own) is not that day's reference for the CPU row
+    rows += [brax | {"date": "2026-12-18", "command": "b2", "env_steps_per_s_per_seed": 70.0}]
     (tmp_path / "hopper.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
     lines = readme_tables.speed_table(tmp_path).splitlines()
     assert (
