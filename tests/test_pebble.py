@@ -165,3 +165,21 @@ def test_bc_pebble_clones_fills_the_replay_and_queries_the_demos(
     out = first_session(parts._replace(cfg=dataclasses.replace(cfg, reset_updates=0)), st, key)
     assert int(out.pref.buffer.ptr) == cfg.queries_initial
     assert bool(np.all(np.any(out.pref.buffer.pairs.obs0[: cfg.queries_initial] != 0, axis=(1, 2))))
+
+
+def test_knn_state_entropy_matches_the_brute_force_over_blocks():
+    """The blocked two-pass k-NN against numpy's brute force: duplicate states (a grid),
+    unfilled rows, a reference that is not a whole number of blocks, and one of no more than
+    ``k + 1`` blocks (every row a candidate)."""
+    rng = np.random.default_rng(0)
+    ref = np.round(rng.normal(size=(203, 3)) * 2) / 2  # many exact duplicates
+    valid = rng.random(203) < 0.8
+    obs = ref[rng.choice(np.flatnonzero(valid), 40)]
+    for k, block in ((3, 8), (5, 32), (2, 64), (5, 64)):
+        d = np.linalg.norm(obs[:, None] - ref[None], axis=-1)
+        d[:, ~valid] = np.inf
+        want = np.sort(d, axis=1)[:, k]
+        got = losses.knn_state_entropy(
+            jnp.asarray(obs), jnp.asarray(ref), jnp.asarray(valid), k, block
+        )
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6)
