@@ -45,8 +45,8 @@ def knn_state_entropy(
     at or below it), so the result is the brute force's up to rounding: the same norms, which
     XLA may round in another order (up to 3e-6 relative where duplicate states tie), and where
     two distances lie within the product's rounding across a block boundary, possibly the other
-    of the two. On a 2-core CPU this is 6-11x faster than the brute force at ``B = 256`` and 6 000 to
-    10 000 reference rows (``experiments.bench_knn``, ``bench/knn.jsonl``).
+    of the two. On a 2-core CPU this is 6-11x faster than the brute force at ``B = 256`` and
+    6 000 to 10 000 reference rows (``experiments.bench_knn``, ``bench/knn.jsonl``).
     """
     n_obs, n_ref = obs.shape[0], reference.shape[0]
     n_blocks = -(-n_ref // block)
