@@ -21,17 +21,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from pail_jax import losses
+from pail_jax.losses.exploration import kth_smallest
 from pail_jax.metrics import command_line, hardware
 
 
 def brute_force(obs: jax.Array, reference: jax.Array, valid: jax.Array, k: int) -> jax.Array:
     """The (k+1)-th smallest of all ``[B, K]`` exact distances (B-Pref's computation)."""
     d = jnp.linalg.norm(obs[:, None, :] - reference[None, :, :], axis=-1)
-    d = jnp.where(valid[None, :], d, jnp.inf)
-    rows = jnp.arange(d.shape[0])
-    for _ in range(k):
-        d = d.at[rows, jnp.argmin(d, axis=1)].set(jnp.inf)
-    return jnp.min(d, axis=1)
+    return kth_smallest(jnp.where(valid[None, :], d, jnp.inf), k)
 
 
 def time_one(fn, obs, ref, valid, k: int, updates: int) -> tuple[float, float, np.ndarray]:

@@ -45,7 +45,7 @@ def knn_state_entropy(
     at or below it), so the result is the brute force's up to rounding: the same norms, which
     XLA may round in another order (up to 3e-6 relative where duplicate states tie), and where
     two distances lie within the product's rounding across a block boundary, possibly the other
-    of the two. On a 2-core CPU this is 6-11x faster than the brute force at ``B = 256`` and
+    of the two. On a 2-core CPU this is 5.6-11x faster than the brute force at ``B = 256`` and
     6 000 to 10 000 reference rows (``experiments.bench_knn``, ``bench/knn.jsonl``).
     """
     n_obs, n_ref = obs.shape[0], reference.shape[0]
@@ -65,10 +65,14 @@ def knn_state_entropy(
         cand = jnp.broadcast_to(reference, (n_obs, *reference.shape))
         cand_valid = jnp.broadcast_to(valid, (n_obs, valid.shape[0]))
     d = jnp.linalg.norm(obs[:, None, :] - cand, axis=-1)
-    d = jnp.where(cand_valid, d, jnp.inf)
-    # k passes that each strike out the nearest remaining neighbour, then a min: exact, and on
-    # a CPU 13x faster than lax.top_k over the distances (which sorts every row).
-    rows = jnp.arange(n_obs)
+    return kth_smallest(jnp.where(cand_valid, d, jnp.inf), k)
+
+
+def kth_smallest(d: jax.Array, k: int) -> jax.Array:
+    """The (k+1)-th smallest entry of each row of ``d [B, N]`` (ties counted apart), ``[B]``:
+    k passes that each strike out the row's smallest remaining entry, then a min. Exact, and on
+    a CPU 13x faster than ``lax.top_k`` over the rows (which sorts every row)."""
+    rows = jnp.arange(d.shape[0])
     for _ in range(k):
         d = d.at[rows, jnp.argmin(d, axis=1)].set(jnp.inf)
     return jnp.min(d, axis=1)
