@@ -78,6 +78,21 @@ def variant_config(
     )
 
 
+def parse_lever(lever: str, preset: TrainConfig) -> dict[str, bool]:
+    """``--levers`` entry -> the change to ``TrainConfig``: ``name`` switches a boolean field
+    on, ``name=false`` (or ``=true``) sets it, e.g. ``scan_updates=false`` unrolls the
+    updates of a preset that scans them. Raises ValueError for anything else."""
+    name, _, value = lever.partition("=")
+    if not isinstance(getattr(preset, name, None), bool):
+        raise ValueError(f"--levers: {name!r} is not a switch of TrainConfig")
+    if value.lower() not in ("", "true", "false"):
+        raise ValueError(f"--levers: {lever!r}: a switch is set to true or false")
+    on = value.lower() != "false"
+    if on == getattr(preset, name):
+        raise ValueError(f"--levers: {lever!r} is the preset's own setting; nothing to compare")
+    return {name: on}
+
+
 def _round_up(x: int, multiple: int) -> int:
     return -(-x // multiple) * multiple
 
@@ -267,8 +282,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--levers",
         default=None,
-        help="e.g. presample_batches: also time the full variant with each of these switches "
-        "of TrainConfig on, in the same process (before/after rows)",
+        help="e.g. presample_batches,scan_updates=false: also time the full variant with each "
+        "of these switches of TrainConfig on (or set to =true/=false), in the same process "
+        "(before/after rows)",
     )
     p.add_argument("--out", default=None, help="JSON lines file (default bench/<task>.jsonl)")
     args = p.parse_args(argv)
@@ -308,9 +324,7 @@ def main(argv: list[str] | None = None) -> int:
         # the full variant with one change each: a lever switched on, or K evaluations
         extras = []
         for lever in args.levers.split(",") if args.levers else []:
-            if not isinstance(getattr(preset, lever, None), bool):
-                raise ValueError(f"--levers: {lever!r} is not a switch of TrainConfig")
-            extras.append(({"lever": lever}, {lever: True, "eval_points": evals}))
+            extras.append(({"lever": lever}, {**parse_lever(lever, preset), "eval_points": evals}))
         for k in [int(x) for x in args.eval_points.split(",")] if args.eval_points else []:
             extras.append(({"eval_points": k}, {"eval_points": k}))
         full = variant_config(preset, "full", iterations, args.chunks)

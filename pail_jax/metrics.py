@@ -5,6 +5,7 @@ import datetime
 import json
 import os
 import pathlib
+import shlex
 import sys
 from collections.abc import Callable
 from typing import Any
@@ -38,8 +39,9 @@ def versions() -> dict[str, str]:
 
 
 def command_line(module: str, argv: list[str] | None) -> str:
-    """``python -m <module> <args>`` as run: ``argv`` where a caller passed one, else the CLI's."""
-    return " ".join(["python -m " + module, *(argv if argv is not None else sys.argv[1:])])
+    """``python -m <module> <args>`` as run: ``argv`` where a caller passed one, else the CLI's,
+    each argument quoted where the shell needs it (``--bench-args '--seeds 1'``)."""
+    return shlex.join(["python", "-m", module, *(argv if argv is not None else sys.argv[1:])])
 
 
 def config_diff(stored: Any, given: Any, prefix: str = "") -> list[str]:

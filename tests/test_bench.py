@@ -60,3 +60,93 @@ def test_compile_bench_refuses_bad_arguments_before_compiling(argv, message, cap
 
     assert bench_compile.main(argv) == 2
     assert message in capsys.readouterr().err
+
+
+def test_parse_lever_sets_a_switch_and_refuses_the_rest():
+    from experiments.bench import parse_lever
+
+    preset = locomotion_preset("hopper", "pail", "M")[0]
+    assert preset.scan_updates and not preset.presample_batches
+    assert parse_lever("presample_batches", preset) == {"presample_batches": True}
+    assert parse_lever("scan_updates=false", preset) == {"scan_updates": False}
+    for bad, message in [
+        ("beta", "not a switch"),
+        ("scan_updates=maybe", "true or false"),
+        ("scan_updates=true", "the preset's own setting"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            parse_lever(bad, preset)
+
+
+HLO = """HloModule m
+
+%ib (p: (s32[], f32[8])) -> (s32[], f32[8]) {
+  %p = (s32[], f32[8]{0}) parameter(0)
+  %i = s32[] get-tuple-element(%p), index=0
+  %x = f32[8]{0} get-tuple-element(%p), index=1
+  %f = f32[8]{0} fusion(%x), kind=kLoop, calls=%fused
+  %c = f32[8]{0} copy(%f)
+  ROOT %t = (s32[], f32[8]{0}) tuple(%i, %c)
+}
+
+%ic (p: (s32[], f32[8])) -> pred[] {
+  %p = (s32[], f32[8]{0}) parameter(0)
+  ROOT %lt = pred[] fusion(%p), kind=kLoop, calls=%fused_lt
+}
+
+%ob (p: (s32[], f32[8])) -> (s32[], f32[8]) {
+  %p = (s32[], f32[8]{0}) parameter(0)
+  %w = (s32[], f32[8]) while(%p), condition=%ic, body=%ib, TRIP4
+  ROOT %d = (s32[], f32[8]{0}) custom-call(%w), custom_call_target="gemm"
+}
+
+%oc (p: (s32[], f32[8])) -> pred[] {
+  %p = (s32[], f32[8]{0}) parameter(0)
+  ROOT %lt = pred[] fusion(%p), kind=kLoop, calls=%fused_lt
+}
+
+ENTRY %main (a: (s32[], f32[8])) -> (s32[], f32[8]) {
+  %a = (s32[], f32[8]{0}) parameter(0)
+  ROOT %w = (s32[], f32[8]) while(%a), condition=%oc, body=%ob, TRIP3
+}
+"""
+_TRIP = 'backend_config={"known_trip_count":{"n":"%d"}}'
+HLO = HLO.replace("TRIP4", _TRIP % 4).replace("TRIP3", _TRIP % 3)
+
+
+def test_hlo_census_counts_kernels_times_trips():
+    from experiments.hlo_census import census
+
+    c = census(HLO, iterations=3, updates=4)
+    # an update: its fusion, its copy and the condition's fusion
+    assert c["per_update"] == [
+        {
+            "kernels": 3,
+            "loop_trips": 0,
+            "conditionals": 0,
+            "by_op": {"fusion": 2, "copy": 1},
+        }
+    ]
+    # an iteration: 4 updates, the custom call, the outer condition
+    assert c["per_iteration"]["kernels"] == 4 * 3 + 1 + 1
+    assert c["per_iteration"]["loop_trips"] == 4
+    assert census(HLO, iterations=3, updates=5) is None  # no 5-trip loop inside
+
+
+def test_hlo_census_finds_the_update_loop_of_a_compiled_program():
+    import jax
+    import jax.numpy as jnp
+
+    from experiments.hlo_census import census
+
+    def update(x, _):
+        return jnp.tanh(x @ x.T) @ x, None
+
+    def iteration(x, _):
+        return jax.lax.scan(update, x * 2.0, None, length=4)[0], None
+
+    f = jax.jit(lambda x: jax.lax.scan(iteration, x, None, length=3)[0])
+    c = census(f.lower(jnp.ones((8, 8))).compile().as_text(), iterations=3, updates=4)
+    assert c is not None and len(c["per_update"]) == 1
+    assert c["per_update"][0]["kernels"] >= 2  # two matrix products at least
+    assert c["per_iteration"]["kernels"] >= 4 * c["per_update"][0]["kernels"]

@@ -14,6 +14,9 @@ def test_command_line_records_the_cli_arguments(monkeypatch):
         command_line("experiments.run", ["--seeds", "2"]) == "python -m experiments.run --seeds 2"
     )
     assert command_line("experiments.run", []) == "python -m experiments.run"
+    # an argument with a space stays one argument when the line is run again
+    line = command_line("experiments.hlo_census", ["--bench-args", "--seeds 1 --no-eval"])
+    assert line == "python -m experiments.hlo_census --bench-args '--seeds 1 --no-eval'"
 
 
 def test_wandb_writer_logs_each_seed_under_its_prefix(monkeypatch):
