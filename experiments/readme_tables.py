@@ -45,13 +45,15 @@ def _pm(mean: float, sd: float, digits: int = 2) -> str:
 
 # Table 1's rows and the run each comes from (seeds 0-4 of the shipped dataset in each). PAIL
 # from the run after the B-Pref epoch length became the default; MCE-IRL does not fit a reward
-# model, so results/gridworld's row is what `make experiment` gives now. Each row: (method, run,
-# what the row's label adds to the method's); the paper's values go beside the plain rows only.
+# model, so results/gridworld's row is what `make experiment` gives now; PEBBLE and BC-PEBBLE
+# from the reruns after the blocked k-NN (the 2026-12-16 runs of the brute force are
+# gridworld-pebble and gridworld-bc_pebble). Each row: (method, run, what the row's label adds
+# to the method's); the paper's values go beside the plain rows only.
 GRIDWORLD_RUNS = [
     ("pail", "gridworld-btlabelled", ""),
     ("mce_irl", "gridworld", ""),
-    ("pebble", "gridworld-pebble", ""),
-    ("bc_pebble", "gridworld-bc_pebble", ""),
+    ("pebble", "gridworld-pebble-knnblocks", ""),
+    ("bc_pebble", "gridworld-bc_pebble-knnblocks", ""),
     ("bc_pebble", "gridworld-bc_pebble-nounsup", "no unsupervised phase"),
     # run before the sessions queried D^d too (fixed 2026-12-16): its pool was the ring only
     ("bc_pebble", "gridworld-bc_pebble-ringonly", "queries from recent episodes only"),
