@@ -146,23 +146,26 @@ def _summary(c: collections.Counter) -> dict:
 
 
 def census(text: str, iterations: int, updates: int) -> dict | None:
-    """Per-iteration counts of one module and per-update counts of each loop of ``updates``
-    trips inside its iteration (``per_update``, in program order: PAIL's discriminator loop,
-    then SAC's), or None where it holds no loop of ``iterations`` trips with such a loop
-    inside it."""
+    """Per-iteration counts of one module (its loop of ``iterations`` trips, the one holding
+    update loops where several have that trip count) and per-update counts of each loop of
+    ``updates`` trips inside the iteration (``per_update``, in program order: PAIL's
+    discriminator loop, then SAC's; empty where XLA unrolled them), or None where the module
+    holds no loop of ``iterations`` trips."""
     comps = parse_hlo(text)
     memo: dict = {}
+    trip = lambda w: count(comps, w["body"], memo) + count(comps, w["condition"], memo)
+    found = []
     for outer in loops(comps, iterations):
         inside = _reachable(comps, outer["body"])
         inner = [i for i in loops(comps, updates) if i["body"] in inside]
-        if not inner:
-            continue
-        trip = lambda w: count(comps, w["body"], memo) + count(comps, w["condition"], memo)
-        return {
-            "per_iteration": _summary(trip(outer)),
-            "per_update": [_summary(trip(w)) for w in inner],
-        }
-    return None
+        found.append((len(inner) > 0, outer, inner))
+    if not found:
+        return None
+    _, outer, inner = max(found, key=lambda f: f[0])  # the first with update loops, if any
+    return {
+        "per_iteration": _summary(trip(outer)),
+        "per_update": [_summary(trip(w)) for w in inner],
+    }
 
 
 def program_of(path: pathlib.Path, text: str) -> str | None:
@@ -175,7 +178,8 @@ def program_of(path: pathlib.Path, text: str) -> str | None:
 
 
 def census_dir(dump: pathlib.Path, iterations: int, updates: int) -> list[dict]:
-    """One row per optimised module of ``dump`` that is ours or brax's and holds the loops."""
+    """One row per optimised module of ``dump`` that is ours or brax's and holds a loop of
+    ``iterations`` trips."""
     rows = []
     for path in sorted(dump.glob("*after_optimizations.txt")):
         text = path.read_text()
@@ -256,11 +260,12 @@ def main(argv: list[str] | None = None) -> int:
     print("| --- | --- | --- | --- |")
     for r in rows:
         it = r["per_iteration"]
-        for up in r["per_update"]:
-            top = ", ".join(f"{k} {v}" for k, v in list(up["by_op"].items())[:4])
+        for up in r["per_update"] or [None]:
+            top = ", ".join(f"{k} {v}" for k, v in list(up["by_op"].items())[:4]) if up else ""
+            each = f"{up['kernels']} ({up['loop_trips']})" if up else "no update loop"
             print(
                 f"| {r['program']} {r['module']} | {it['kernels']} ({it['loop_trips']}) | "
-                f"{up['kernels']} ({up['loop_trips']}) | {top} |"
+                f"{each} | {top} |"
             )
     return 0
 

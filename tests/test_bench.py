@@ -130,7 +130,10 @@ def test_hlo_census_counts_kernels_times_trips():
     # an iteration: 4 updates, the custom call, the outer condition
     assert c["per_iteration"]["kernels"] == 4 * 3 + 1 + 1
     assert c["per_iteration"]["loop_trips"] == 4
-    assert census(HLO, iterations=3, updates=5) is None  # no 5-trip loop inside
+    # no 5-trip loop inside (XLA unrolled the updates): the iteration is still counted
+    unrolled = census(HLO, iterations=3, updates=5)
+    assert unrolled["per_update"] == [] and unrolled["per_iteration"] == c["per_iteration"]
+    assert census(HLO, iterations=7, updates=4) is None
 
 
 def test_hlo_census_finds_the_update_loop_of_a_compiled_program():
