@@ -145,19 +145,20 @@ def _summary(c: collections.Counter) -> dict:
     }
 
 
-def census(text: str, iterations: int, updates: int) -> dict | None:
+def census(text: str, iterations: int, updates: int | tuple[int, ...]) -> dict | None:
     """Per-iteration counts of one module (its loop of ``iterations`` trips, the one holding
     update loops where several have that trip count) and per-update counts of each loop of
-    ``updates`` trips inside the iteration (``per_update``, in program order: PAIL's
-    discriminator loop, then SAC's; empty where XLA unrolled them), or None where the module
-    holds no loop of ``iterations`` trips."""
+    ``updates`` trips (a count, or several: the discriminator's and SAC's) inside the iteration
+    (``per_update``: PAIL's discriminator loop, then SAC's where both have one count; empty
+    where XLA unrolled them), or None where the module holds no loop of ``iterations`` trips."""
     comps = parse_hlo(text)
     memo: dict = {}
     trip = lambda w: count(comps, w["body"], memo) + count(comps, w["condition"], memo)
     found = []
     for outer in loops(comps, iterations):
         inside = _reachable(comps, outer["body"])
-        inner = [i for i in loops(comps, updates) if i["body"] in inside]
+        counts = (updates,) if isinstance(updates, int) else updates
+        inner = [i for n in counts for i in loops(comps, n) if i["body"] in inside]
         found.append((len(inner) > 0, outer, inner))
     if not found:
         return None
@@ -177,7 +178,7 @@ def program_of(path: pathlib.Path, text: str) -> str | None:
     return None
 
 
-def census_dir(dump: pathlib.Path, iterations: int, updates: int) -> list[dict]:
+def census_dir(dump: pathlib.Path, iterations: int, updates: int | tuple[int, ...]) -> list[dict]:
     """One row per optimised module of ``dump`` that is ours or brax's and holds a loop of
     ``iterations`` trips."""
     rows = []
@@ -217,8 +218,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.task not in PRESETS:
         print(f"error: unknown task {args.task!r}; valid: {', '.join(PRESETS)}", file=sys.stderr)
         return 2
-    updates = PRESETS[args.task]("pail", "M")[0].n_policy_updates
-    if updates == args.iterations:
+    preset = PRESETS[args.task]("pail", "M")[0]
+    updates = tuple(sorted({preset.n_disc_updates, preset.n_policy_updates}))
+    if args.iterations in updates:
         print("error: --iterations must differ from the update count", file=sys.stderr)
         return 2
     with tempfile.TemporaryDirectory() as tmp:
@@ -248,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
         "date": datetime.date.today().isoformat(),
         "command": command_line("experiments.hlo_census", argv),
         "iterations_per_chunk": args.iterations,
-        "updates_per_iteration": updates,
+        "updates_per_iteration": {"disc": preset.n_disc_updates, "sac": preset.n_policy_updates},
     }
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
