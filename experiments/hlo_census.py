@@ -6,13 +6,14 @@ kernels each update launches. This runs ``experiments.bench`` (by default our SA
 and brax's SAC, one seed, no evaluation) in a child process with XLA's HLO dump switched on,
 then reads the optimised HLO of our chunk and of brax's training epoch and counts, per
 iteration (one vectorised env step and its updates) and per update (one trip of each loop of
-``n_policy_updates`` updates inside it: SAC's, and in PAIL's chunk the discriminator's first):
+``n_disc_updates`` or ``n_policy_updates`` updates inside it, found by its trip count: SAC's,
+and in PAIL's chunk the discriminator's first):
 
 - ``kernels``: instructions that run as a kernel or a copy (fusions, library calls such as
   cuBLAS's GEMMs, unfused dots, copies, collectives), each loop's body times its trip count;
 - ``loop_trips``: trips of the while loops inside (on a GPU each trip reads its predicate on
-  the host); on the CPU, random-number hashing compiles to rolled loops of 5 trips, which a
-  GPU fuses instead;
+  the host); in the CPU's dumps the threefry hashes appear as rolled loops of 5 trips, where
+  jax lowers them unrolled for a GPU;
 - ``by_op``: the kernels by HLO opcode.
 
 The counts are of the program XLA compiled on this backend: a CPU's fusions are not a GPU's, so
