@@ -9,8 +9,11 @@ mean: the training run's own evaluation), ``stochastic`` (a sampled tanh-Gaussia
 when acting in training) and ``kick`` (sampled actions for the first ``--kick-steps`` steps,
 then tanh of the mean). A policy whose sampled actions run well while its mean action stalls
 shows up as a gap between the first two; ``kick`` then says whether the mean action only stalls
-at the start states (it runs once kicked) or everywhere. Prints one line per seed and mode and
-appends the rows to ``<run>/eval_actor.jsonl``.
+at the start states (it runs once kicked) or everywhere. Each row also describes the policy on
+the states the episodes visited (``policy/*``: the deterministic action's size, the Gaussian's
+std and the policy's entropy, ``policy_stats``), so a stall shows whether the mean sits near 0
+with a wide, high-entropy Gaussian around it. Prints one line per seed and mode and appends the
+rows to ``<run>/eval_actor.jsonl``.
 """
 
 import argparse
@@ -26,7 +29,7 @@ from experiments.experts import list_snapshots, load_actor
 from experiments.locomotion_report import normalisation
 from experiments.run import read_run, run_env
 from pail_jax.metrics import JsonlWriter, hardware
-from pail_jax.networks import make_actor, policy_action
+from pail_jax.networks import make_actor, policy_action, sample_tanh_gaussian
 from pail_jax.rollout import rollout
 from pail_jax.runner import seed_keys, take_seed
 from pail_jax.train import eval_key_for
@@ -34,17 +37,38 @@ from pail_jax.train import eval_key_for
 MODES = ("deterministic", "stochastic", "kick")
 
 
+def policy_stats(actor, params, obs: jax.Array, mask: jax.Array, key: jax.Array) -> dict:
+    """The policy along visited states ``obs [N, T, O]`` (``mask [N, T]``: 1 where the episode
+    was running), averaged over those steps: ``abs_mean_action`` (mean over the A dimensions of
+    ``|tanh(mean)|``, the deterministic action's size), ``std`` (of the Gaussian before the
+    tanh, mean over dimensions) and ``entropy`` (of the tanh-Gaussian, one-sample estimate
+    ``-log pi(a|s)``, summed over dimensions: the quantity SAC's ``train/entropy`` averages over
+    replayed states)."""
+    mean, log_std = actor.apply(params, obs)
+    _, log_prob = sample_tanh_gaussian(key, mean, log_std)
+    avg = lambda x: jnp.sum(x * mask) / jnp.maximum(jnp.sum(mask), 1.0)
+    return {
+        "abs_mean_action": avg(jnp.mean(jnp.abs(jnp.tanh(mean)), axis=-1)),
+        "std": avg(jnp.mean(jnp.exp(log_std), axis=-1)),
+        "entropy": avg(-log_prob),
+    }
+
+
 def make_evaluator(env, actor, episodes: int):
-    """``evaluate(params, key, stochastic_steps) -> (returns [episodes], lengths [episodes])``,
-    jitted: sampled actions while ``t < stochastic_steps`` (an int: 0 = deterministic,
-    ``env.episode_length`` = stochastic), tanh of the mean after."""
+    """``evaluate(params, key, stochastic_steps) -> (returns [episodes], lengths [episodes],
+    policy_stats over the visited states)``, jitted: sampled actions while ``t <
+    stochastic_steps`` (an int: 0 = deterministic, ``env.episode_length`` = stochastic), tanh
+    of the mean after."""
 
     def evaluate(params, key, stochastic_steps):
         def action_fn(obs, k, t):
             return policy_action(actor, params, obs, k, stochastic=t < stochastic_steps)
 
         trajs, _ = rollout(env, action_fn, key, episodes, timed=True)
-        return jnp.sum(trajs.oracle_reward, axis=1), trajs.length
+        steps = jnp.arange(trajs.obs.shape[1])
+        mask = (steps[None, :] < trajs.length[:, None]).astype(jnp.float32)
+        stats = policy_stats(actor, params, trajs.obs, mask, jax.random.fold_in(key, 1))
+        return jnp.sum(trajs.oracle_reward, axis=1), trajs.length, stats
 
     return jax.jit(evaluate)
 
@@ -115,7 +139,8 @@ def main(argv: list[str] | None = None) -> int:
             n_sampled = {"deterministic": 0, "stochastic": env.episode_length}.get(
                 mode, args.kick_steps
             )
-            ret, length = map(np.asarray, evaluate(actor_params, key, n_sampled))
+            ret, length, stats = evaluate(actor_params, key, n_sampled)
+            ret, length = np.asarray(ret), np.asarray(length)
             row = {
                 "run": str(run_dir),
                 "method": args.method,
@@ -130,13 +155,16 @@ def main(argv: list[str] | None = None) -> int:
                 "return_max": float(ret.max()),
                 "length_mean": float(length.mean()),
                 "normalised_mean": float(norm(ret.mean())) if norm else None,
+                **{f"policy/{k}": float(v) for k, v in stats.items()},
                 "hardware": hardware(),
             }
             writer.write(row)
             shown = f", normalised {row['normalised_mean']:.2f}" if norm else ""
             print(
                 f"seed {seed} {mode:13s}: return {ret.mean():9.1f} "
-                f"(min {ret.min():.1f}, max {ret.max():.1f}){shown}",
+                f"(min {ret.min():.1f}, max {ret.max():.1f}){shown}; along it |tanh(mean)| "
+                f"{row['policy/abs_mean_action']:.2f}, std {row['policy/std']:.2f}, entropy "
+                f"{row['policy/entropy']:.1f}",
                 flush=True,
             )
     print(f"{env_steps} env steps, {time.perf_counter() - t0:.1f} s on {hardware()}")

@@ -24,6 +24,7 @@ compare ours and brax's on the same device only. Appends one JSON line per progr
 import argparse
 import collections
 import datetime
+import gzip
 import json
 import os
 import pathlib
@@ -49,6 +50,8 @@ FREE = {
 _OPCODE = re.compile(r"[\]\})] ([a-z][a-z0-9\-]*)\(")
 _CALLEE = re.compile(r"\b(calls|body|condition|to_apply)=%?([\w.\-]+)")
 _BRANCHES = re.compile(r"branch_computations=\{([^}]*)\}")
+# a two-way conditional on a pred prints its branches this way instead (seen in a GPU's dump)
+_PRED_BRANCHES = re.compile(r"true_computation=%?([\w.\-]+), false_computation=%?([\w.\-]+)")
 _TRIP = re.compile(r'known_trip_count"\s*:\s*\{\s*"n"\s*:\s*"(\d+)"')
 
 
@@ -80,6 +83,8 @@ def parse_hlo(text: str) -> dict[str, list[Instruction]]:
         ins.update({k: v for k, v in _CALLEE.findall(line)})
         if b := _BRANCHES.search(line):
             ins["branches"] = [x.strip().lstrip("%") for x in b.group(1).split(",")]
+        elif b := _PRED_BRANCHES.search(line):
+            ins["branches"] = [b.group(1), b.group(2)]
         if t := _TRIP.search(line):
             ins["trip"] = int(t.group(1))
         current.append(ins)
@@ -164,9 +169,17 @@ def census(text: str, iterations: int, updates: int | tuple[int, ...]) -> dict |
     if not found:
         return None
     _, outer, inner = max(found, key=lambda f: f[0])  # the first with update loops, if any
+    inside = _reachable(comps, outer["body"])
+    nested = [i for n in inside for i in comps[n] if i["op"] == "while"]
     return {
         "per_iteration": _summary(trip(outer)),
         "per_update": [_summary(trip(w)) for w in inner],
+        # every loop inside an iteration, as [trip count (None: unknown), kernels per trip]:
+        # where no update loop is found this says whether XLA unrolled it or renumbered it
+        "inner_loops": sorted(
+            ([w["trip"], _summary(trip(w))["kernels"]] for w in nested),
+            key=lambda x: (x[0] is None, x[0] or 0, x[1]),
+        ),
     }
 
 
@@ -183,8 +196,10 @@ def census_dir(dump: pathlib.Path, iterations: int, updates: int | tuple[int, ..
     """One row per optimised module of ``dump`` that is ours or brax's and holds a loop of
     ``iterations`` trips."""
     rows = []
-    for path in sorted(dump.glob("*after_optimizations.txt")):
-        text = path.read_text()
+    paths = [*dump.glob("*after_optimizations.txt"), *dump.glob("*after_optimizations.txt.gz")]
+    for path in sorted(paths):
+        raw = path.read_bytes()
+        text = (gzip.decompress(raw) if path.suffix == ".gz" else raw).decode()
         name = program_of(path, text)
         if name is None:
             continue
@@ -192,6 +207,35 @@ def census_dir(dump: pathlib.Path, iterations: int, updates: int | tuple[int, ..
         if found is not None:
             rows.append({"program": name, "module": path.name.split(".")[0], **found})
     return rows
+
+
+def _run_bench(args, updates):
+    """Runs experiments.bench with XLA's dump on: (rows, bench rows, dump dir), rows None where
+    the bench failed."""
+    with tempfile.TemporaryDirectory() as tmp:
+        dump = pathlib.Path(args.dump or pathlib.Path(tmp) / "dump")
+        bench_out = args.bench_out or str(pathlib.Path(tmp) / "bench.jsonl")
+        flags = (
+            f"{os.environ.get('XLA_FLAGS', '')} --xla_dump_to={dump} --xla_dump_hlo_as_text "
+            "--xla_dump_hlo_module_re=chunk|_fun|training|pmap"
+        ).strip()
+        cmd = [sys.executable, "-m", "experiments.bench", "--task", args.task]
+        cmd += ["--iterations", str(args.iterations), "--out", bench_out]
+        cmd += shlex.split(args.bench_args)
+        print("$", shlex.join(cmd), flush=True)
+        rc = subprocess.run(cmd, env={**os.environ, "XLA_FLAGS": flags}).returncode
+        if rc != 0:
+            print(f"error: experiments.bench exited with {rc}", file=sys.stderr)
+            return None, [], dump
+        rows = census_dir(dump, args.iterations, updates)
+        if args.keep_hlo:
+            keep = pathlib.Path(args.keep_hlo)
+            keep.mkdir(parents=True, exist_ok=True)
+            for r in rows:
+                for path in dump.glob(f"{r['module']}.*after_optimizations.txt"):
+                    (keep / f"{path.name}.gz").write_bytes(gzip.compress(path.read_bytes()))
+        bench_rows = [json.loads(x) for x in pathlib.Path(bench_out).read_text().splitlines()]
+    return rows, bench_rows, dump
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -206,7 +250,26 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--bench-out", default=None, help="the bench rows (default: a temporary file)")
     p.add_argument("--dump", default=None, help="keep XLA's dump here (default: a temporary dir)")
     p.add_argument("--out", default="bench/hlo_census.jsonl")
+    p.add_argument(
+        "--keep-hlo",
+        default=None,
+        help="gzip the optimised HLO of each module counted into this directory (to recount "
+        "a device's programs later without rerunning them)",
+    )
+    p.add_argument(
+        "--recount",
+        default=None,
+        metavar="DIR",
+        help="count the modules of a --keep-hlo (or --dump) directory instead of running the "
+        "bench; --hardware then names the device they were compiled for",
+    )
+    p.add_argument("--hardware", default=None, help="with --recount: the modules' device")
     args = p.parse_args(argv)
+    if args.recount and not args.hardware:
+        print(
+            "error: --recount needs --hardware (the device the modules came from)", file=sys.stderr
+        )
+        return 2
     if args.iterations < 2:
         print(
             "error: --iterations must be >= 2 (the loop is found by its trip count)",
@@ -224,23 +287,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.iterations in updates:
         print("error: --iterations must differ from the update count", file=sys.stderr)
         return 2
-    with tempfile.TemporaryDirectory() as tmp:
-        dump = pathlib.Path(args.dump or pathlib.Path(tmp) / "dump")
-        bench_out = args.bench_out or str(pathlib.Path(tmp) / "bench.jsonl")
-        flags = (
-            f"{os.environ.get('XLA_FLAGS', '')} --xla_dump_to={dump} --xla_dump_hlo_as_text "
-            "--xla_dump_hlo_module_re=chunk|_fun|training|pmap"
-        ).strip()
-        cmd = [sys.executable, "-m", "experiments.bench", "--task", args.task]
-        cmd += ["--iterations", str(args.iterations), "--out", bench_out]
-        cmd += shlex.split(args.bench_args)
-        print("$", shlex.join(cmd), flush=True)
-        rc = subprocess.run(cmd, env={**os.environ, "XLA_FLAGS": flags}).returncode
-        if rc != 0:
-            print(f"error: experiments.bench exited with {rc}", file=sys.stderr)
+    if args.recount:
+        dump = pathlib.Path(args.recount)
+        if not dump.is_dir():
+            print(f"error: --recount {dump}: no such directory", file=sys.stderr)
+            return 2
+        rows, bench_rows = census_dir(dump, args.iterations, updates), [{"hardware": args.hardware}]
+    else:
+        rows, bench_rows, dump = _run_bench(args, updates)
+        if rows is None:
             return 1
-        rows = census_dir(dump, args.iterations, updates)
-        bench_rows = [json.loads(x) for x in pathlib.Path(bench_out).read_text().splitlines()]
     if not rows:
         print(f"error: no module of {dump} holds a {args.iterations}-trip loop", file=sys.stderr)
         return 1

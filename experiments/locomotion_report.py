@@ -148,10 +148,9 @@ def report(out: pathlib.Path, task, dataset, card, rows, trainers, final_states)
             ax.grid(alpha=0.3)
         axes[0].legend(fontsize=7)
         axes[0].set_title(f"seed 0: Pearson r = {r:.2f}" if r is not None else "seed 0")
-        eff = float(
-            np.exp(-np.sum(np.where(d["weight"] > 0, d["weight"] * np.log(d["weight"]), 0)))
-        )
-        axes[1].set_title(f"seed 0 at the end: exp(weight entropy) = {eff:.1f}")
+        w = d["weight"][d["weight"] > 0]  # 0 log 0 = 0, without log(0)'s warning
+        eff = float(np.exp(-np.sum(w * np.log(w))))
+        axes[1].set_title(f"seed 0, end: exp(weight entropy) = {eff:.1f}")
         fig.tight_layout()
         fig.savefig(out / "preference_weights.png", dpi=200)
         plt.close(fig)

@@ -139,6 +139,11 @@ CONTROLLED_RUNS = [
      "gridworld-sac_fused-ref", "gridworld-sac_fused"),
     ("Appendix D.5's 1 : 2 discriminator to SAC updates (now the preset)", ("n_disc_updates",),
      "halfcheetah-M", "halfcheetah-M-1to2"),
+    ("`mean_action_envs=8`: 8 of the 32 envs act by tanh of the mean", ("mean_action_envs",),
+     "halfcheetah-M-1to2", "halfcheetah-M-meanact8"),
+    ("BPref's reward model: LeakyReLU hidden layers, tanh output",
+     ("reward_hidden_activation", "reward_output_activation"),
+     "walker2d-M", "walker2d-M-bprefreward"),
 ]  # fmt: skip
 
 

@@ -136,6 +136,46 @@ def test_hlo_census_counts_kernels_times_trips():
     assert census(HLO, iterations=7, updates=4) is None
 
 
+# the updates behind a two-way conditional on a pred (a warm-up switch), as a GPU's dump prints it
+HLO_PRED = HLO.replace(
+    "  %w = (s32[], f32[8]) while(%p), condition=%ic, body=%ib, " + _TRIP % 4,
+    "  %q = pred[] fusion(%p), kind=kLoop, calls=%fused_lt\n"
+    "  %w = (s32[], f32[8]) conditional(%q, %p, %p), true_computation=%upd, "
+    "false_computation=%skip",
+).replace(
+    "%ob (p:",
+    "%upd (p: (s32[], f32[8])) -> (s32[], f32[8]) {\n"
+    "  %p = (s32[], f32[8]{0}) parameter(0)\n"
+    "  ROOT %w = (s32[], f32[8]) while(%p), condition=%ic, body=%ib, " + _TRIP % 4 + "\n}\n\n"
+    "%skip (p: (s32[], f32[8])) -> (s32[], f32[8]) {\n"
+    "  ROOT %p = (s32[], f32[8]{0}) parameter(0)\n}\n\n%ob (p:",
+)
+
+
+def test_hlo_census_follows_a_pred_conditional_and_recounts_kept_hlo(tmp_path, capsys):
+    import gzip
+    import json
+
+    from experiments.hlo_census import census, main
+
+    c = census(HLO_PRED, iterations=3, updates=4)
+    assert len(c["per_update"]) == 1 and c["per_update"][0]["kernels"] == 3
+    # the larger branch (4 updates), the predicate's fusion, the custom call, the condition
+    assert c["per_iteration"]["kernels"] == 4 * 3 + 1 + 1 + 1
+    assert c["per_iteration"]["conditionals"] == 1
+    assert c["inner_loops"] == [[4, 3]]
+    # a kept module is recounted without running anything
+    name = "module_0001.jit_chunk.cpu_after_optimizations.txt.gz"
+    (tmp_path / name).write_bytes(gzip.compress(HLO_PRED.encode()))
+    out = tmp_path / "census.jsonl"
+    argv = ["--recount", str(tmp_path), "--iterations", "3", "--out", str(out)]
+    assert main(argv) == 2  # no --hardware
+    assert main([*argv, "--hardware", "test device"]) == 0
+    row = json.loads(out.read_text())
+    assert row["program"] == "ours" and row["hardware"] == "test device"
+    assert row["per_iteration"] == c["per_iteration"]
+
+
 def test_hlo_census_finds_the_update_loop_of_a_compiled_program():
     import jax
     import jax.numpy as jnp

@@ -181,6 +181,13 @@ def test_saved_actors_repeat_the_runs_evaluation(uninterrupted, capsys):
         assert r["env_steps"] == 2000 and r["episodes"] == 20
         if r["mode"] in ("deterministic", "kick"):
             assert r["return_mean"] == pytest.approx(last[r["seed"]]["eval/return"], rel=1e-4)
+        assert 0 <= r["policy/abs_mean_action"] <= 1 and r["policy/std"] > 0
+        assert np.isfinite(r["policy/entropy"])
+    # kick 0 is the deterministic episode: the same states, so the same policy statistics
+    by = {(r["seed"], r["mode"]): r for r in rows}
+    for seed in (0, 1):
+        for k in ("policy/abs_mean_action", "policy/std", "policy/entropy"):
+            assert by[seed, "kick"][k] == pytest.approx(by[seed, "deterministic"][k], rel=1e-5)
     for bad, message in (
         (["--method", "mce_irl"], "not in"),
         (["--env-steps", "7"], "no actor at 7 env steps"),

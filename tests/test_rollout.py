@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from pail_jax.rollout import rollout
 
@@ -29,3 +30,29 @@ def test_copies_run_the_same_episodes_side_by_side(tiny_env):
         for k in alone_metrics:
             np.testing.assert_allclose(part(metrics[k]), alone_metrics[k], rtol=1e-6, atol=1e-6)
     assert not np.allclose(both.action[:n], both.action[n : 2 * n])  # the copies differ
+
+
+def test_policy_stats_average_the_visited_steps_only():
+    """``eval_actor.policy_stats``: a narrow Gaussian at mean 0 (tanh is about the identity
+    there) has the Gaussian's entropy; the steps after an episode ended are left out."""
+    import math
+    from types import SimpleNamespace
+
+    from experiments.eval_actor import policy_stats
+
+    sigma, a = 0.01, 3
+    # obs[..., 0] = 1 on the visited steps, 0 after: the policy there is another one
+    obs = jnp.zeros((64, 100, 2)).at[:, :60, 0].set(1.0)
+    mask = (jnp.arange(100) < 60).astype(jnp.float32)[None].repeat(64, axis=0)
+
+    def apply(params, o):
+        visited = o[..., :1]
+        mean = jnp.where(visited > 0, 0.0, 2.0) * jnp.ones(o.shape[:-1] + (a,))
+        log_std = jnp.where(visited > 0, math.log(sigma), 0.0) * jnp.ones(o.shape[:-1] + (a,))
+        return mean, log_std
+
+    s = policy_stats(SimpleNamespace(apply=apply), None, obs, mask, jax.random.PRNGKey(0))
+    assert float(s["abs_mean_action"]) == 0.0
+    assert float(s["std"]) == pytest.approx(sigma, rel=1e-5)
+    gaussian = a * (0.5 * math.log(2 * math.pi * math.e) + math.log(sigma))
+    assert float(s["entropy"]) == pytest.approx(gaussian, abs=0.05)
