@@ -16,6 +16,10 @@ and in PAIL's chunk the discriminator's first):
   jax lowers them unrolled for a GPU;
 - ``by_op``: the kernels by HLO opcode.
 
+Each row names its bench ``variant`` (``label_variants``). ``--keep-hlo DIR`` keeps the
+counted modules gzipped and ``--recount DIR --hardware ...`` counts them again without the
+device they were compiled for.
+
 The counts are of the program XLA compiled on this backend: a CPU's fusions are not a GPU's, so
 compare ours and brax's on the same device only. Appends one JSON line per program to
 ``bench/hlo_census.jsonl`` (``--out``), with the device, date and command.
@@ -192,21 +196,47 @@ def program_of(path: pathlib.Path, text: str) -> str | None:
     return None
 
 
+KEPT_SEP = "--"  # a kept module's file: <bench variant>--<XLA's dump file name>.gz
+
+
 def census_dir(dump: pathlib.Path, iterations: int, updates: int | tuple[int, ...]) -> list[dict]:
     """One row per optimised module of ``dump`` that is ours or brax's and holds a loop of
-    ``iterations`` trips."""
+    ``iterations`` trips, in the order they were compiled (the files' modification times);
+    ``variant`` is the bench variant a kept file's name gives, else None (``label_variants``)."""
     rows = []
     paths = [*dump.glob("*after_optimizations.txt"), *dump.glob("*after_optimizations.txt.gz")]
-    for path in sorted(paths):
+    for path in sorted(paths, key=lambda p: (p.stat().st_mtime_ns, p.name)):
         raw = path.read_bytes()
         text = (gzip.decompress(raw) if path.suffix == ".gz" else raw).decode()
         name = program_of(path, text)
         if name is None:
             continue
+        variant, _, dumped = path.name.rpartition(KEPT_SEP)
         found = census(text, iterations, updates)
         if found is not None:
-            rows.append({"program": name, "module": path.name.split(".")[0], **found})
+            module = dumped.split(".")[0]
+            rows.append({"program": name, "variant": variant or None, "module": module, **found})
     return rows
+
+
+_TAGS = ("lever", "eval_points", "datasets")  # a bench row timing another program of "full"
+
+
+def label_variants(rows: list[dict], bench_rows: list[dict]) -> list[dict]:
+    """Names each row's bench variant: brax's module ``brax_sac``, ours the bench's own
+    variants in the order it ran them (its rows' order, a lever's row ``full+lever=...``), which
+    is the modules' compile order, where there are as many of ours as the bench timed; else
+    ours keep ``variant`` None."""
+    ours = [
+        "+".join([r["variant"], *(f"{k}={r[k]}" for k in _TAGS if k in r)])
+        for r in bench_rows
+        if r.get("variant") not in (None, "brax_sac", "split")  # split: no program of its own
+    ]
+    mine = [r for r in rows if r["program"] == "ours"]
+    names = iter(ours if len(ours) == len(mine) else [None] * len(mine))
+    return [
+        {**r, "variant": "brax_sac" if r["program"] == "brax_sac" else next(names)} for r in rows
+    ]
 
 
 def _run_bench(args, updates):
@@ -227,14 +257,15 @@ def _run_bench(args, updates):
         if rc != 0:
             print(f"error: experiments.bench exited with {rc}", file=sys.stderr)
             return None, [], dump
-        rows = census_dir(dump, args.iterations, updates)
+        bench_rows = [json.loads(x) for x in pathlib.Path(bench_out).read_text().splitlines()]
+        rows = label_variants(census_dir(dump, args.iterations, updates), bench_rows)
         if args.keep_hlo:
             keep = pathlib.Path(args.keep_hlo)
             keep.mkdir(parents=True, exist_ok=True)
             for r in rows:
                 for path in dump.glob(f"{r['module']}.*after_optimizations.txt"):
-                    (keep / f"{path.name}.gz").write_bytes(gzip.compress(path.read_bytes()))
-        bench_rows = [json.loads(x) for x in pathlib.Path(bench_out).read_text().splitlines()]
+                    kept = keep / f"{r['variant'] or 'unknown'}{KEPT_SEP}{path.name}.gz"
+                    kept.write_bytes(gzip.compress(path.read_bytes()))
     return rows, bench_rows, dump
 
 
@@ -323,8 +354,8 @@ def main(argv: list[str] | None = None) -> int:
             top = ", ".join(f"{k} {v}" for k, v in list(up["by_op"].items())[:4]) if up else ""
             each = f"{up['kernels']} ({up['loop_trips']})" if up else "no update loop"
             print(
-                f"| {r['program']} {r['module']} | {it['kernels']} ({it['loop_trips']}) | "
-                f"{each} | {top} |"
+                f"| {r['variant'] or r['program']} {r['module']} | {it['kernels']} "
+                f"({it['loop_trips']}) | {each} | {top} |"
             )
     return 0
 

@@ -165,7 +165,7 @@ def test_hlo_census_follows_a_pred_conditional_and_recounts_kept_hlo(tmp_path, c
     assert c["per_iteration"]["conditionals"] == 1
     assert c["inner_loops"] == [[4, 3]]
     # a kept module is recounted without running anything
-    name = "module_0001.jit_chunk.cpu_after_optimizations.txt.gz"
+    name = "full--module_0001.jit_chunk.cpu_after_optimizations.txt.gz"  # as --keep-hlo names it
     (tmp_path / name).write_bytes(gzip.compress(HLO_PRED.encode()))
     out = tmp_path / "census.jsonl"
     argv = ["--recount", str(tmp_path), "--iterations", "3", "--out", str(out)]
@@ -173,7 +173,21 @@ def test_hlo_census_follows_a_pred_conditional_and_recounts_kept_hlo(tmp_path, c
     assert main([*argv, "--hardware", "test device"]) == 0
     row = json.loads(out.read_text())
     assert row["program"] == "ours" and row["hardware"] == "test device"
+    assert row["variant"] == "full" and row["module"] == "module_0001"
     assert row["per_iteration"] == c["per_iteration"]
+
+
+def test_label_variants_names_ours_in_the_bench_order_only_when_they_pair():
+    from experiments.hlo_census import label_variants
+
+    rows = [{"program": "ours"}, {"program": "brax_sac"}, {"program": "ours"}]
+    bench = [{"variant": v} for v in ("sac", "split", "brax_sac")]
+    bench.insert(1, {"variant": "full", "lever": "sac_fused"})  # a phase split times no program
+    named = label_variants(rows, bench)
+    assert [r["variant"] for r in named] == ["sac", "brax_sac", "full+lever=sac_fused"]
+    # one of ours has no loop of the iterations' trips: which is which is not known
+    named = label_variants(rows[:2], bench)
+    assert [r["variant"] for r in named] == [None, "brax_sac"]
 
 
 def test_hlo_census_finds_the_update_loop_of_a_compiled_program():

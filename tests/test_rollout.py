@@ -47,8 +47,8 @@ def test_policy_stats_average_the_visited_steps_only():
 
     def apply(params, o):
         visited = o[..., :1]
-        mean = jnp.where(visited > 0, 0.0, 2.0) * jnp.ones(o.shape[:-1] + (a,))
-        log_std = jnp.where(visited > 0, math.log(sigma), 0.0) * jnp.ones(o.shape[:-1] + (a,))
+        mean = jnp.where(visited > 0, 0.0, 2.0) * jnp.ones((*o.shape[:-1], a))
+        log_std = jnp.where(visited > 0, math.log(sigma), 0.0) * jnp.ones((*o.shape[:-1], a))
         return mean, log_std
 
     s = policy_stats(SimpleNamespace(apply=apply), None, obs, mask, jax.random.PRNGKey(0))
