@@ -129,6 +129,8 @@ def gridworld_table(results: pathlib.Path, paper: dict) -> str:
 # (what changed, the config fields that changed, the run before, the run after). The generator
 # checks the pair: the same task, dataset, method and seeds, and run configs that differ in no
 # field but these where both record it (a field added after the earlier run is missing there).
+# A row may add the fields that differ without changing what ran, each with the reason.
+ONE_BT_STEP = "the same run, one BT step an epoch either way (at most 65 queries, batch 128)"
 CONTROLLED_RUNS = [
     ("B-Pref's BT epoch, ceil(labelled / batch) steps (now the default)", ("bt_epoch_steps",),
      "gridworld", "gridworld-btlabelled"),
@@ -140,11 +142,44 @@ CONTROLLED_RUNS = [
     ("Appendix D.5's 1 : 2 discriminator to SAC updates (now the preset)", ("n_disc_updates",),
      "halfcheetah-M", "halfcheetah-M-1to2"),
     ("`mean_action_envs=8`: 8 of the 32 envs act by tanh of the mean", ("mean_action_envs",),
-     "halfcheetah-M-1to2", "halfcheetah-M-meanact8"),
+     "halfcheetah-M-1to2", "halfcheetah-M-meanact8", {"bt_epoch_steps": ONE_BT_STEP}),
     ("BPref's reward model: LeakyReLU hidden layers, tanh output",
      ("reward_hidden_activation", "reward_output_activation"),
-     "walker2d-M", "walker2d-M-bprefreward"),
+     "walker2d-M", "walker2d-M-bprefreward", {"bt_epoch_steps": ONE_BT_STEP}),
 ]  # fmt: skip
+
+
+# Config fields that a run made before they existed lacks, with the value that reproduces the
+# code it ran, where that is not today's default (every other field was added with its old
+# behaviour as its default).
+LEGACY = {"bt_epoch_steps": "capacity"}
+
+
+def _legacy(field: str):
+    """The value an older run that lacks ``field`` ran with, or ``_UNKNOWN``."""
+    import dataclasses
+
+    from pail_jax.config import Hyperparams, TrainConfig
+
+    if field in LEGACY:
+        return LEGACY[field]
+    head, _, sub = field.partition(".")
+    for cls in (TrainConfig, Hyperparams):
+        for f in dataclasses.fields(cls):
+            if f.name != head:
+                continue
+            value = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
+            return getattr(value, sub, _UNKNOWN) if sub else value
+    return _UNKNOWN
+
+
+_UNKNOWN = object()
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float):  # a run stores float32 values
+        return a == b or bool(np.isclose(a, b, rtol=1e-6, atol=0))
+    return a == b
 
 
 def _fields(run_dir: pathlib.Path, method: str) -> dict:
@@ -159,7 +194,8 @@ def _fields(run_dir: pathlib.Path, method: str) -> dict:
 
 
 def _cell_result(s: dict, method: str) -> str:
-    """The cell's number: arrival / out (%) on GridWorld, else the normalised return."""
+    """The cell's number: arrival / out (%) on GridWorld, else the normalised return (the mean
+    of each seed's last 3 chunk-end evaluations, whatever the run's ``eval_points``)."""
     if s["task"] == "gridworld":
         return " / ".join(_gridworld_rates(s["final"][method]))
     return _pm(*s["results"][method]["final_normalised_return"])
@@ -173,27 +209,54 @@ def controlled_table(results: pathlib.Path = ROOT / "results", runs=None, method
         "| change | cell | before | after | runs (device, date) |",
         "| --- | --- | --- | --- | --- |",
     ]
-    for label, changed, before, after in CONTROLLED_RUNS if runs is None else runs:
+    notes: dict[tuple, list[str]] = {}  # (field, before, after, reason) -> the pairs
+    for row in CONTROLLED_RUNS if runs is None else runs:
+        label, changed, before, after = row[:4]
+        same = row[4] if len(row) > 4 else {}  # fields that differ without changing the run
         a, b = (json.loads((results / r / "summary.json").read_text()) for r in (before, after))
         for key in ("task", "dataset", "seeds"):
             if a[key] != b[key]:
                 raise ValueError(f"{before} and {after}: not the same {key}")
         fa, fb = _fields(results / before, method), _fields(results / after, method)
-        other = sorted(k for k in fa.keys() & fb.keys() if fa[k] != fb[k] and k not in changed)
+        # a field one run lacks is compared at the value the older code ran with
+        va = {k: fa[k] if k in fa else _legacy(k) for k in fa.keys() | fb.keys()}
+        vb = {k: fb[k] if k in fb else _legacy(k) for k in fa.keys() | fb.keys()}
+        differ = {k for k in va if _UNKNOWN not in (va[k], vb[k]) and not _same(va[k], vb[k])}
+        # more evaluation points between chunk ends: the curves, not the training or the number
+        other = sorted(differ - set(changed) - set(same) - {"eval_points"})
         if other:
             raise ValueError(f"{before} and {after} also differ in {', '.join(other)}")
-        if all(fa.get(k) == fb.get(k) for k in changed):
+        if not differ & set(changed):
             raise ValueError(f"{before} and {after} do not differ in {', '.join(changed)}")
+        if stale := sorted(set(same) - differ):
+            raise ValueError(f"{before} and {after} do not differ in {', '.join(stale)}")
+        why = dict(same)
+        if "eval_points" in differ:
+            why["eval_points"] = (
+                "evaluations between chunk ends, for the curves; both numbers are the mean of "
+                "the last 3 chunk-end evaluations"
+            )
+        for k, reason in sorted(why.items()):
+            notes.setdefault((k, repr(va[k]), repr(vb[k]), reason), []).append(
+                f"{before} → {after}"
+            )
         where = " · ".join(
             f"[`{r}`](results/{r}/) ({_device(s['hardware'])}, {s['date']})"
             for r, s in ((before, a), (after, b))
         )
         what = "arrival / out (%)" if a["task"] == "gridworld" else "normalised return"
         cell = f"{a['task']} {a['dataset']}, {len(a['seeds'])} seeds: {what}"
-        lines.append(
-            f"| {label} | {cell} | {_cell_result(a, method)} | {_cell_result(b, method)} | "
-            f"{where} |"
-        )
+        ra, rb = _cell_result(a, method), _cell_result(b, method)
+        lines.append(f"| {label} | {cell} | {ra} | {rb} | {where} |")
+    if notes:
+        told = [
+            f"`{k}` {x} → {y} ({', '.join(pairs)}): {reason}"
+            for (k, x, y, reason), pairs in notes.items()
+        ]
+        lines += [
+            "",
+            "Fields that also differ, without changing what is compared: " + "; ".join(told) + ".",
+        ]
     return "\n".join(lines)
 
 

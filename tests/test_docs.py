@@ -153,7 +153,30 @@ def test_a_controlled_pair_is_one_change_on_the_same_seeds(tmp_path):
     row = table("a", "b").splitlines()[-1]
     assert "hopper M, 2 seeds: normalised return | 0.50 ± 0.10 | 0.50 ± 0.10 |" in row
     assert "(NVIDIA H200, d)" in row
-    assert len(table("a", "old").splitlines()) == 3  # missing on one side: not compared
+    assert len(table("a", "old").splitlines()) == 3  # unknown to the config: not compared
+    # a config field the older run lacks is compared at the value the older code ran with
+    run("legacy", drop="obs_norm")  # obs_norm came in with its old behaviour, False
+    run("old_bt", drop="bt_epoch_steps")
+    run("new_bt", n_disc_updates=8, bt_epoch_steps="labelled")
+    assert len(table("legacy", "b").splitlines()) == 3
+    run("norm", n_disc_updates=8, obs_norm=True)
+    with pytest.raises(ValueError, match="also differ in obs_norm"):
+        table("legacy", "norm")
+    # bt_epoch_steps's old behaviour was 'capacity': a difference, unless the row names it
+    with pytest.raises(ValueError, match="also differ in bt_epoch_steps"):
+        table("old_bt", "new_bt")
+    same = {"bt_epoch_steps": "one step either way"}
+    text = readme_tables.controlled_table(
+        tmp_path, [("ratio", ("n_disc_updates",), "old_bt", "new_bt", same)]
+    )
+    assert "`bt_epoch_steps` 'capacity' → 'labelled' (old_bt → new_bt): one step either" in text
+    with pytest.raises(ValueError, match="do not differ in bt_epoch_steps"):
+        readme_tables.controlled_table(tmp_path, [("ratio", ("n_disc_updates",), "a", "b", same)])
+    # float32 values stored by a newer run equal the old float; more evaluation points are named
+    run("f32", n_disc_updates=8, alpha=0.20000000298023224, eval_points=5)
+    run("f64", alpha=0.2)
+    text = readme_tables.controlled_table(tmp_path, [("ratio", ("n_disc_updates",), "f64", "f32")])
+    assert "`eval_points` 1 → 5 (f64 → f32)" in text
     for before, after, changed, why in [
         ("a", "two", ("n_disc_updates",), "also differ in obs_norm"),
         ("a", "seeds", ("n_disc_updates",), "not the same seeds"),
