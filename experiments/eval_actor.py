@@ -29,7 +29,7 @@ from experiments.experts import list_snapshots, load_actor
 from experiments.locomotion_report import normalisation
 from experiments.run import read_run, run_env
 from pail_jax.metrics import JsonlWriter, hardware
-from pail_jax.networks import make_actor, policy_action, sample_tanh_gaussian
+from pail_jax.networks import Network, Params, make_actor, policy_action, sample_tanh_gaussian
 from pail_jax.rollout import rollout
 from pail_jax.runner import seed_keys, take_seed
 from pail_jax.train import eval_key_for
@@ -37,7 +37,9 @@ from pail_jax.train import eval_key_for
 MODES = ("deterministic", "stochastic", "kick")
 
 
-def policy_stats(actor, params, obs: jax.Array, mask: jax.Array, key: jax.Array) -> dict:
+def policy_stats(
+    actor: Network, params: Params, obs: jax.Array, mask: jax.Array, key: jax.Array
+) -> dict[str, jax.Array]:
     """The policy along visited states ``obs [N, T, O]`` (``mask [N, T]``: 1 where the episode
     was running), averaged over those steps: ``abs_mean_action`` (mean over the A dimensions of
     ``|tanh(mean)|``, the deterministic action's size), ``std`` (of the Gaussian before the
