@@ -54,7 +54,8 @@ FREE = {
 _OPCODE = re.compile(r"[\]\})] ([a-z][a-z0-9\-]*)\(")
 _CALLEE = re.compile(r"\b(calls|body|condition|to_apply)=%?([\w.\-]+)")
 _BRANCHES = re.compile(r"branch_computations=\{([^}]*)\}")
-# a two-way conditional on a pred prints its branches this way instead (seen in a GPU's dump)
+# XLA prints a two-way conditional on a pred this way (the CPU's dumps of our chunk had the form
+# above; the GPU's census of 2026-12-22 missed the updates behind our warm-up switch)
 _PRED_BRANCHES = re.compile(r"true_computation=%?([\w.\-]+), false_computation=%?([\w.\-]+)")
 _TRIP = re.compile(r'known_trip_count"\s*:\s*\{\s*"n"\s*:\s*"(\d+)"')
 

@@ -126,10 +126,11 @@ def gridworld_table(results: pathlib.Path, paper: dict) -> str:
 
 
 # Controlled runs (issue 28): one change between two runs of one cell on the same seeds. Each row:
-# (what changed, the config fields that changed, the run before, the run after). The generator
-# checks the pair: the same task, dataset, method and seeds, and run configs that differ in no
-# field but these where both record it (a field added after the earlier run is missing there).
-# A row may add the fields that differ without changing what ran, each with the reason.
+# (what changed, the config fields that changed, the run before, the run after[, the fields that
+# differ without changing what ran, each with the reason]). The generator checks the pair: the
+# same task, dataset, method and seeds, and run configs that differ in no other field (one the
+# older run lacks is taken at the value its code ran with, ``_legacy``; ``eval_points`` only
+# adds evaluations between chunk ends and is named under the table).
 ONE_BT_STEP = "the same run, one BT step an epoch either way (at most 65 queries, batch 128)"
 CONTROLLED_RUNS = [
     ("B-Pref's BT epoch, ceil(labelled / batch) steps (now the default)", ("bt_epoch_steps",),
@@ -153,6 +154,7 @@ CONTROLLED_RUNS = [
 # code it ran, where that is not today's default (every other field was added with its old
 # behaviour as its default).
 LEGACY = {"bt_epoch_steps": "capacity"}
+_UNKNOWN = object()  # a field no config dataclass has: not compared
 
 
 def _legacy(field: str):
@@ -173,12 +175,9 @@ def _legacy(field: str):
     return _UNKNOWN
 
 
-_UNKNOWN = object()
-
-
 def _same(a, b) -> bool:
     if isinstance(a, float) and isinstance(b, float):  # a run stores float32 values
-        return a == b or bool(np.isclose(a, b, rtol=1e-6, atol=0))
+        return bool(np.isclose(a, b, rtol=1e-6, atol=0))
     return a == b
 
 
