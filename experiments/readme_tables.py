@@ -14,6 +14,7 @@ and docs/tasks.md).
 """
 
 import argparse
+import functools
 import json
 import pathlib
 import sys
@@ -157,22 +158,17 @@ LEGACY = {"bt_epoch_steps": "capacity"}
 _UNKNOWN = object()  # a field no config dataclass has: not compared
 
 
+@functools.cache
+def _defaults() -> dict:
+    """Today's default config and hyperparameters, flat as ``_fields`` gives a run's."""
+    from pail_jax.config import Hyperparams, TrainConfig, run_record
+
+    return _flat(run_record(TrainConfig(), Hyperparams()))
+
+
 def _legacy(field: str):
     """The value an older run that lacks ``field`` ran with, or ``_UNKNOWN``."""
-    import dataclasses
-
-    from pail_jax.config import Hyperparams, TrainConfig
-
-    if field in LEGACY:
-        return LEGACY[field]
-    head, _, sub = field.partition(".")
-    for cls in (TrainConfig, Hyperparams):
-        for f in dataclasses.fields(cls):
-            if f.name != head:
-                continue
-            value = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
-            return getattr(value, sub, _UNKNOWN) if sub else value
-    return _UNKNOWN
+    return LEGACY.get(field, _defaults().get(field, _UNKNOWN))
 
 
 def _same(a, b) -> bool:
@@ -181,15 +177,19 @@ def _same(a, b) -> bool:
     return a == b
 
 
-def _fields(run_dir: pathlib.Path, method: str) -> dict:
-    """A run's config and hyperparameters of ``method`` as one flat dict (``teacher.`` nested)."""
-    cfg = json.loads((run_dir / "run_config.json").read_text())["methods"][method]
+def _flat(record: dict) -> dict:
+    """A method's ``run_record`` as one flat dict (``teacher.`` nested)."""
     flat = {}
     for part in ("config", "hparams"):
-        for k, v in cfg[part].items():
+        for k, v in record[part].items():
             items = v.items() if isinstance(v, dict) else [("", v)]
             flat |= {f"{k}.{sub}" if sub else k: x for sub, x in items}
     return flat
+
+
+def _fields(run_dir: pathlib.Path, method: str) -> dict:
+    """A run's config and hyperparameters of ``method`` as one flat dict."""
+    return _flat(json.loads((run_dir / "run_config.json").read_text())["methods"][method])
 
 
 def _cell_result(s: dict, method: str) -> str:

@@ -51,7 +51,7 @@ from pail_jax import ssrr
 from pail_jax.algorithms.methods import method_spec
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.cli import RunArgs, module_main
-from pail_jax.config import apply_overrides, apply_section_overrides
+from pail_jax.config import apply_overrides, apply_section_overrides, run_record
 from pail_jax.labelling import FileLabeller, HumanLabeller, LabelServer, LabelStore
 from pail_jax.labelling.labellers import (
     LabelsMissing,
@@ -169,14 +169,7 @@ def build(args) -> tuple[dict, dict]:
             hp = hp.replace(teacher=bpref_teacher(args.teacher, float(margin)))
         trainer = make_train(cfg, env, demos, hp)
         trainers[method] = trainer
-        record[method] = {
-            "config": json.loads(json.dumps(dataclasses.asdict(cfg))),
-            "hparams": json.loads(
-                json.dumps(
-                    jax.tree_util.tree_map(float, dataclasses.asdict(trainer.default_hparams))
-                )
-            ),
-        }
+        record[method] = run_record(cfg, trainer.default_hparams)
     if "ssrr" in record:  # stages 2-4's settings, so that --resume refuses other ones
         record["ssrr"]["stages"] = json.loads(json.dumps(dataclasses.asdict(scfg)))
     run = {"task": args.task, "dataset": args.dataset, "seeds": args.seeds, "methods": record}

@@ -40,7 +40,7 @@ from pail_jax.algorithms.methods import method_spec
 from pail_jax.buffers import TrajectoryBatch
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.cli import SweepArgs, module_main
-from pail_jax.config import Hyperparams, apply_overrides
+from pail_jax.config import Hyperparams, apply_overrides, run_record
 from pail_jax.metrics import (
     JsonlWriter,
     TensorBoardWriter,
@@ -189,20 +189,15 @@ def build(args: SweepArgs) -> Sweep:
         "field": args.field,
         "values": values,
         "seeds": seeds,
-        "config": json.loads(json.dumps(dataclasses.asdict(cfg))),
-        "hparams": _floats(base[datasets[0]]),
+        **run_record(cfg, base[datasets[0]]),
     }
     if len(datasets) > 1:
         run["datasets"] = datasets
-        run["hparams_per_dataset"] = {d: _floats(base[d]) for d in datasets}
+        run["hparams_per_dataset"] = {d: run_record(cfg, base[d])["hparams"] for d in datasets}
     if teachers:
         run["teachers"] = teachers
         run["teacher_margin"] = margins
     return Sweep(trainer, stacked, lane_seeds, demos, lanes, run)
-
-
-def _floats(hp: Hyperparams) -> dict:
-    return json.loads(json.dumps(jax.tree_util.tree_map(float, dataclasses.asdict(hp))))
 
 
 def execute(args: SweepArgs, argv: list[str]) -> int:

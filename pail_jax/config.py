@@ -6,10 +6,12 @@ values (the paper's Tables 6-9, and ours where it gives none) are in ``pail_jax.
 """
 
 import dataclasses
+import json
 from collections.abc import Callable
 from typing import Any
 
 import flax.struct
+import jax
 import jax.numpy as jnp
 
 from pail_jax.algorithms.methods import METHOD_SPECS, method_spec
@@ -402,6 +404,13 @@ def apply_section_overrides(obj: Any, section: str, items: list[str]) -> tuple[A
         cast = _cast(item, value, _caster(current), type(current).__name__)
         obj = dataclasses.replace(obj, **{field: cast})
     return obj, rest
+
+
+def run_record(cfg: "TrainConfig", hp: "Hyperparams") -> dict[str, dict]:
+    """A method's ``{"config": ..., "hparams": ...}`` as ``run_config.json`` keeps it: JSON
+    types only (tuples as lists, every hyperparameter a float)."""
+    hparams = jax.tree_util.tree_map(float, dataclasses.asdict(hp))
+    return json.loads(json.dumps({"config": dataclasses.asdict(cfg), "hparams": hparams}))
 
 
 def override_fields(cfg: "TrainConfig", hp: "Hyperparams") -> list[str]:
