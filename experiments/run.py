@@ -454,14 +454,30 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_fo
         full_states[method] = state
     wall = time.perf_counter() - t_start
     try:
-        write_summary(args, argv, out, trainers, run, final_states, timings, wall)
+        command = command_line("experiments.run", argv)
+        write_summary(out, run, seeds, command, trainers, final_states, timings, wall)
     except MissingRows as e:
         print(f"error: {e}", file=sys.stderr)
         return 4
     return 0
 
 
-def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -> None:
+def write_summary(
+    out: pathlib.Path,
+    run: dict,
+    seeds: list[int],
+    command: str,
+    trainers: dict,
+    final_states: dict,
+    timings: dict,
+    wall: float,
+    extra: dict | None = None,
+) -> None:
+    """Write ``out/summary.json`` (and the task's report: ``table.md``, the plots) from
+    ``out/metrics.jsonl``'s last chunk of each method. ``run``: the run record (its ``task`` and
+    ``dataset``); ``final_states``: method -> ``(trainer, seed 0's state)``; ``extra``: fields
+    added to the summary. Raises ``MissingRows`` where a method lacks its last chunk's rows."""
+    task, dataset = run["task"], run["dataset"]
     rows = read_jsonl(out / "metrics.jsonl")
     finals = {}
     for method, trainer in trainers.items():
@@ -480,12 +496,12 @@ def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -
             for k in last[0]
             if k not in ("chunk", "seed", "method")
         }
-    card = json.loads(dataset_path(args.task, args.dataset).with_suffix(".json").read_text())
+    card = json.loads(dataset_path(task, dataset).with_suffix(".json").read_text())
     summary = {
-        "task": args.task,
-        "dataset": args.dataset,
-        "seeds": list(range(args.seeds)),
-        "command": command_line("experiments.run", argv),
+        "task": task,
+        "dataset": dataset,
+        "seeds": list(seeds),
+        "command": command,
         "hardware": hardware(),
         "versions": versions(),
         "date": datetime.date.today().isoformat(),
@@ -494,12 +510,13 @@ def write_summary(args, argv, out, trainers, run, final_states, timings, wall) -
         "invocations": invocations(read_jsonl(out / "timing.jsonl")),
         "final": {m: {k: v.tolist() for k, v in f.items()} for m, f in finals.items()},
         "run": run,
+        **(extra or {}),
     }
-    if args.task != "gridworld":
+    if task != "gridworld":
         from experiments.locomotion_report import report
 
-        summary.update(report(out, args.task, args.dataset, card, rows, trainers, final_states))
-    if args.task == "gridworld":
+        summary.update(report(out, task, dataset, card, rows, trainers, final_states))
+    if task == "gridworld":
         from experiments.gridworld_report import format_table, plot_reward_maps, table_rows
 
         table = format_table(table_rows(card, finals))

@@ -58,6 +58,7 @@ from pail_jax.runner import (
     open_run_dir,
     restore_latest,
     run_seeds,
+    take_seed,
 )
 from pail_jax.teacher import bpref_teacher, segment_margin
 from pail_jax.train import Trainer, make_train
@@ -98,7 +99,7 @@ def build(args: SweepArgs) -> Sweep:
     for d in datasets:
         check_dataset(args.task, d)
     teachers = list(args.teachers)
-    if args.field is None and len(datasets) < 2 and not teachers:
+    if args.field is None and len(datasets) < 2 and not teachers and args.cell_dirs is None:
         raise ValueError(
             "nothing to sweep: give --field and --values, several --datasets or --teachers"
         )
@@ -107,6 +108,8 @@ def build(args: SweepArgs) -> Sweep:
     seeds = list(args.seeds) or [0] * max(len(values), 1)
     if values and len(seeds) != len(values):
         raise ValueError(f"--seeds needs one seed per value ({len(values)})")
+    if args.cell_dirs is not None:
+        _check_cells(args.cell_dirs, datasets, seeds, args.field, teachers)
     args.control.validate(args.keep)
     spec = method_spec(args.method)
     if teachers and not spec.preferences:
@@ -200,6 +203,102 @@ def build(args: SweepArgs) -> Sweep:
     return Sweep(trainer, stacked, lane_seeds, demos, lanes, run)
 
 
+def _check_cells(
+    pattern: str, datasets: list[str], seeds: list[int], field: str | None, teachers: list[str]
+) -> None:
+    """``--cell-dirs``: lanes that are datasets and distinct seeds alone, a folder each."""
+    if field is not None or teachers:
+        raise ValueError(
+            "--cell-dirs writes a run per dataset, over the seeds: leave --field and --teachers out"
+        )
+    if len(set(datasets)) < len(datasets):
+        raise ValueError(f"--cell-dirs: each dataset once, got {','.join(datasets)}")
+    if len(datasets) > 1 and "{dataset}" not in pattern:
+        raise ValueError(f"--cell-dirs {pattern}: put {{dataset}} in it, a folder per dataset")
+    if len(set(seeds)) < len(seeds):
+        raise ValueError(f"--cell-dirs: a run's seeds are distinct, got {seeds}")
+
+
+def cell_paths(pattern: str, datasets: list[str]) -> dict[str, pathlib.Path]:
+    """``--cell-dirs``'s folder of each dataset."""
+    return {d: pathlib.Path(pattern.replace("{dataset}", d)) for d in datasets}
+
+
+def dataset_rows(
+    rows: list[dict], lanes: list[dict], dataset: str, method: str
+) -> tuple[list[int], list[dict]]:
+    """The lanes of ``dataset`` (every lane where the sweep has one dataset) and their rows of
+    ``metrics.jsonl`` as ``experiments.run`` writes them: ``method`` for ``lane``/``dataset``."""
+    mine = [lane["lane"] for lane in lanes if lane.get("dataset", dataset) == dataset]
+    drop = ("chunk", "lane", "dataset", "seed")
+    return mine, [
+        {"chunk": r["chunk"], "seed": r["seed"], "method": method}
+        | {k: v for k, v in r.items() if k not in drop}
+        for r in rows
+        if r["lane"] in mine
+    ]
+
+
+def write_cells(
+    out: pathlib.Path,
+    pattern: str,
+    sweep: Sweep,
+    state,
+    method: str,
+    summary: dict,
+) -> list[pathlib.Path]:
+    """Each dataset's lanes of the finished sweep in ``out`` as the run ``experiments.run``
+    would write of them (``--cell-dirs``): ``run_config.json``, ``metrics.jsonl`` (the lanes'
+    rows, each with ``method`` for ``lane``/``dataset``), ``summary.json`` and the task's report
+    (``table.md``, the plots; seed 0's is the dataset's first lane). The summary's ``sweep``
+    says where the lanes ran and their share of its training time (``share_s``: ``wall_s``,
+    summed over the sweep's invocations, times the dataset's lanes over all); the run's
+    TensorBoard and checkpoints stay in ``out``. Returns the folders."""
+    from experiments.readme_tables import method_wall_s
+    from experiments.run import write_summary
+
+    total = method_wall_s(out, method)  # over every invocation
+    rows = read_jsonl(out / "metrics.jsonl")
+    run = sweep.run
+    datasets = run.get("datasets", [run["dataset"]])
+    written = []
+    for d, cell in cell_paths(pattern, datasets).items():
+        mine, cell_rows = dataset_rows(rows, sweep.lanes, d, method)
+        seeds = [sweep.seeds[i] for i in mine]
+        hparams = run.get("hparams_per_dataset", {}).get(d, run["hparams"])
+        record = {"config": run["config"], "hparams": hparams}
+        cell_run = {"task": run["task"], "dataset": d, "seeds": len(seeds),
+                    "methods": {method: record}}  # fmt: skip
+        if hasattr(sweep.trainer.env, "solver"):  # as experiments.run records it
+            cell_run["solver"] = dataclasses.asdict(sweep.trainer.env.solver)
+        cell.mkdir(parents=True, exist_ok=True)
+        (cell / "run_config.json").write_text(json.dumps(cell_run, indent=2) + "\n")
+        (cell / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in cell_rows))
+        where = {
+            "out": str(out),
+            "lanes": mine,
+            "of": len(sweep.lanes),
+            "wall_s": total,
+            "share_s": total * len(mine) / len(sweep.lanes),
+        }
+        extra = {"hardware": summary["hardware"], "invocations": summary["invocations"],
+                 "sweep": where}  # fmt: skip
+        first = (sweep.trainer, take_seed(state, mine[0]))
+        write_summary(
+            cell,
+            cell_run,
+            seeds,
+            summary["command"],
+            {method: sweep.trainer},
+            {method: first},
+            {method: summary["timing"]},
+            summary["wall_s"],
+            extra,
+        )
+        written.append(cell)
+    return written
+
+
 def execute(args: SweepArgs, argv: list[str]) -> int:
     """Run (or continue) the sweep ``args`` asks for; returns the exit status."""
     try:
@@ -211,6 +310,14 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
     name = args.field or ("teachers" if args.teachers else "datasets")
     out = pathlib.Path(args.out or f"results/sweeps/{args.task}-{args.method}-{name}")
     metrics_path, timing_path = out / "metrics.jsonl", out / "timing.jsonl"
+    if args.cell_dirs is not None and not args.control.resume:
+        from experiments.run import RUN_FILES
+
+        for cell in cell_paths(args.cell_dirs, run.get("datasets", [run["dataset"]])).values():
+            if any((cell / f).exists() for f in RUN_FILES):
+                print(f"error: --cell-dirs: {cell} holds another run; move it away first",
+                      file=sys.stderr)  # fmt: skip
+                return 2
     try:
         open_run_dir(
             out,
@@ -261,7 +368,7 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
             print(f"chunk {c + 1}/{cfg.n_chunks} -> {_evals(host, names)}", flush=True)
 
         try:
-            _, _, timing = run_seeds(
+            state, _, timing = run_seeds(
                 trainer,
                 seeds,
                 stacked,
@@ -307,6 +414,9 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     report(out)  # table.md: each group of lanes (dataset, teacher, value) over its seeds
     print((out / "table.md").read_text(), end="")
+    if args.cell_dirs is not None:
+        cells = write_cells(out, args.cell_dirs, sweep, state, args.method, summary)
+        print(f"each dataset's run in {', '.join(f'{c}/' for c in cells)}")
     print(f"results in {out}/")
     return 0
 

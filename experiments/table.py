@@ -16,6 +16,17 @@ redrawn (``experiments.table_figures``). ``--status`` prints
 every run's state and the device time left, estimated from the finished GPU runs' wall time
 per env step (the same method's on the same task if there is one, else the same method's, else
 PAIL's, else ``DEFAULT_RUN_S`` per run).
+
+With ``--datasets-as-lanes`` a task's missing runs of one method whose presets share one
+configuration (hopper's L, M and H; halfcheetah's M and H, its L preset has other updates) run
+as lanes of one program: ``experiments.sweep --datasets ... --cell-dirs``, checkpointed and
+resumed in ``results/table2/<task>-<datasets>/<method>/``, which at its end writes each cell's
+run into the cell's own folder, as ``experiments.run`` would have (its ``summary.json`` says
+which sweep, and its share of the sweep's time). On one GPU a chunk of hopper's PAIL took
+1.34 times as long for 5 seeds as for 1 (``bench/hopper_gpu.jsonl``), so lanes are meant to
+cost less device time than the runs one by one; by how much at 15 lanes, the prepared
+datasets-as-lanes benchmark measures (docs/gpu.md). The estimates take the grouped runs' rate
+where one has finished.
 """
 
 import dataclasses
@@ -48,6 +59,7 @@ class Run:
     chunks: tuple[int, int] | None = None
     summary: dict | None = None
     source: pathlib.Path | None = None  # the folder of the summary (the README's run's for PAIL)
+    group: pathlib.Path | None = None  # the sweep whose lanes it runs in (--datasets-as-lanes)
 
     @property
     def name(self) -> str:
@@ -100,6 +112,51 @@ def inspect(run: Run, results: pathlib.Path) -> Run:
     return dataclasses.replace(run, state="partial", chunks=(max(steps, default=0), total))
 
 
+def group_runs(runs: list[Run], out: pathlib.Path) -> list[list[Run]]:
+    """``--datasets-as-lanes``: the unfinished runs in the units the table runs them in, each
+    at its first run's place. A task's unfinished runs of one method whose presets have one
+    configuration (each dataset's traced hyperparameters may differ) form one unit, lanes of
+    one program (``Run.group``: its sweep's folder, ``<out>/<task>-<datasets>/<method>``),
+    if there are two or more; a method without demonstrations per lane (PEBBLE, BC-PEBBLE)
+    runs alone."""
+    from pail_jax.algorithms.methods import method_spec
+    from pail_jax.presets import PRESETS
+
+    units: list[list[Run]] = []
+    by_key: dict[tuple, list[Run]] = {}
+    for r in runs:
+        if r.state == "done":
+            continue
+        spec = method_spec(r.method)
+        if r.method == "pebble" or not spec.needs_demos or spec.demos_in_replay:
+            units.append([r])
+            continue
+        key = (r.task, r.method, PRESETS[r.task](r.method, r.dataset)[0])
+        if key not in by_key:
+            by_key[key] = []
+            units.append(by_key[key])
+        by_key[key].append(r)
+    grouped = []
+    for unit in units:
+        if len(unit) > 1:
+            folder = out / f"{unit[0].task}-{''.join(r.dataset for r in unit)}" / unit[0].method
+            unit = [inspect_group(dataclasses.replace(r, group=folder)) for r in unit]
+        grouped.append(unit)
+    return grouped
+
+
+def inspect_group(run: Run) -> Run:
+    """A run of a group whose sweep has started: partial, with the sweep's chunks done."""
+    config_path = run.group / "run_config.json"
+    if not config_path.exists():
+        return run
+    cfg = json.loads(config_path.read_text())["config"]
+    total = cfg["total_env_steps"] // (cfg["n_envs"] * cfg["iterations_per_chunk"])
+    ckpts = run.group / "checkpoints"
+    steps = [int(p.name) for p in ckpts.iterdir() if p.name.isdigit()] if ckpts.exists() else []
+    return dataclasses.replace(run, state="partial", chunks=(max(steps, default=0), total))
+
+
 def _summary(path: pathlib.Path, method: str) -> dict | None:
     file = path / "summary.json"
     if not file.exists():
@@ -109,11 +166,14 @@ def _summary(path: pathlib.Path, method: str) -> dict | None:
 
 
 def wall_s(run: Run) -> float | None:
-    """A done run's training seconds over all its invocations (``timing.jsonl``), or for a run
-    from before that file, its compile time plus its env steps at its steady rate; ``None``
-    where neither is known (a summary written by a ``--resume`` that had nothing to train)."""
+    """A done run's training seconds over all its invocations (``timing.jsonl``; for a run that
+    was lanes of a sweep, its lanes' share of the sweep's), or for a run from before that file,
+    its compile time plus its env steps at its steady rate; ``None`` where neither is known (a
+    summary written by a ``--resume`` that had nothing to train)."""
     from experiments.readme_tables import method_wall_s
 
+    if "sweep" in run.summary:  # lanes of a sweep: their share of its time
+        return run.summary["sweep"]["share_s"]
     if (run.source / "timing.jsonl").exists():
         return method_wall_s(run.source, run.method)
     timing = run.summary.get("timing", {}).get(run.method, {})
@@ -134,20 +194,29 @@ def run_steps(run: Run) -> int:
 
 def estimates(runs: list[Run]) -> dict[str, float]:
     """Device seconds each unfinished run still needs (by ``Run.name``), from the finished GPU
-    runs' seconds per env step."""
-    rates: dict[tuple[str, str], list[float]] = {}
+    runs' seconds per env step: those of its own kind first (a run alone, or lanes of a sweep
+    with their share of its time), then of either kind."""
+    rates: dict[tuple[str, str, bool], list[float]] = {}
     for r in runs:
         seconds = wall_s(r) if r.state == "done" else None
         if seconds is not None and r.summary["hardware"].startswith("gpu:"):
-            rates.setdefault((r.method, r.task), []).append(seconds / run_steps(r))
-    by_method: dict[str, list[float]] = {m: [] for m in TABLE_METHODS}
-    for (method, _), found in rates.items():
-        by_method[method] += found
+            key = (r.method, r.task, "sweep" in r.summary)
+            rates.setdefault(key, []).append(seconds / run_steps(r))
 
-    def rate(method: str, task: str) -> float:
-        for found in (rates.get((method, task)), by_method[method], by_method["pail"]):
-            if found:
+    def pooled(method: str | None, task: str | None, lanes: bool | None) -> list[float]:
+        return [
+            x
+            for (m, t, g), found in rates.items()
+            if method in (None, m) and task in (None, t) and lanes in (None, g)
+            for x in found
+        ]
+
+    def rate(method: str, task: str, lanes: bool) -> float:
+        for where in ((task, lanes), (None, lanes), (task, None), (None, None)):
+            if found := pooled(method, *where):
                 return float(np.mean(found))
+        if found := pooled("pail", None, None):
+            return float(np.mean(found))
         return DEFAULT_RUN_S / 1e6
 
     left = {}
@@ -155,7 +224,7 @@ def estimates(runs: list[Run]) -> dict[str, float]:
         if r.state == "done":
             continue
         fraction = 1.0 if r.chunks is None else 1.0 - r.chunks[0] / max(r.chunks[1], 1)
-        left[r.name] = rate(r.method, r.task) * run_steps(r) * fraction
+        left[r.name] = rate(r.method, r.task, r.group is not None) * run_steps(r) * fraction
     return left
 
 
@@ -211,6 +280,9 @@ def status_text(runs: list[Run]) -> str:
                 )
         else:
             what = f"missing   ~{left[r.name] / 60:.0f} min"
+        if r.group is not None and r.state != "done":
+            where = r.group.relative_to(ROOT) if r.group.is_relative_to(ROOT) else r.group
+            what += f" (lanes of {where})"
         lines.append(f"  {r.name:<{width}}  {what}")
     return "\n".join(lines)
 
@@ -229,33 +301,48 @@ def execute(args: TableArgs, argv: list[str]) -> int:
     cells = list(args.cells) or list(TABLE_CELLS)
     methods = list(args.methods) or list(TABLE_METHODS)
     runs = [inspect(r, results) for r in planned(cells, methods, out)]
+    if args.datasets_as_lanes:
+        units = group_runs(runs, out)
+    else:
+        units = [[r] for r in runs if r.state != "done"]
+    now = {r.name: r for unit in units for r in unit}
+    runs = [now.get(r.name, r) for r in runs]
     if args.status:
         print(status_text(runs))
         return 0
-    from experiments import readme_tables, run, table_figures
+    from experiments import readme_tables, run, sweep, table_figures
 
     t0 = time.perf_counter()
-    for r in runs:
-        if r.state == "done":
-            continue
-        argv_run = [
-            "--task", r.task, "--dataset", r.dataset, "--methods", r.method,
-            "--seeds", str(args.seeds), "--out", str(r.path), "--checkpoint-every", "1",
-            "--keep", "1", "--no-progress",
+    for unit in units:
+        r = unit[0]
+        common = [
+            "--seeds", ",".join(map(str, range(args.seeds))) if r.group else str(args.seeds),
+            "--checkpoint-every", "1", "--keep", "1", "--no-progress",
         ]  # fmt: skip
+        if r.group is None:
+            name, main = r.name, run.main
+            where = ["--task", r.task, "--dataset", r.dataset, "--methods", r.method]
+            argv_run = [*where, "--out", str(r.path), *common]
+        else:
+            name, main = f"{r.group.parent.name}/{r.method}", sweep.main
+            cell_dirs = out / f"{r.task}-{{dataset}}" / r.method
+            datasets = ",".join(x.dataset for x in unit)
+            where = ["--task", r.task, "--method", r.method, "--datasets", datasets]
+            argv_run = [*where, "--out", str(r.group), "--cell-dirs", str(cell_dirs), *common]
         if r.state == "partial":
             argv_run.append("--resume")
         if args.max_wall is not None:
             budget = args.max_wall - (time.perf_counter() - t0)
             if budget <= 0:
-                print(f"--max-wall {args.max_wall:g} s reached before {r.name}; rerun to go on",
+                print(f"--max-wall {args.max_wall:g} s reached before {name}; rerun to go on",
                       file=sys.stderr)  # fmt: skip
                 return EXIT_MAX_WALL
             argv_run += ["--max-wall", f"{budget:.0f}"]
-        print(f"table: {r.name} ({r.state}): pail-jax run {' '.join(argv_run)}", flush=True)
-        status = run.main(argv_run)
+        command = "run" if r.group is None else "sweep"
+        print(f"table: {name} ({r.state}): pail-jax {command} {' '.join(argv_run)}", flush=True)
+        status = main(argv_run)
         if status != 0:
-            print(f"table: {r.name} stopped with status {status}; rerun to go on", file=sys.stderr)
+            print(f"table: {name} stopped with status {status}; rerun to go on", file=sys.stderr)
             return status
         if args.readme:
             readme_tables.main(["--write", args.readme])

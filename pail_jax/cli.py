@@ -189,6 +189,10 @@ class SweepArgs:
     out: str | None = None
     """results directory (None: results/sweeps/<task>-<method>-<field, teachers or
     datasets>)"""
+    cell_dirs: str | None = None
+    """lanes of datasets and seeds alone: also write each dataset's lanes, at the end, as
+    experiments.run writes a run, into this folder ({dataset} replaced by the dataset's
+    name), e.g. results/table2/hopper-{dataset}/pail"""
     keep: int = 3
     """checkpoints kept"""
     control: Annotated[RunControl, tyro.conf.OmitArgPrefixes] = dataclasses.field(
@@ -259,6 +263,10 @@ class TableArgs:
     """where the runs go: <out>/<task>-<dataset>/<method>/ (PEBBLE: <out>/<task>/pebble/)"""
     readme: str | None = "README.md"
     """the file whose results block is regenerated after a run finishes (None: none)"""
+    datasets_as_lanes: bool = False
+    """run a task's missing cells of one method whose presets agree (hopper L, M and H) as
+    lanes of one program, an experiments.sweep into <out>/<task>-<datasets>/<method>/ that
+    writes each cell's run in its own folder at the end"""
 
 
 # subcommand -> (arguments, the module whose ``execute(args, argv)`` runs it)

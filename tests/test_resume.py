@@ -134,6 +134,40 @@ def test_a_sweep_lane_is_the_run_of_its_value_and_seed(uninterrupted, tmp_path, 
     assert "config.sac_batch" in capsys.readouterr().err
 
 
+def test_a_sweeps_cell_dirs_hold_the_run_of_each_dataset(uninterrupted, tmp_path, capsys):
+    """``--cell-dirs``: a sweep whose lanes are a dataset's seeds 0 and 1 (the program of the
+    beta sweep above, compiled once) writes that dataset's run as ``experiments.run`` wrote
+    it: the same rows (``method`` for ``lane``), the same final numbers and table, and a
+    summary that says where the lanes ran; a cell that holds a run is refused, and so are
+    lanes that are not datasets and seeds alone."""
+    args = ["--method", "pail", "--datasets", "M", "--seeds", "0,1"]
+    for flag, value in zip(TINY[::2], TINY[1::2], strict=False):
+        if flag == "--set":
+            args += [flag, value]
+    args += ["--set", f"total_env_steps={TINY[TINY.index('--steps') + 1]}", "--no-progress"]
+    out, cells = tmp_path / "sweep", str(tmp_path / "cells" / "{dataset}")
+    assert sweep.main([*args, "--out", str(out), "--cell-dirs", cells]) == 0
+    cell = tmp_path / "cells" / "M"
+    assert _rows(cell) == _rows(uninterrupted)
+    mine, ran = (json.loads((d / "summary.json").read_text()) for d in (cell, uninterrupted))
+    assert mine["final"] == ran["final"] and mine["table"] == ran["table"]
+    assert mine["seeds"] == [0, 1] and mine["run"]["methods"] == ran["run"]["methods"]
+    assert mine["sweep"]["out"] == str(out) and mine["sweep"]["lanes"] == [0, 1]
+    assert mine["sweep"]["share_s"] == pytest.approx(mine["sweep"]["wall_s"])  # all its lanes
+    assert mine["sweep"]["wall_s"] > 0 and mine["sweep"]["of"] == 2
+    assert (cell / "table.md").read_text() == (uninterrupted / "table.md").read_text()
+    assert (cell / "reward_maps.png").exists()
+    capsys.readouterr()
+    again = [*args, "--out", str(tmp_path / "again"), "--cell-dirs", cells]
+    assert sweep.main(again) == 2
+    assert "holds another run" in capsys.readouterr().err
+    assert not (tmp_path / "again").exists()
+    assert sweep.main([*again, "--field", "beta", "--values", "5,20"]) == 2
+    assert "leave --field and --teachers out" in capsys.readouterr().err
+    assert sweep.main([*args[:4], "--seeds", "0,0", "--cell-dirs", cells]) == 2
+    assert "seeds are distinct" in capsys.readouterr().err
+
+
 def test_reward_correlation_scores_a_runs_preference_reward(uninterrupted, capsys):
     """Table 4's tool on the run: Pearson r of the preference ensemble's mean reward against
     the oracle reward, on the run's demonstrations and on its replay, per seed."""

@@ -78,6 +78,26 @@ def test_sweep_lanes_refuse_bad_input(argv, message, capsys):
     assert message in capsys.readouterr().err
 
 
+def test_a_datasets_lanes_become_its_runs_rows():
+    """``--cell-dirs``: each dataset's lanes and their rows, ``method`` for ``lane``/``dataset``."""
+    from experiments.sweep import dataset_rows
+
+    lanes = [{"lane": i, "dataset": d} for i, d in enumerate("LLMM")]
+    rows = [
+        {"chunk": c, "lane": i, "dataset": lanes[i]["dataset"], "seed": i % 2, "eval/return": c + i}
+        for c in range(2)
+        for i in range(4)
+    ]
+    mine, got = dataset_rows(rows, lanes, "M", "pail")
+    assert mine == [2, 3]
+    assert got == [
+        {"chunk": c, "seed": s, "method": "pail", "eval/return": c + 2 + s}
+        for c in range(2)
+        for s in range(2)
+    ]
+    assert dataset_rows(rows, [{"lane": i} for i in range(4)], "M", "pail")[0] == [0, 1, 2, 3]
+
+
 def test_teachers_are_lanes_with_b_prefs_parameters():
     """hopper M x B-Pref's six teachers x 2 seeds: 12 lanes of one program, each lane's
     teacher as B-Pref's experiments set it, the skip and equal thresholds 0.1 of the segment

@@ -9,7 +9,7 @@ import pathlib
 import numpy as np
 import pytest
 
-from experiments import readme_tables, run, table, table_figures
+from experiments import readme_tables, run, sweep, table, table_figures
 
 
 def _summary(path: pathlib.Path, method: str, task: str, dataset: str, result=(0.5, 0.1), **kw):
@@ -29,6 +29,7 @@ def _summary(path: pathlib.Path, method: str, task: str, dataset: str, result=(0
             "demo_avg": 0.5,
             "demo_best": 0.8,
         },
+        **kw.get("extra", {}),
     }
     (path / "summary.json").write_text(json.dumps(s))
 
@@ -137,6 +138,84 @@ def test_it_runs_what_is_left_and_stops_at_the_first_failure(tmp_path, monkeypat
         str(out / "hopper-L" / "mce_irl"), str(out / "hopper-M" / "mce_irl")
     ]  # fmt: skip
     assert table.main(["--cells", "hopper-X"]) == 2  # not a cell: refused by the CLI
+
+
+def test_datasets_as_lanes_runs_a_tasks_cells_of_one_method_as_one_sweep(
+    tmp_path, monkeypatch, capsys
+):
+    """``--datasets-as-lanes``: hopper's three MCE-IRL cells are one sweep (in its folder, the
+    seeds as a list, each cell written by ``--cell-dirs``), halfcheetah's M and H another and
+    its L (another configuration) a run alone, and BC-PEBBLE (its demonstrations go into the
+    replay) runs alone; a sweep that has started makes its cells partial and is resumed; the
+    status names each run's sweep."""
+    out = tmp_path / "table2"
+    group = out / "hopper-LMH" / "mce_irl"
+    (group / "checkpoints" / "3").mkdir(parents=True)
+    config = {"total_env_steps": 1_000_000, "n_envs": 32, "iterations_per_chunk": 3125}
+    (group / "run_config.json").write_text(json.dumps({"config": config}))
+    calls = []
+
+    def fake(kind):
+        def main(argv):
+            calls.append((kind, argv))
+            at = lambda flag: argv[argv.index(flag) + 1]
+            if kind == "run":
+                _summary(pathlib.Path(at("--out")), at("--methods"), at("--task"), at("--dataset"))
+            else:
+                for d in at("--datasets").split(","):
+                    cell = pathlib.Path(at("--cell-dirs").replace("{dataset}", d))
+                    share = {"sweep": {"out": at("--out"), "share_s": 150.0}}
+                    _summary(cell, at("--method"), at("--task"), d, extra=share)
+            return 0
+
+        return main
+
+    monkeypatch.setattr(run, "main", fake("run"))
+    monkeypatch.setattr(sweep, "main", fake("sweep"))
+    monkeypatch.setattr(readme_tables, "main", lambda argv: 0)
+    monkeypatch.setattr(table_figures, "write_figures", lambda *a: [])
+    monkeypatch.setattr(table, "ROOT", tmp_path)
+    cells = "hopper-L,hopper-M,hopper-H,halfcheetah-L,halfcheetah-M,halfcheetah-H"
+    argv = ["--cells", cells, "--methods", "mce_irl,bc_pebble", "--out", str(out), "--readme",
+            "R.md", "--datasets-as-lanes"]  # fmt: skip
+    assert table.main([*argv, "--status"]) == 0
+    lines = [line.split() for line in capsys.readouterr().out.splitlines()[2:]]
+    state = {words[0]: " ".join(words[1:]) for words in lines}
+    assert state["hopper-M/mce_irl"] == (
+        "partial 3/10 chunks, ~5 min left (lanes of table2/hopper-LMH/mce_irl)"
+    )
+    lanes = "(lanes of table2/halfcheetah-MH/mce_irl)"
+    assert state["halfcheetah-H/mce_irl"] == f"missing ~8 min {lanes}"
+    assert state["halfcheetah-L/mce_irl"] == state["hopper-L/bc_pebble"] == "missing ~8 min"
+    assert table.main(argv) == 0
+    assert [(kind, a[a.index("--task") + 1]) for kind, a in calls] == [
+        ("sweep", "hopper"), ("run", "halfcheetah"), ("sweep", "halfcheetah"),
+        *[("run", task) for task in ("hopper",) * 3 + ("halfcheetah",) * 3],
+    ]  # fmt: skip
+    (_, first), (_, alone), (_, second) = calls[:3]
+    assert first[first.index("--out") + 1] == str(group) and "--resume" in first
+    assert first[first.index("--datasets") + 1] == "L,M,H"
+    assert first[first.index("--seeds") + 1] == "0,1,2,3,4"
+    assert first[first.index("--cell-dirs") + 1] == str(out / "hopper-{dataset}" / "mce_irl")
+    assert second[second.index("--datasets") + 1] == "M,H" and "--resume" not in second
+    assert alone[alone.index("--dataset") + 1] == "L"
+    assert table.main([*argv, "--status"]) == 0
+    assert "12 of 12 runs done" in capsys.readouterr().out
+
+
+def test_the_estimates_take_a_grouped_runs_rate_from_grouped_runs(tmp_path):
+    """A run alone is estimated from the runs alone (compile 100 s + 5e6 steps at 12 500/s),
+    lanes of a sweep from the lanes' share of their sweep's time."""
+    _summary(tmp_path / "a", "mce_irl", "hopper", "L")
+    _summary(tmp_path / "b", "mce_irl", "hopper", "M", extra={"sweep": {"share_s": 150.0}})
+    done = [
+        table.inspect(table.Run("hopper", d, "mce_irl", tmp_path / p), tmp_path)
+        for d, p in (("L", "a"), ("M", "b"))
+    ]
+    alone = table.Run("walker2d", "M", "mce_irl", tmp_path / "c")
+    lanes = table.Run("walker2d", "L", "mce_irl", tmp_path / "d", group=tmp_path / "g")
+    left = table.estimates([*done, alone, lanes])
+    assert left == {"walker2d-M/mce_irl": pytest.approx(500.0), "walker2d-L/mce_irl": 150.0}
 
 
 def test_the_readme_table_gains_a_column_per_finished_baseline(tmp_path):
