@@ -118,7 +118,7 @@ def group_runs(runs: list[Run], out: pathlib.Path) -> list[list[Run]]:
     configuration (each dataset's traced hyperparameters may differ) form one unit, lanes of
     one program (``Run.group``: its sweep's folder, ``<out>/<task>-<datasets>/<method>``),
     if there are two or more; a method without demonstrations per lane (PEBBLE, BC-PEBBLE)
-    runs alone."""
+    runs alone, and so does a run begun alone (partial in its own folder)."""
     from pail_jax.algorithms.methods import method_spec
     from pail_jax.presets import PRESETS
 
@@ -128,7 +128,8 @@ def group_runs(runs: list[Run], out: pathlib.Path) -> list[list[Run]]:
         if r.state == "done":
             continue
         spec = method_spec(r.method)
-        if r.method == "pebble" or not spec.needs_demos or spec.demos_in_replay:
+        alone = r.method == "pebble" or not spec.needs_demos or spec.demos_in_replay
+        if alone or r.state == "partial":  # a run begun alone goes on alone
             units.append([r])
             continue
         key = (r.task, r.method, PRESETS[r.task](r.method, r.dataset)[0])

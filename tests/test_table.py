@@ -145,14 +145,18 @@ def test_datasets_as_lanes_runs_a_tasks_cells_of_one_method_as_one_sweep(
 ):
     """``--datasets-as-lanes``: hopper's three MCE-IRL cells are one sweep (in its folder, the
     seeds as a list, each cell written by ``--cell-dirs``), halfcheetah's M and H another and
-    its L (another configuration) a run alone, and BC-PEBBLE (its demonstrations go into the
-    replay) runs alone; a sweep that has started makes its cells partial and is resumed; the
-    status names each run's sweep."""
+    its L (another configuration) a run alone, walker2d's L and H one while its M, begun as a
+    run alone, goes on alone, and BC-PEBBLE (its demonstrations go into the replay) runs
+    alone; a sweep that has started makes its cells partial and is resumed; the status names
+    each run's sweep."""
     out = tmp_path / "table2"
-    group = out / "hopper-LMH" / "mce_irl"
+    group, single = out / "hopper-LMH" / "mce_irl", out / "walker2d-M" / "mce_irl"
     (group / "checkpoints" / "3").mkdir(parents=True)
+    (single / "checkpoints" / "mce_irl" / "2").mkdir(parents=True)
     config = {"total_env_steps": 1_000_000, "n_envs": 32, "iterations_per_chunk": 3125}
     (group / "run_config.json").write_text(json.dumps({"config": config}))
+    record = {"methods": {"mce_irl": {"config": config}}}
+    (single / "run_config.json").write_text(json.dumps(record))
     calls = []
 
     def fake(kind):
@@ -175,7 +179,7 @@ def test_datasets_as_lanes_runs_a_tasks_cells_of_one_method_as_one_sweep(
     monkeypatch.setattr(readme_tables, "main", lambda argv: 0)
     monkeypatch.setattr(table_figures, "write_figures", lambda *a: [])
     monkeypatch.setattr(table, "ROOT", tmp_path)
-    cells = "hopper-L,hopper-M,hopper-H,halfcheetah-L,halfcheetah-M,halfcheetah-H"
+    cells = ",".join(f"{t}-{d}" for t in ("hopper", "walker2d", "halfcheetah") for d in "LMH")
     argv = ["--cells", cells, "--methods", "mce_irl,bc_pebble", "--out", str(out), "--readme",
             "R.md", "--datasets-as-lanes"]  # fmt: skip
     assert table.main([*argv, "--status"]) == 0
@@ -187,20 +191,24 @@ def test_datasets_as_lanes_runs_a_tasks_cells_of_one_method_as_one_sweep(
     lanes = "(lanes of table2/halfcheetah-MH/mce_irl)"
     assert state["halfcheetah-H/mce_irl"] == f"missing ~8 min {lanes}"
     assert state["halfcheetah-L/mce_irl"] == state["hopper-L/bc_pebble"] == "missing ~8 min"
+    assert state["walker2d-M/mce_irl"] == "partial 2/10 chunks, ~6 min left"
     assert table.main(argv) == 0
     assert [(kind, a[a.index("--task") + 1]) for kind, a in calls] == [
-        ("sweep", "hopper"), ("run", "halfcheetah"), ("sweep", "halfcheetah"),
-        *[("run", task) for task in ("hopper",) * 3 + ("halfcheetah",) * 3],
+        ("sweep", "hopper"), ("sweep", "walker2d"), ("run", "walker2d"), ("run", "halfcheetah"),
+        ("sweep", "halfcheetah"),
+        *[("run", task) for task in ("hopper",) * 3 + ("walker2d",) * 3 + ("halfcheetah",) * 3],
     ]  # fmt: skip
-    (_, first), (_, alone), (_, second) = calls[:3]
+    first, pair, begun, alone, second = (argv for _, argv in calls[:5])
     assert first[first.index("--out") + 1] == str(group) and "--resume" in first
     assert first[first.index("--datasets") + 1] == "L,M,H"
     assert first[first.index("--seeds") + 1] == "0,1,2,3,4"
     assert first[first.index("--cell-dirs") + 1] == str(out / "hopper-{dataset}" / "mce_irl")
+    assert pair[pair.index("--datasets") + 1] == "L,H"
+    assert begun[begun.index("--out") + 1] == str(single) and "--resume" in begun
     assert second[second.index("--datasets") + 1] == "M,H" and "--resume" not in second
     assert alone[alone.index("--dataset") + 1] == "L"
     assert table.main([*argv, "--status"]) == 0
-    assert "12 of 12 runs done" in capsys.readouterr().out
+    assert "18 of 18 runs done" in capsys.readouterr().out
 
 
 def test_the_estimates_take_a_grouped_runs_rate_from_grouped_runs(tmp_path):
