@@ -252,7 +252,8 @@ def write_cells(
     rows, each with ``method`` for ``lane``/``dataset``), ``summary.json`` and the task's report
     (``table.md``, the plots; seed 0's is the dataset's first lane). The summary's ``sweep``
     says where the lanes ran and their share of its training time (``share_s``: ``wall_s``,
-    summed over the sweep's invocations, times the dataset's lanes over all); the run's
+    summed over the sweep's invocations, times the dataset's lanes over all; the summary's
+    ``wall_s`` too), its ``timing`` the sweep's (throughput over every lane); the run's
     TensorBoard and checkpoints stay in ``out``. Returns the folders."""
     from experiments.readme_tables import method_wall_s
     from experiments.run import write_summary
@@ -291,8 +292,8 @@ def write_cells(
             summary["command"],
             {method: sweep.trainer},
             {method: first},
-            {method: summary["timing"]},
-            summary["wall_s"],
+            {method: summary["timing"]},  # the sweep's program: every lane's steps
+            where["share_s"],
             extra,
         )
         written.append(cell)

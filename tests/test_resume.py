@@ -155,6 +155,7 @@ def test_a_sweeps_cell_dirs_hold_the_run_of_each_dataset(uninterrupted, tmp_path
     assert mine["sweep"]["out"] == str(out) and mine["sweep"]["lanes"] == [0, 1]
     assert mine["sweep"]["share_s"] == pytest.approx(mine["sweep"]["wall_s"])  # all its lanes
     assert mine["sweep"]["wall_s"] > 0 and mine["sweep"]["of"] == 2
+    assert mine["wall_s"] == mine["sweep"]["share_s"]
     assert (cell / "table.md").read_text() == (uninterrupted / "table.md").read_text()
     assert (cell / "reward_maps.png").exists()
     capsys.readouterr()
