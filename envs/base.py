@@ -97,18 +97,30 @@ class VecEnv:
         self.pool_size = int(getattr(env, "reset_pool", 0))
 
     def reset(self, key: jax.Array) -> VecEnvState:
+        return self.reset_with(key)[0]
+
+    def reset_with(
+        self, key: jax.Array, extra: jax.Array | None = None
+    ) -> tuple[VecEnvState, EnvState | None]:
+        """``reset(key)``, and with ``extra`` (``[E, 2]`` keys) also ``jax.vmap(env.reset)(extra)``
+        from the same vmapped reset (a run's evaluation episodes: MJX resets are costly to trace
+        and compile, so a program holds one)."""
         k_env, k_next = jax.random.split(key)
-        keys = jax.random.split(k_env, self.n)
-        if not self.pool_size:
-            state = jax.vmap(self.env.reset)(keys)
-            return VecEnvState(state, jax.random.split(k_next, self.n))
-        k_next, k_pool = jax.random.split(k_next)
-        keys = jnp.concatenate([keys, jax.random.split(k_pool, self.pool_size)])
-        # one vmapped reset for the envs and the pool: MJX resets are costly to compile
-        both = jax.vmap(self.env.reset)(keys)
-        state = jax.tree_util.tree_map(lambda x: x[: self.n], both)
-        pool = jax.tree_util.tree_map(lambda x: x[self.n :], both)
-        return VecEnvState(state, jax.random.split(k_next, self.n), pool)
+        parts = [jax.random.split(k_env, self.n)]
+        if self.pool_size:
+            k_next, k_pool = jax.random.split(k_next)
+            parts.append(jax.random.split(k_pool, self.pool_size))
+        if extra is not None:
+            parts.append(extra)
+        keys = parts[0] if len(parts) == 1 else jnp.concatenate(parts)
+        every = jax.vmap(self.env.reset)(keys)
+        cut = [self.n, self.n + self.pool_size]
+        state, pool, more = (
+            jax.tree_util.tree_map(lambda x, a=a, b=b: x[a:b], every)
+            for a, b in zip([0, *cut], [*cut, None], strict=True)
+        )
+        vec = VecEnvState(state, jax.random.split(k_next, self.n), pool if self.pool_size else None)
+        return vec, more if extra is not None else None
 
     def step(self, state: VecEnvState, action: jax.Array) -> tuple[VecEnvState, StepOutput]:
         nxt = jax.vmap(self.env.step)(state.env, action)

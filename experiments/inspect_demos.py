@@ -12,7 +12,6 @@ import argparse
 import pathlib
 import sys
 
-import jax
 import numpy as np
 
 from experiments.demos import dataset_path, load_env_demos
@@ -20,7 +19,7 @@ from experiments.run import read_run, run_env
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.config import TrainConfig
 from pail_jax.metrics import JsonlWriter
-from pail_jax.runner import compile_fns, seed_keys
+from pail_jax.runner import restore_latest
 from pail_jax.train import make_train
 
 
@@ -35,9 +34,8 @@ def restore_run(run_dir: pathlib.Path, method: str):
     env = run_env(run)
     demos = load_env_demos(env, dataset_path(run["task"], run["dataset"]), cfg.n_demos)
     trainer = make_train(cfg, env, demos)
-    init, _ = compile_fns(trainer)
-    like = jax.eval_shape(init, seed_keys(list(range(run["seeds"]))), trainer.default_hparams)
-    restored = Checkpointer(run_dir / "checkpoints" / method).restore_latest(like)
+    ckpt = Checkpointer(run_dir / "checkpoints" / method)
+    restored = restore_latest(trainer, list(range(run["seeds"])), ckpt)
     if restored is None:
         raise ValueError(f"no checkpoint under {run_dir / 'checkpoints' / method}")
     chunks, state = restored

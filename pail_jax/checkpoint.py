@@ -7,6 +7,7 @@ the newest step and skips any checkpoint that fails to restore (truncated or cor
 """
 
 import pathlib
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import jax
@@ -40,22 +41,30 @@ class Checkpointer:
     def steps(self) -> list[int]:
         return sorted(self.manager.all_steps())
 
-    def restore_latest(self, like: Any) -> tuple[int, Any] | None:
+    def restore_latest(
+        self, like: Any, older: Sequence[tuple[Any, Callable[[Any], Any]]] = ()
+    ) -> tuple[int, Any] | None:
         """``(step, state)`` of the newest checkpoint that restores, shaped like ``like``
-        (a state or its ``jax.eval_shape``); ``None`` when there is none."""
-        abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, like)
-        stored = _fill_empty(abstract)
+        (a state or its ``jax.eval_shape``); ``None`` when there is none. ``older``: the
+        layouts of earlier versions, each ``(like_then, upgrade)``, tried in turn where
+        ``like`` fails; ``upgrade`` turns what restored into the state of today's layout."""
+        layouts = [(like, lambda state: state), *older]
         for step in reversed(self.steps()):
-            try:
-                state = self.manager.restore(step, args=ocp.args.StandardRestore(stored))
-                state = jax.tree_util.tree_map(_unfill, state, abstract)
-            except Exception as e:  # any failure means this checkpoint is unusable
-                print(
-                    f"warning: checkpoint {self.directory / str(step)} is unreadable ({e}); "
-                    "trying the previous one"
-                )
-                continue
-            return step, state
+            errors = []
+            for shape, upgrade in layouts:
+                abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, shape)
+                try:
+                    args = ocp.args.StandardRestore(_fill_empty(abstract))
+                    state = self.manager.restore(step, args=args)
+                    state = jax.tree_util.tree_map(_unfill, state, abstract)
+                except Exception as e:  # any failure means this layout does not fit
+                    errors.append(e)
+                    continue
+                return step, upgrade(state)
+            print(
+                f"warning: checkpoint {self.directory / str(step)} is unreadable ({errors[0]}); "
+                "trying the previous one"
+            )
         return None
 
     def close(self) -> None:

@@ -5,8 +5,14 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from envs.base import Env, pose_size
+from envs.base import Env, EnvState, pose_size
 from pail_jax.buffers.trajectory import TrajectoryBatch
+
+
+def start_keys(key: jax.Array, n: int) -> jax.Array:
+    """The ``[n, 2]`` reset keys of ``rollout(env, ..., key, n)``'s episodes: ``jax.vmap(
+    env.reset)(start_keys(key, n))`` are its start states, to hand it as ``start``."""
+    return jax.random.split(jax.random.split(jax.random.split(key)[0])[0], n)
 
 
 def rollout(
@@ -16,6 +22,7 @@ def rollout(
     n: int,
     timed: bool = False,
     copies: int = 1,
+    start: EnvState | None = None,
 ) -> tuple[TrajectoryBatch, dict[str, jax.Array]]:
     """Run ``n`` episodes to termination or the time limit, without auto-reset.
 
@@ -30,9 +37,13 @@ def rollout(
     same action keys: ``action_fn`` then sees ``[C * n, ...]`` and so does every output. C
     policies evaluated on the same episodes (``phases.evaluate_actors``) are one rollout, not a
     vmap of C rollouts (whose scan jax batches again, which made tracing it slower).
+
+    ``start`` (leaves ``[n, ...]``): the episodes' start states, ``jax.vmap(env.reset)`` of
+    ``start_keys(key, n)`` computed elsewhere (a run's fixed evaluation episodes, computed once
+    at init), so that the program has no reset of its own to trace and compile.
     """
-    k_reset, k_act = jax.random.split(key)
-    env0 = jax.vmap(env.reset)(jax.random.split(jax.random.split(k_reset)[0], n))
+    k_act = jax.random.split(key)[1]
+    env0 = jax.vmap(env.reset)(start_keys(key, n)) if start is None else start
     if copies > 1:
         env0 = jax.tree_util.tree_map(lambda x: jnp.tile(x, (copies,) + (1,) * (x.ndim - 1)), env0)
         n = copies * n

@@ -5,6 +5,7 @@ calls the chunk function ``n_chunks`` times. Between chunks it fetches the chunk
 the host, updates a progress bar (env steps/s and ETA) and hands them to ``on_chunk``.
 """
 
+import dataclasses
 import datetime
 import json
 import pathlib
@@ -23,7 +24,7 @@ from tqdm import tqdm
 from pail_jax.buffers import TrajectoryBatch
 from pail_jax.config import Hyperparams
 from pail_jax.metrics import resume_conflict
-from pail_jax.train import Trainer, TrainState
+from pail_jax.train import Trainer, TrainState, TrainStateV1, eval_starts
 
 
 def seed_keys(seeds: list[int]) -> jax.Array:
@@ -121,7 +122,17 @@ def restore_latest(
     init, _ = compile_fns(trainer, hparams_per_seed=per_seed, demos_per_seed=demos is not None)
     hp = hparams.as_arrays() if per_seed else trainer.default_hparams
     lanes = () if demos is None else (demos,)
-    return ckpt.restore_latest(jax.eval_shape(init, seed_keys(seeds), hp, *lanes))
+    like = jax.eval_shape(init, seed_keys(seeds), hp, *lanes)
+    v1 = [f.name for f in dataclasses.fields(TrainStateV1)]
+    older = []
+    if like.eval_start is not None:  # a checkpoint from before 2026-12-22 lacks eval_start
+
+        def upgrade(old: TrainStateV1) -> TrainState:
+            starts = jax.jit(jax.vmap(lambda k: eval_starts(trainer, k)))(old.eval_key)
+            return TrainState(**{f: getattr(old, f) for f in v1}, eval_start=starts)
+
+        older.append((TrainStateV1(**{f: getattr(like, f) for f in v1}), upgrade))
+    return ckpt.restore_latest(like, older)
 
 
 class Interrupt:

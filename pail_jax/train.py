@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from envs.base import Env, VecEnv, pose_size
+from envs.base import Env, EnvState, VecEnv, pose_size
 from pail_jax.algorithms import phases
 from pail_jax.algorithms.methods import MethodSpec, method_spec
 from pail_jax.algorithms.phases import (
@@ -47,6 +47,7 @@ from pail_jax.buffers import (
 from pail_jax.config import Hyperparams, TrainConfig
 from pail_jax.losses import RunningMoments
 from pail_jax.reweighting import softmax_weights
+from pail_jax.rollout import start_keys
 
 
 @flax.struct.dataclass
@@ -62,6 +63,25 @@ class TrainState:
     hparams: Hyperparams
     key: jax.Array
     eval_key: jax.Array  # fixed per run: every eval sees the same episodes
+    # ``[n_eval_envs]`` start states of those episodes (``rollout.start_keys(eval_key, n)``),
+    # reset once at init beside the collecting envs; None without evaluations
+    eval_start: EnvState | None = None
+
+
+@flax.struct.dataclass
+class TrainStateV1:
+    """``TrainState``'s layout before 2026-12-22 (no ``eval_start``): what the checkpoints of
+    runs from then hold, restored through it and upgraded (``runner.restore_latest``)."""
+
+    sac: SACParams
+    disc: DiscState
+    pref: PreferenceModel
+    demos: DemoState
+    collect: CollectState
+    explore: RunningMoments
+    hparams: Hyperparams
+    key: jax.Array
+    eval_key: jax.Array
 
 
 class Trainer(NamedTuple):
@@ -105,6 +125,19 @@ class InitKeys(NamedTuple):
 
 def init_keys(key: jax.Array) -> InitKeys:
     return InitKeys(*jax.random.split(key, 9))
+
+
+def eval_start_keys(cfg: TrainConfig, eval_key: jax.Array) -> jax.Array | None:
+    """The reset keys of the run's evaluation episodes (``[n_eval_envs, 2]``), None without
+    evaluations (``eval_points = 0``)."""
+    return start_keys(eval_key, cfg.n_eval_envs) if cfg.eval_points else None
+
+
+def eval_starts(trainer: "Trainer", eval_key: jax.Array) -> EnvState:
+    """A seed's evaluation start states from its ``eval_key`` (one seed): what init keeps in
+    ``TrainState.eval_start``, for a checkpoint that lacks them."""
+    keys = eval_start_keys(trainer.config, eval_key)
+    return jax.vmap(trainer.env.reset)(keys)
 
 
 def eval_key_for(key: jax.Array) -> jax.Array:
@@ -236,6 +269,7 @@ def init(
     )
     disc = nets.disc.init(ks.disc)
     reward = nets.reward.init(ks.reward) if parts.method.uses_reward_nets else {}
+    vec_env, eval_start = parts.vec.reset_with(ks.env, eval_start_keys(cfg, ks.eval))
     store = parts.demo_store.init()
     if demos is not None:
         store = parts.demo_store.add(store, demos, jnp.ones((cfg.n_demos,), bool))
@@ -255,7 +289,7 @@ def init(
             pref_return=jnp.zeros(parts.demo_store.capacity),
         ),
         collect=CollectState(
-            env=parts.vec.reset(ks.env),
+            env=vec_env,
             replay=parts.replay.init(),
             ring=parts.ring_store.init(),
             current=TrajectoryBatch(
@@ -268,6 +302,7 @@ def init(
         hparams=hp,
         key=ks.run,
         eval_key=ks.eval,
+        eval_start=eval_start,
     )
     method = parts.method
     if method.demos_in_replay:
@@ -486,11 +521,11 @@ def evaluations(parts: Parts, state: TrainState, snapshots: Any = None) -> Metri
     if parts.cfg.eval_points == 0:
         return {}
     if snapshots is None:
-        return phases.evaluate(parts, state.sac.actor, state.eval_key)
+        return phases.evaluate(parts, state.sac.actor, state.eval_key, state.eval_start)
     actors = jax.tree_util.tree_map(
         lambda a, b: jnp.concatenate([a, b[None]]), snapshots, state.sac.actor
     )
-    points = phases.evaluate_actors(parts, actors, state.eval_key)
+    points = phases.evaluate_actors(parts, actors, state.eval_key, state.eval_start)
     cfg = parts.cfg
     stretch = cfg.n_envs * cfg.iterations_per_chunk // cfg.eval_points
     back = jnp.arange(cfg.eval_points - 1, -1, -1)

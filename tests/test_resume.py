@@ -20,6 +20,7 @@ import pytest
 from experiments import experts, run, sweep
 from experiments.run import main
 from pail_jax.checkpoint import Checkpointer
+from pail_jax.cli import RunArgs, parse
 from pail_jax.metrics import read_jsonl
 from tests.conftest import share_compiles, tensorboard_scalars
 
@@ -167,6 +168,29 @@ def test_a_sweeps_cell_dirs_hold_the_run_of_each_dataset(uninterrupted, tmp_path
     assert "leave --field and --teachers out" in capsys.readouterr().err
     assert sweep.main([*args[:4], "--seeds", "0,0", "--cell-dirs", cells]) == 2
     assert "seeds are distinct" in capsys.readouterr().err
+
+
+def test_a_checkpoint_without_eval_start_restores(uninterrupted, tmp_path):
+    """A checkpoint of the layout before 2026-12-22 (``TrainStateV1``: no ``eval_start``)
+    restores through ``runner.restore_latest``, its evaluation start states recomputed from
+    ``eval_key``: the state of today's layout, bit for bit (GridWorld)."""
+    from pail_jax import runner
+    from pail_jax.train import TrainStateV1
+
+    trainers, _ = run.build(parse(RunArgs, TINY, "run"))
+    trainer, seeds = trainers["pail"], [0, 1]
+    step, state = runner.restore_latest(
+        trainer, seeds, Checkpointer(uninterrupted / "checkpoints" / "pail")
+    )
+    old = Checkpointer(tmp_path / "old")
+    v1 = TrainStateV1(**{f: getattr(state, f) for f in TrainStateV1.__dataclass_fields__})
+    old.save(step, v1)
+    got = runner.restore_latest(trainer, seeds, old)
+    assert got is not None and got[0] == step and state.eval_start is not None
+    leaves = jax.tree_util.tree_leaves
+    assert len(leaves(got[1])) == len(leaves(state))
+    for a, b in zip(leaves(got[1]), leaves(state), strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_reward_correlation_scores_a_runs_preference_reward(uninterrupted, capsys):

@@ -5,7 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pail_jax.rollout import rollout
+from envs.base import VecEnv
+from pail_jax.rollout import rollout, start_keys
 
 
 def test_copies_run_the_same_episodes_side_by_side(tiny_env):
@@ -30,6 +31,25 @@ def test_copies_run_the_same_episodes_side_by_side(tiny_env):
         for k in alone_metrics:
             np.testing.assert_allclose(part(metrics[k]), alone_metrics[k], rtol=1e-6, atol=1e-6)
     assert not np.allclose(both.action[:n], both.action[n : 2 * n])  # the copies differ
+
+
+def test_given_start_states_are_the_episodes_it_would_reset(tiny_env):
+    """``rollout(..., start=...)`` with the states of ``start_keys`` (as a run's init keeps
+    them, from the collecting envs' one vmapped reset: ``VecEnv.reset_with``) runs the episodes
+    it resets itself, with the same action keys; ``reset_with``'s envs are ``reset``'s."""
+    n, key = 4, jax.random.PRNGKey(5)
+    policy = lambda obs, k: jax.random.uniform(k, (obs.shape[0], 2), minval=-1.0, maxval=1.0)
+    vec = VecEnv(tiny_env, 3)
+    envs, start = vec.reset_with(jax.random.PRNGKey(7), start_keys(key, n))
+    leaves = jax.tree_util.tree_leaves
+    for a, b in zip(leaves(envs), leaves(vec.reset(jax.random.PRNGKey(7))), strict=True):
+        np.testing.assert_array_equal(a, b)
+    given, reset_here = (
+        rollout(tiny_env, policy, key, n, start=start),
+        rollout(tiny_env, policy, key, n),
+    )
+    for a, b in zip(leaves(given), leaves(reset_here), strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_policy_stats_average_the_visited_steps_only():

@@ -720,17 +720,18 @@ def reset_critic(parts: Parts, sac: SACParams, hp: Hyperparams, key: jax.Array) 
     )
 
 
-def evaluate(parts: Parts, actor_params, key: jax.Array) -> Metrics:
+def evaluate(parts: Parts, actor_params, key: jax.Array, start: Any = None) -> Metrics:
     """Deterministic policy (tanh of the mean) on ``n_eval_envs`` fresh episodes; the env's
-    episode metrics under ``eval/``."""
+    episode metrics under ``eval/``. ``start``: the episodes' start states (``rollout``'s),
+    where the state holds them (``TrainState.eval_start``); else reset here."""
     nets = parts.nets
     policy = lambda obs, k: policy_action(nets.actor, actor_params, obs, k, stochastic=False)
-    trajs, metrics = rollout(parts.env, policy, key, parts.cfg.n_eval_envs)
+    trajs, metrics = rollout(parts.env, policy, key, parts.cfg.n_eval_envs, start=start)
     out = parts.env.episode_metrics(metrics, trajs.oracle_reward, trajs.step_mask())
     return {f"eval/{k}": v for k, v in out.items()}
 
 
-def evaluate_actors(parts: Parts, actors, key: jax.Array) -> Metrics:
+def evaluate_actors(parts: Parts, actors, key: jax.Array, start: Any = None) -> Metrics:
     """``evaluate`` of K actors (leaves ``[K, ...]``) on the same ``n_eval_envs`` episodes, as
     one rollout of ``K * n_eval_envs`` envs (``rollout(copies=K)``); every metric ``[K]``,
     actor k's what ``evaluate(parts, actor k, key)`` gives."""
@@ -742,7 +743,7 @@ def evaluate_actors(parts: Parts, actors, key: jax.Array) -> Metrics:
         act = lambda a, o: policy_action(nets.actor, a, o, k, stochastic=False)
         return jax.vmap(act)(actors, per_actor(obs)).reshape((obs.shape[0], -1))
 
-    trajs, metrics = rollout(parts.env, policy, key, n, copies=k_actors)
+    trajs, metrics = rollout(parts.env, policy, key, n, copies=k_actors, start=start)
     trajs, metrics = jax.tree_util.tree_map(per_actor, (trajs, metrics))
     out = jax.vmap(lambda m, t: parts.env.episode_metrics(m, t.oracle_reward, t.step_mask()))(
         metrics, trajs
