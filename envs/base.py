@@ -112,15 +112,12 @@ class VecEnv:
             parts.append(jax.random.split(k_pool, self.pool_size))
         if extra is not None:
             parts.append(extra)
-        keys = parts[0] if len(parts) == 1 else jnp.concatenate(parts)
-        every = jax.vmap(self.env.reset)(keys)
-        cut = [self.n, self.n + self.pool_size]
-        state, pool, more = (
-            jax.tree_util.tree_map(lambda x, a=a, b=b: x[a:b], every)
-            for a, b in zip([0, *cut], [*cut, None], strict=True)
-        )
-        vec = VecEnvState(state, jax.random.split(k_next, self.n), pool if self.pool_size else None)
-        return vec, more if extra is not None else None
+        every = jax.vmap(self.env.reset)(jnp.concatenate(parts))
+        take = lambda a, b: jax.tree_util.tree_map(lambda x: x[a:b], every)
+        end = self.n + self.pool_size
+        pool = take(self.n, end) if self.pool_size else None
+        vec = VecEnvState(take(0, self.n), jax.random.split(k_next, self.n), pool)
+        return vec, take(end, None) if extra is not None else None
 
     def step(self, state: VecEnvState, action: jax.Array) -> tuple[VecEnvState, StepOutput]:
         nxt = jax.vmap(self.env.step)(state.env, action)

@@ -34,6 +34,7 @@ import json
 import pathlib
 import sys
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -102,12 +103,19 @@ def inspect(run: Run, results: pathlib.Path) -> Run:
         summary = _summary(source, run.method)
         if summary is not None:
             return dataclasses.replace(run, state="done", summary=summary, source=source)
-    config_path = run.path / "run_config.json"
+    return _started(run, run.path, lambda record: record["methods"][run.method]["config"])
+
+
+def _started(run: Run, folder: pathlib.Path, config: Callable[[dict], dict]) -> Run:
+    """``run`` as partial, with the chunks ``folder``'s checkpoints hold of all, if ``folder``
+    (a run's, or a sweep's) has its ``run_config.json`` (``config``: its config within); else
+    unchanged."""
+    config_path = folder / "run_config.json"
     if not config_path.exists():
         return run
-    cfg = json.loads(config_path.read_text())["methods"][run.method]["config"]
+    cfg = config(json.loads(config_path.read_text()))
     total = cfg["total_env_steps"] // (cfg["n_envs"] * cfg["iterations_per_chunk"])
-    ckpts = run.path / "checkpoints" / run.method
+    ckpts = folder / "checkpoints" / run.method if run.group is None else folder / "checkpoints"
     steps = [int(p.name) for p in ckpts.iterdir() if p.name.isdigit()] if ckpts.exists() else []
     return dataclasses.replace(run, state="partial", chunks=(max(steps, default=0), total))
 
@@ -141,21 +149,12 @@ def group_runs(runs: list[Run], out: pathlib.Path) -> list[list[Run]]:
     for unit in units:
         if len(unit) > 1:
             folder = out / f"{unit[0].task}-{''.join(r.dataset for r in unit)}" / unit[0].method
-            unit = [inspect_group(dataclasses.replace(r, group=folder)) for r in unit]
+            unit = [
+                _started(dataclasses.replace(r, group=folder), folder, lambda c: c["config"])
+                for r in unit
+            ]
         grouped.append(unit)
     return grouped
-
-
-def inspect_group(run: Run) -> Run:
-    """A run of a group whose sweep has started: partial, with the sweep's chunks done."""
-    config_path = run.group / "run_config.json"
-    if not config_path.exists():
-        return run
-    cfg = json.loads(config_path.read_text())["config"]
-    total = cfg["total_env_steps"] // (cfg["n_envs"] * cfg["iterations_per_chunk"])
-    ckpts = run.group / "checkpoints"
-    steps = [int(p.name) for p in ckpts.iterdir() if p.name.isdigit()] if ckpts.exists() else []
-    return dataclasses.replace(run, state="partial", chunks=(max(steps, default=0), total))
 
 
 def _summary(path: pathlib.Path, method: str) -> dict | None:

@@ -24,7 +24,7 @@ from tqdm import tqdm
 from pail_jax.buffers import TrajectoryBatch
 from pail_jax.config import Hyperparams
 from pail_jax.metrics import resume_conflict
-from pail_jax.train import Trainer, TrainState, TrainStateV1, eval_starts
+from pail_jax.train import Trainer, TrainState, eval_starts
 
 
 def seed_keys(seeds: list[int]) -> jax.Array:
@@ -123,15 +123,15 @@ def restore_latest(
     hp = hparams.as_arrays() if per_seed else trainer.default_hparams
     lanes = () if demos is None else (demos,)
     like = jax.eval_shape(init, seed_keys(seeds), hp, *lanes)
-    v1 = [f.name for f in dataclasses.fields(TrainStateV1)]
     older = []
     if like.eval_start is not None:  # a checkpoint from before 2026-12-22 lacks eval_start
+        fields = [f.name for f in dataclasses.fields(TrainState) if f.name != "eval_start"]
 
-        def upgrade(old: TrainStateV1) -> TrainState:
-            starts = jax.jit(jax.vmap(lambda k: eval_starts(trainer, k)))(old.eval_key)
-            return TrainState(**{f: getattr(old, f) for f in v1}, eval_start=starts)
+        def upgrade(old: dict) -> TrainState:
+            starts = jax.jit(jax.vmap(lambda k: eval_starts(trainer, k)))(old["eval_key"])
+            return TrainState(**old, eval_start=starts)
 
-        older.append((TrainStateV1(**{f: getattr(like, f) for f in v1}), upgrade))
+        older.append(({f: getattr(like, f) for f in fields}, upgrade))
     return ckpt.restore_latest(like, older)
 
 

@@ -68,22 +68,6 @@ class TrainState:
     eval_start: EnvState | None = None
 
 
-@flax.struct.dataclass
-class TrainStateV1:
-    """``TrainState``'s layout before 2026-12-22 (no ``eval_start``): what the checkpoints of
-    runs from then hold, restored through it and upgraded (``runner.restore_latest``)."""
-
-    sac: SACParams
-    disc: DiscState
-    pref: PreferenceModel
-    demos: DemoState
-    collect: CollectState
-    explore: RunningMoments
-    hparams: Hyperparams
-    key: jax.Array
-    eval_key: jax.Array
-
-
 class Trainer(NamedTuple):
     config: TrainConfig
     env: Env

@@ -171,12 +171,28 @@ def test_a_sweeps_cell_dirs_hold_the_run_of_each_dataset(uninterrupted, tmp_path
 
 
 def test_a_checkpoint_without_eval_start_restores(uninterrupted, tmp_path):
-    """A checkpoint of the layout before 2026-12-22 (``TrainStateV1``: no ``eval_start``)
-    restores through ``runner.restore_latest``, its evaluation start states recomputed from
-    ``eval_key``: the state of today's layout, bit for bit (GridWorld)."""
-    from pail_jax import runner
-    from pail_jax.train import TrainStateV1
+    """A checkpoint of the layout before 2026-12-22 (``TrainState`` without ``eval_start``, as
+    that code declared it) restores through ``runner.restore_latest``, its evaluation start
+    states recomputed from ``eval_key``: the state of today's layout, bit for bit
+    (GridWorld)."""
+    import flax.struct
 
+    from pail_jax import runner
+    from pail_jax.train import TrainState
+
+    @flax.struct.dataclass
+    class TrainStateV1:  # the fields of 2026-12-21's TrainState, in its order
+        sac: object
+        disc: object
+        pref: object
+        demos: object
+        collect: object
+        explore: object
+        hparams: object
+        key: object
+        eval_key: object
+
+    assert list(TrainState.__dataclass_fields__)[:-1] == list(TrainStateV1.__dataclass_fields__)
     trainers, _ = run.build(parse(RunArgs, TINY, "run"))
     trainer, seeds = trainers["pail"], [0, 1]
     step, state = runner.restore_latest(
