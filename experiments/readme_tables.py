@@ -145,6 +145,8 @@ CONTROLLED_RUNS = [
      "halfcheetah-M", "halfcheetah-M-1to2"),
     ("`mean_action_envs=8`: 8 of the 32 envs act by tanh of the mean", ("mean_action_envs",),
      "halfcheetah-M-1to2", "halfcheetah-M-meanact8", {"bt_epoch_steps": ONE_BT_STEP}),
+    ("Table 9's fixed SAC temperature, alpha 0.03 (the preset learns it)", ("auto_alpha", "alpha"),
+     "halfcheetah-M-1to2", "halfcheetah-M-alpha0.03", {"bt_epoch_steps": ONE_BT_STEP}),
     ("BPref's reward model: LeakyReLU hidden layers, tanh output",
      ("reward_hidden_activation", "reward_output_activation"),
      "walker2d-M", "walker2d-M-bprefreward", {"bt_epoch_steps": ONE_BT_STEP}),
