@@ -23,10 +23,11 @@ as lanes of one program: ``experiments.sweep --datasets ... --cell-dirs``, check
 resumed in ``results/table2/<task>-<datasets>/<method>/``, which at its end writes each cell's
 run into the cell's own folder, as ``experiments.run`` would have (its ``summary.json`` says
 which sweep, and its share of the sweep's time). On one GPU a chunk of hopper's PAIL took
-1.34 times as long for 5 seeds as for 1 (``bench/hopper_gpu.jsonl``), so lanes are meant to
-cost less device time than the runs one by one; by how much at 15 lanes, the prepared
-datasets-as-lanes benchmark measures (docs/gpu.md). The estimates take the grouped runs' rate
-where one has finished.
+1.34 times as long for 5 seeds as for 1 (``bench/hopper_gpu.jsonl``), and hopper's L, M and H
+x 5 seeds as 15 lanes 1.39 times as long as M x 5 in steady state (one H200, 2026-12-23,
+``bench/hopper_datasets_gpu.jsonl``): 0.46 of the three runs one by one. The estimates take
+the grouped runs' rate where one has finished, else a run alone's times that fraction
+(``lanes_factor``).
 """
 
 import dataclasses
@@ -192,10 +193,30 @@ def run_steps(run: Run) -> int:
     return PRESETS[run.task](run.method, run.dataset)[0].total_env_steps
 
 
-def estimates(runs: list[Run]) -> dict[str, float]:
+def lanes_factor(bench: pathlib.Path | None = None) -> tuple[float, str | None]:
+    """A grouped run's device time as a fraction of the same run alone, from the newest GPU row
+    of the datasets-as-lanes bench in ``bench/*.jsonl`` (``experiments.bench --datasets``: the
+    steady time of D datasets x S seeds as lanes over that of S seeds, divided by D), with the
+    row's file; ``(1.0, None)`` without such a row. Steady state only: the sweep's one compile
+    is left out, as it is for a run alone."""
+    bench = ROOT / "bench" if bench is None else bench
+    found: tuple[str, float, str] | None = None
+    for path in sorted(bench.glob("*.jsonl")):
+        for line in path.read_text().splitlines():
+            r = json.loads(line) if line.strip() else {}
+            if "wall_ratio_to_one_dataset" in r and r.get("hardware", "").startswith("gpu:"):
+                n = len(r["datasets"].split(","))
+                if found is None or r["date"] >= found[0]:
+                    found = (r["date"], r["wall_ratio_to_one_dataset"] / n, path.name)
+    return (1.0, None) if found is None else (found[1], found[2])
+
+
+def estimates(runs: list[Run], factor: float | None = None) -> dict[str, float]:
     """Device seconds each unfinished run still needs (by ``Run.name``), from the finished GPU
     runs' seconds per env step: those of its own kind first (a run alone, or lanes of a sweep
-    with their share of its time), then of either kind."""
+    with their share of its time), then of the other kind, scaled by ``factor`` (a grouped
+    run's time over a run alone's; ``lanes_factor()`` where not given)."""
+    factor = lanes_factor()[0] if factor is None else factor
     rates: dict[tuple[str, str, bool], list[float]] = {}
     for r in runs:
         seconds = wall_s(r) if r.state == "done" else None
@@ -203,21 +224,26 @@ def estimates(runs: list[Run]) -> dict[str, float]:
             key = (r.method, r.task, "sweep" in r.summary)
             rates.setdefault(key, []).append(seconds / run_steps(r))
 
-    def pooled(method: str | None, task: str | None, lanes: bool | None) -> list[float]:
+    def pooled(method: str, task: str | None, lanes: bool) -> list[float]:
         return [
             x
             for (m, t, g), found in rates.items()
-            if method in (None, m) and task in (None, t) and lanes in (None, g)
+            if m == method and task in (None, t) and g == lanes
             for x in found
         ]
 
     def rate(method: str, task: str, lanes: bool) -> float:
-        for where in ((task, lanes), (None, lanes), (task, None), (None, None)):
-            if found := pooled(method, *where):
-                return float(np.mean(found))
-        if found := pooled("pail", None, None):
-            return float(np.mean(found))
-        return DEFAULT_RUN_S / 1e6
+        scale = factor if lanes else 1.0 / factor  # from the other kind's rate
+        for where, kind, times in (
+            (task, lanes, 1.0), (None, lanes, 1.0), (task, not lanes, scale),
+            (None, not lanes, scale),
+        ):  # fmt: skip
+            if found := pooled(method, where, kind):
+                return float(np.mean(found)) * times
+        for kind, times in ((lanes, 1.0), (not lanes, scale)):
+            if found := pooled("pail", None, kind):
+                return float(np.mean(found)) * times
+        return DEFAULT_RUN_S / 1e6 * (factor if lanes else 1.0)
 
     left = {}
     for r in runs:
@@ -251,15 +277,21 @@ def own_pace(run: Run) -> tuple[str, float] | None:
 
 def status_text(runs: list[Run]) -> str:
     """Every run's state and the device time left, as printed by ``--status``."""
-    left = estimates(runs)
+    factor, source = lanes_factor()
+    left = estimates(runs, factor)
     done = [r for r in runs if r.state == "done"]
     partial = [r for r in runs if r.state == "partial"]
     lines = [
         f"Table 2: {len(done)} of {len(runs)} runs done, {len(partial)} partial, "
         f"{len(runs) - len(done) - len(partial)} missing; about {sum(left.values()) / 3600:.1f} h "
         "of device time left (one GPU; estimates from the finished GPU runs)",
-        "",
     ]
+    if source is not None and any(r.group is not None for r in runs):
+        lines.append(
+            f"Lanes of a sweep: {factor:.2f} of a run alone where no grouped run has finished "
+            f"(bench/{source}, steady state)"
+        )
+    lines.append("")
     width = max(len(r.name) for r in runs)
     for r in runs:
         if r.state == "done":

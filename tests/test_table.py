@@ -226,6 +226,31 @@ def test_the_estimates_take_a_grouped_runs_rate_from_grouped_runs(tmp_path):
     assert left == {"walker2d-M/mce_irl": pytest.approx(500.0), "walker2d-L/mce_irl": 150.0}
 
 
+def test_the_estimates_scale_the_other_kinds_rate_by_the_lanes_bench(tmp_path):
+    """With no finished run of its own kind, lanes are estimated from the runs alone times the
+    datasets-as-lanes bench's fraction (its newest GPU row: steady ratio over the datasets),
+    and a run alone from lanes divided by it."""
+    bench = tmp_path / "bench"
+    bench.mkdir()
+    row = {"datasets": "L,M,H", "wall_ratio_to_one_dataset": 1.5, "date": "2026-12-23"}
+    rows = [{**row, "hardware": "gpu:NVIDIA H200"}, {**row, "hardware": "cpu:cpu, 2 cpus"}]
+    rows += [{**row, "hardware": "gpu:NVIDIA H100", "date": "2026-12-01", "datasets": "L,M"}]
+    rows += [{"hardware": "gpu:NVIDIA H200", "variant": "full"}]  # not a lanes row
+    (bench / "hopper_datasets_gpu.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert table.lanes_factor(bench) == (0.5, "hopper_datasets_gpu.jsonl")
+    assert table.lanes_factor(tmp_path / "none") == (1.0, None)
+    _summary(tmp_path / "a", "mce_irl", "hopper", "L")  # 500 s alone
+    _summary(tmp_path / "b", "ailp", "hopper", "M", extra={"sweep": {"share_s": 150.0}})
+    done = [
+        table.inspect(table.Run("hopper", d, m, tmp_path / p), tmp_path)
+        for d, m, p in (("L", "mce_irl", "a"), ("M", "ailp", "b"))
+    ]
+    lanes = table.Run("walker2d", "L", "mce_irl", tmp_path / "d", group=tmp_path / "g")
+    alone = table.Run("walker2d", "M", "ailp", tmp_path / "c")
+    left = table.estimates([*done, lanes, alone], factor=0.5)
+    assert left == {"walker2d-L/mce_irl": pytest.approx(250.0), "walker2d-M/ailp": 300.0}
+
+
 def test_the_readme_table_gains_a_column_per_finished_baseline(tmp_path):
     paper = json.loads(readme_tables.PAPER.read_text())
     results = tmp_path / "results"
