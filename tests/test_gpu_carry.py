@@ -1,0 +1,52 @@
+"""tools/gpu_carry.py, a helper for device calls (not an installed module): in a repository of
+its own, ``keep`` deletes the data a job does not read (GridWorld's always stays), the size
+counts the working tree and ``.gpu/``, and ``restore`` checks the deleted files out again."""
+
+import pathlib
+import subprocess
+import sys
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+import gpu_carry  # noqa: E402
+
+
+def _repo(root: pathlib.Path) -> None:
+    files = {
+        "experiments/data/hopper_M.npz": 100,
+        "experiments/data/hopper_M.json": 10,
+        "experiments/data/walker2d_M.npz": 200,
+        "experiments/data/gridworld_M.npz": 50,
+        "experiments/data/experts/hopper/snapshots/1/d": 300,
+        "README.md": 5,
+    }
+    for name, size in files.items():
+        (root / name).parent.mkdir(parents=True, exist_ok=True)
+        (root / name).write_bytes(b"x" * size)
+    (root / ".gitignore").write_text(".gpu/\n")
+    (root / ".gpu").mkdir()
+    (root / ".gpu" / "w.whl").write_bytes(b"x" * 1000)
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run(["git", "init", "-q"], cwd=root, check=True)
+    subprocess.run(["git", "add", "-A"], cwd=root, check=True)
+    subprocess.run([*git, "commit", "-qm", "data"], cwd=root, check=True)
+
+
+def test_keep_size_and_restore(tmp_path, monkeypatch, capsys):
+    _repo(tmp_path)
+    monkeypatch.setattr(gpu_carry, "ROOT", tmp_path)
+    full = gpu_carry.carried_bytes()
+    assert full == 100 + 10 + 200 + 50 + 300 + 5 + len(".gpu/\n") + 1000
+    assert gpu_carry.main(["keep", "hopper_M"]) == 0
+    left = (tmp_path / "experiments/data").rglob("*")
+    assert sorted(p.name for p in left if p.is_file()) == [
+        "gridworld_M.npz", "hopper_M.json", "hopper_M.npz",
+    ]  # fmt: skip
+    assert gpu_carry.carried_bytes() == full - 200 - 300
+    assert "carry 0.0 MB of 67.1 MB" in capsys.readouterr().out
+    assert gpu_carry.main(["keep", "ant_L"]) == 2  # matches nothing: nothing deleted
+    assert gpu_carry.main(["restore"]) == 0
+    assert gpu_carry.carried_bytes() == full
+    monkeypatch.setattr(gpu_carry, "LIMIT", full - 1)
+    assert gpu_carry.main(["size"]) == 1
