@@ -70,7 +70,8 @@ class TrainConfig:
     reward_bound: float = 1.0  # |r_d| < reward_bound: the bounded part of psi
     disc_grad_penalty: float = 0.0  # DAC's gradient-penalty weight; 0 skips computing it
     # The discriminator's output: reward_bound * tanh(f) (ours), reward_bound * sigmoid(f)
-    # (SAIL's 5 sigmoid(f) at reward_bound = 5), or the logit f ("linear", AILP's).
+    # (SAIL's 5 sigmoid(f) at reward_bound = 5), the logit f ("linear", AILP's), or the logit
+    # clipped to +-reward_bound ("clip", f-IRL's reward net, clamp 10, PAIL's authors' base).
     disc_output: str = "tanh"
     # Its objective: Eq. 7's linear MCE-IRL loss ("mce_irl"), the logistic loss of adversarial
     # imitation on the logits ("logistic", GAIL's; AILP's density-ratio view), or AIRL's
@@ -209,6 +210,11 @@ class TrainConfig:
         if self.disc_objective not in DISC_OBJECTIVES:
             raise ValueError(
                 f"disc_objective must be one of {DISC_OBJECTIVES}, got {self.disc_objective!r}"
+            )
+        if self.disc_output != "linear" and not self.reward_bound > 0:
+            raise ValueError(
+                f"reward_bound must be > 0 for disc_output={self.disc_output!r}, got "
+                f"{self.reward_bound}"
             )
         if self.disc_objective == "mce_irl" and self.disc_output == "linear":
             raise ValueError(

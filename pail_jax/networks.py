@@ -184,7 +184,7 @@ def make_critic(
     return _normalising(init, twin.apply, obs_size, obs_norm)
 
 
-DISC_OUTPUTS = ("tanh", "sigmoid", "linear")
+DISC_OUTPUTS = ("tanh", "sigmoid", "linear", "clip")
 
 
 def make_discriminator(
@@ -201,14 +201,21 @@ def make_discriminator(
     ``apply(params, obs [..., O], action [..., A]) -> [...]``. The output is
     ``reward_bound * tanh(f(x))``: the bounded part of the regulariser psi, which keeps the linear
     maximum-causal-entropy objective from diverging; ``output="sigmoid"`` gives
-    ``reward_bound * sigmoid(f(x))`` (SAIL's ``5 sigmoid(f)``) and ``output="linear"`` the
-    unbounded logit ``f(x)`` itself (the logistic discriminator of AILP; ``reward_bound`` unused).
+    ``reward_bound * sigmoid(f(x))`` (SAIL's ``5 sigmoid(f)``), ``output="linear"`` the
+    unbounded logit ``f(x)`` itself (the logistic discriminator of AILP; ``reward_bound`` unused)
+    and ``output="clip"`` the logit clipped to ``[-reward_bound, reward_bound]`` (f-IRL's
+    ``MLPReward``, the maximum-entropy IRL code PAIL's authors modified, at its
+    ``clamp_magnitude`` of 10: linear inside the bounds, zero gradient beyond them).
     """
     if output not in DISC_OUTPUTS:
         raise ValueError(f"discriminator output must be one of {DISC_OUTPUTS}, got {output!r}")
-    if output == "linear":
-        reward_bound = 1.0
-    squash = {"tanh": jnp.tanh, "sigmoid": jax.nn.sigmoid, "linear": lambda x: x}[output]
+    bound = reward_bound
+    squash = {
+        "tanh": lambda f: bound * jnp.tanh(f),
+        "sigmoid": lambda f: bound * jax.nn.sigmoid(f),
+        "linear": lambda f: f,
+        "clip": lambda f: jnp.clip(f, -bound, bound),
+    }[output]
     mlp = MLP(tuple(hidden), 1)
     in_size = obs_size if state_only else obs_size + action_size
 
@@ -217,7 +224,7 @@ def make_discriminator(
 
     def apply(params: Params, obs: jax.Array, action: jax.Array) -> jax.Array:
         x = obs if state_only else jnp.concatenate([obs, action], axis=-1)
-        return reward_bound * squash(mlp.apply(params, x)[..., 0])
+        return squash(mlp.apply(params, x)[..., 0])
 
     return Network(init, apply)
 

@@ -85,3 +85,29 @@ def test_weights_of_one_reduce_sail_to_the_mce_irl_loss():
         lambda d: losses.mce_irl_discriminator_loss(a, d, demo_weight=jnp.array([1.0, 0.5]))
     )(d)
     np.testing.assert_allclose(g, [-0.5, -0.25], rtol=1e-6)
+
+
+def test_discriminator_outputs_and_their_bounds():
+    """The logit f through each output: tanh and sigmoid scaled by the bound, the logit itself,
+    and f-IRL's clip to +-bound (linear inside, zero gradient beyond); a bound must be > 0."""
+    from pail_jax.config import TrainConfig
+    from pail_jax.networks import make_discriminator
+
+    obs, act = jnp.array([[0.0], [1.0], [2.0]]), jnp.zeros((3, 1))
+    logit = make_discriminator(1, 1, (), output="linear")  # one dense layer: f = w . x + b
+    params = jax.tree_util.tree_map(jnp.zeros_like, logit.init(jax.random.PRNGKey(0)))
+    (layer,) = params["params"].values()
+    layer["kernel"] = jnp.array([[10.0], [0.0]])  # f = 10 obs - 3: -3, 7, 17
+    layer["bias"] = jnp.array([-3.0])
+    f = np.array([-3.0, 7.0, 17.0])
+    np.testing.assert_allclose(logit.apply(params, obs, act), f)
+    expect = {"tanh": 10 * np.tanh(f), "sigmoid": 10 / (1 + np.exp(-f)), "clip": [-3, 7, 10]}
+    for output, want in expect.items():
+        net = make_discriminator(1, 1, (), output=output, reward_bound=10.0)
+        np.testing.assert_allclose(net.apply(params, obs, act), want, rtol=1e-6)
+    clip = make_discriminator(1, 1, (), output="clip", reward_bound=10.0)
+    grad = jax.grad(lambda p: clip.apply(p, obs, act).sum())(params)
+    (g,) = grad["params"].values()
+    assert g["bias"][0] == pytest.approx(2.0)  # the two samples inside the bound
+    with pytest.raises(ValueError, match="reward_bound must be > 0"):
+        TrainConfig(task="gridworld", disc_output="clip", reward_bound=0.0).validate()
