@@ -35,7 +35,7 @@ BENCH = ROOT / "bench"
 BENCH_VARIANTS = {"env": "env only", "sac": "+ SAC", "disc": "+ discriminator", "full": "PAIL"}
 # The run that stands for a cell where a cell was run more than once (the others are in
 # docs/locomotion.md); every other cell is results/<task>-<dataset>/.
-CANONICAL = {("halfcheetah", "M"): "halfcheetah-M-1to2"}
+CANONICAL = {("halfcheetah", "M"): "halfcheetah-M-gp10"}
 TASK_ORDER = ("ant", "halfcheetah", "hopper", "humanoid", "walker2d", "cheetah_run",
               "quadruped_walk", "walker_walk")  # fmt: skip
 
@@ -147,6 +147,12 @@ CONTROLLED_RUNS = [
      "halfcheetah-M-1to2", "halfcheetah-M-meanact8", {"bt_epoch_steps": ONE_BT_STEP}),
     ("Table 9's fixed SAC temperature, alpha 0.03 (the preset learns it)", ("auto_alpha", "alpha"),
      "halfcheetah-M-1to2", "halfcheetah-M-alpha0.03", {"bt_epoch_steps": ONE_BT_STEP}),
+    ("f-IRL's discriminator output: the logit clipped to ±10 (ours: tanh, ±1)",
+     ("disc_output", "reward_bound"),
+     "halfcheetah-M-1to2", "halfcheetah-M-clip10", {"bt_epoch_steps": ONE_BT_STEP}),
+    ("DAC's gradient penalty on the discriminator, weight 10 (halfcheetah's preset)",
+     ("disc_grad_penalty",),
+     "halfcheetah-M-1to2", "halfcheetah-M-gp10", {"bt_epoch_steps": ONE_BT_STEP}),
     ("BPref's reward model: LeakyReLU hidden layers, tanh output",
      ("reward_hidden_activation", "reward_output_activation"),
      "walker2d-M", "walker2d-M-bprefreward", {"bt_epoch_steps": ONE_BT_STEP}),

@@ -52,7 +52,9 @@ def method_preset(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyper
     if cfg.method == "ailp":
         cfg = ailp_schedule(cfg)
     if cfg.method == "airl":
-        cfg = dataclasses.replace(cfg, disc_objective="airl", auto_alpha=True)
+        cfg = dataclasses.replace(
+            cfg, disc_objective="airl", auto_alpha=True, disc_grad_penalty=0.0
+        )
         hp = hp.replace(alpha=1.0)
     if cfg.method == "ssrr":
         cfg = dataclasses.replace(
@@ -63,7 +65,10 @@ def method_preset(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyper
             reward_output_activation="linear",
             n_reward_members=3,
         )
-    return cfg, method_spec(cfg.method).hyperparams(hp)
+    spec = method_spec(cfg.method)
+    if not spec.discriminator:  # no discriminator phase: its penalty's field would mislead
+        cfg = dataclasses.replace(cfg, disc_grad_penalty=0.0)
+    return cfg, spec.hyperparams(hp)
 
 
 def ailp_schedule(cfg: TrainConfig) -> TrainConfig:
@@ -90,6 +95,7 @@ def ailp_schedule(cfg: TrainConfig) -> TrainConfig:
         cfg,
         disc_objective="logistic",
         disc_output="linear",
+        disc_grad_penalty=0.0,
         disc_pref_batch=8 if cfg.task == "gridworld" else 32,
         iterations_per_chunk=chunk // cfg.n_envs,
         warmup_env_steps=max(cfg.warmup_env_steps, chunk),
@@ -251,6 +257,13 @@ BETA = {
 
 HALF_DISC = {("halfcheetah", "M"), ("halfcheetah", "H")}
 
+# DAC's gradient penalty on the discriminator (Kostrikov et al. 2019, weight 10), per task. On
+# halfcheetah M, one change on the same seeds: 0.97 +- 0.04 with it against 0.53 +- 0.25
+# without (results/halfcheetah-M-gp10/ and halfcheetah-M-1to2/, H200, 2026-12-23); without it
+# the tanh output sat at -0.999 on the agent's samples for the first 1e5 steps, so SAC's
+# r_d + 1 was ~0.001 wherever the agent went. L and H take the task's value untested.
+GRAD_PENALTY = {"halfcheetah": 10.0}
+
 
 def locomotion_preset(
     task: str, method: str = "pail", dataset: str = "M"
@@ -275,7 +288,9 @@ def locomotion_preset(
     much as one that runs 1000 steps (measured on hopper M, 2026-12-13: weight entropy ln(37),
     i.e. uniform rho, and Pearson(r^p, oracle return) = -0.09 over the 37 demonstrations).
     HalfCheetah M and H keep the paper's 1 : 2 ratio of discriminator to SAC updates
-    (Appendix D.5): 8 discriminator updates per 16 SAC updates (``HALF_DISC``).
+    (Appendix D.5): 8 discriminator updates per 16 SAC updates (``HALF_DISC``). HalfCheetah's
+    discriminator takes DAC's gradient penalty of weight 10 (``GRAD_PENALTY``), the other
+    tasks none.
     """
     dmc = task in DMC_TASKS
     cfg = TrainConfig(
@@ -297,6 +312,7 @@ def locomotion_preset(
         replay_capacity=1_000_000,
         disc_hidden=(256, 256) if dmc else (128, 128),
         disc_batch=5000,
+        disc_grad_penalty=GRAD_PENALTY.get(task, 0.0),
         reward_bound=1.0,
         reward_offset=1.0,
         reward_hidden=(256, 256, 256),

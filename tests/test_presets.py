@@ -20,6 +20,26 @@ def test_halfcheetah_m_h_update_the_policy_twice_per_discriminator_update(task, 
     assert (cfg.n_disc_updates, cfg.n_policy_updates) == (n_disc, 16)
 
 
+@pytest.mark.parametrize(
+    ("task", "method", "weight"),
+    [
+        ("halfcheetah", "pail", 10.0),
+        ("halfcheetah", "mce_irl", 10.0),
+        ("halfcheetah", "ailp", 0.0),  # AILP's own discriminator: none
+        ("halfcheetah", "airl", 0.0),  # AIRL's code: none
+        ("halfcheetah", "pebble", 0.0),  # no discriminator phase
+        ("halfcheetah", "sail_sac", 10.0),  # SAIL's own 10, on every task
+        ("hopper", "pail", 0.0),
+        ("hopper", "sail_sac", 10.0),
+    ],
+)
+def test_halfcheetah_discriminators_take_dacs_gradient_penalty(task, method, weight):
+    """``GRAD_PENALTY``: PAIL's and MCE-IRL's discriminator on halfcheetah (issue 28's controlled
+    run, results/halfcheetah-M-gp10/); each baseline keeps its own code's choice."""
+    cfg, _ = locomotion_preset(task, method, "M")
+    assert cfg.disc_grad_penalty == weight
+
+
 def test_beta_comes_from_table_6():
     for (task, dataset), beta in BETA.items():
         _, hp = locomotion_preset(task, "pail", dataset)
