@@ -178,7 +178,7 @@ def wall_s(run: Run) -> float | None:
     if (run.source / "timing.jsonl").exists():
         return method_wall_s(run.source, run.method)
     timing = run.summary.get("timing", {}).get(run.method, {})
-    if timing.get("steady_env_steps_per_s", 0) <= 0:
+    if not timing.get("steady_env_steps_per_s"):  # None (one chunk) or 0 (older summaries)
         return None
     steps = run_steps(run) * len(run.summary["seeds"])
     return timing["compile_s"] + steps / timing["steady_env_steps_per_s"]

@@ -186,8 +186,9 @@ def run_seeds(
 
     Each metrics entry maps a name to a ``[S]`` array. ``timing`` holds ``compile_s`` (first
     init + chunk, compile included) and ``steady_env_steps_per_s`` (total over seeds, chunks
-    after the first). ``state``/``start_chunk`` continue a restored run; ``stop()`` is asked
-    after every chunk (and its ``on_chunk``), and a true answer ends the loop there.
+    after the first; ``None`` where this call ran only one chunk). ``state``/``start_chunk``
+    continue a restored run; ``stop()`` is asked after every chunk (and its ``on_chunk``), and a
+    true answer ends the loop there.
     With several local devices (and ``shard``), the seeds are sharded over them
     (``seed_sharding``); ``timing["devices"]`` says how many were used.
 
@@ -261,7 +262,8 @@ def run_seeds(
     steady = (time.perf_counter() - steady_t0) if steady_t0 is not None else 0.0
     timing = {
         "compile_s": compile_s,
-        "steady_env_steps_per_s": (n_steady * steps_per_chunk / steady) if n_steady > 0 else 0.0,
+        # None, not 0: a call that ran one chunk (a resume's last) measured no steady state
+        "steady_env_steps_per_s": (n_steady * steps_per_chunk / steady) if n_steady > 0 else None,
         "wall_s": time.perf_counter() - t0,
         "devices": 1 if sharding is None else len(sharding.mesh.devices),
     }
