@@ -50,3 +50,28 @@ def test_keep_size_and_restore(tmp_path, monkeypatch, capsys):
     assert gpu_carry.carried_bytes() == full
     monkeypatch.setattr(gpu_carry, "LIMIT", full - 1)
     assert gpu_carry.main(["size"]) == 1
+
+
+def test_resume_extracts_only_the_runs_records(tmp_path, monkeypatch, capsys):
+    """``resume SAVE_TAR``: a run's JSON records into the tree, not its actors or events."""
+    import tarfile
+
+    src = tmp_path / "src"
+    run = src / "results/r"
+    for name in ("run_config.json", "metrics.jsonl", "timing.jsonl", "learning_curve.png",
+                 "actors/pail/1/_METADATA.json", "tensorboard/pail/events.json"):  # fmt: skip
+        (run / name).parent.mkdir(parents=True, exist_ok=True)
+        (run / name).write_text("{}\n")
+    tar = tmp_path / "save.tar"
+    with tarfile.open(tar, "w") as t:
+        t.add(src / "results", arcname="results")
+    tree = tmp_path / "tree"
+    tree.mkdir()
+    monkeypatch.setattr(gpu_carry, "ROOT", tree)
+    got = gpu_carry.resume_files(tar)
+    assert sorted(got) == [f"results/r/{n}" for n in ("metrics.jsonl", "run_config.json",
+                                                      "timing.jsonl")]  # fmt: skip
+    files = sorted(str(p.relative_to(tree)) for p in tree.rglob("*") if p.is_file())
+    assert files == sorted(got)
+    assert gpu_carry.main(["resume", str(tmp_path / "missing.tar")]) == 2
+    assert "error:" in capsys.readouterr().err

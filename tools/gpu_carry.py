@@ -13,13 +13,19 @@ ones git does not ignore) plus the ``carry`` paths, 64 MiB in all; the tracked d
 - ``restore`` checks the deleted tracked files out again (``git ls-files -d``): run it before
   any commit, so that no commit records the data as deleted;
 - ``size`` prints what the call would carry, the working tree and ``.gpu/``, against 64 MiB, and
-  exits 1 when it is over.
+  exits 1 when it is over;
+- ``resume SAVE_TAR`` extracts from a call's ``save.tar`` only the runs' records, the ``.json``
+  and ``.jsonl`` files outside ``actors/`` and ``tensorboard/``, into the working tree: what a
+  ``--resume`` call needs of the run (the checkpoints stay on the machine), without the actors
+  that push the carry over the limit; then prints the size. Extract the whole tar after the
+  last call.
 """
 
 import argparse
 import pathlib
 import subprocess
 import sys
+import tarfile
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 LIMIT = 64 * 2**20
@@ -63,6 +69,25 @@ def restore() -> list[str]:
     return deleted
 
 
+def resume_files(tar: pathlib.Path) -> list[str]:
+    """Extract ``tar``'s run records (``.json``/``.jsonl`` outside ``actors/`` and
+    ``tensorboard/``) under ``ROOT``; returns their names. ``ValueError`` for a member whose
+    path would leave the tree."""
+    with tarfile.open(tar) as t:
+        members = [
+            m
+            for m in t.getmembers()
+            if m.isfile()
+            and m.name.endswith((".json", ".jsonl"))
+            and not {"actors", "tensorboard"} & set(pathlib.PurePosixPath(m.name).parts)
+        ]
+        for m in members:
+            if m.name.startswith("/") or ".." in pathlib.PurePosixPath(m.name).parts:
+                raise ValueError(f"{tar}: {m.name!r} leaves the working tree")
+        t.extractall(ROOT, members=members, filter="data")
+    return [m.name for m in members]
+
+
 def report() -> int:
     total = carried_bytes()
     gpu = ROOT / ".gpu"
@@ -78,6 +103,8 @@ def main(argv: list[str] | None = None) -> int:
     k.add_argument("names", nargs="+", metavar="NAME", help="e.g. hopper_M (a substring)")
     sub.add_parser("restore", help="check the deleted tracked files out again")
     sub.add_parser("size", help="what the call would carry, against 64 MiB")
+    r = sub.add_parser("resume", help="extract a save.tar's run records for a --resume call")
+    r.add_argument("tar", type=pathlib.Path, metavar="SAVE_TAR")
     args = p.parse_args(argv)
     if args.what == "keep":
         matched = [f for f in data_files() if any(n in f for n in args.names)]
@@ -87,6 +114,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"deleted {len(keep(args.names))} data files; kept {len(matched)}")
     elif args.what == "restore":
         print(f"restored {len(restore())} files")
+    elif args.what == "resume":
+        try:
+            names = resume_files(args.tar)
+        except (OSError, tarfile.TarError, ValueError) as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        print(f"extracted {len(names)} run records: {', '.join(names) or 'none'}")
     return report()
 
 
