@@ -209,12 +209,11 @@ def make_discriminator(
     """
     if output not in DISC_OUTPUTS:
         raise ValueError(f"discriminator output must be one of {DISC_OUTPUTS}, got {output!r}")
-    bound = reward_bound
     squash = {
-        "tanh": lambda f: bound * jnp.tanh(f),
-        "sigmoid": lambda f: bound * jax.nn.sigmoid(f),
+        "tanh": lambda f: reward_bound * jnp.tanh(f),
+        "sigmoid": lambda f: reward_bound * jax.nn.sigmoid(f),
         "linear": lambda f: f,
-        "clip": lambda f: jnp.clip(f, -bound, bound),
+        "clip": lambda f: jnp.clip(f, -reward_bound, reward_bound),
     }[output]
     mlp = MLP(tuple(hidden), 1)
     in_size = obs_size if state_only else obs_size + action_size

@@ -75,3 +75,21 @@ def test_resume_extracts_only_the_runs_records(tmp_path, monkeypatch, capsys):
     assert files == sorted(got)
     assert gpu_carry.main(["resume", str(tmp_path / "missing.tar")]) == 2
     assert "error:" in capsys.readouterr().err
+
+
+def test_resume_refuses_a_member_outside_the_tree(tmp_path, monkeypatch, capsys):
+    """A save.tar member whose path leaves the working tree: exit 2, nothing written."""
+    import io
+    import tarfile
+
+    tar = tmp_path / "save.tar"
+    with tarfile.open(tar, "w") as t:
+        info = tarfile.TarInfo("../outside.json")
+        info.size = 3
+        t.addfile(info, io.BytesIO(b"{}\n"))
+    tree = tmp_path / "tree"
+    tree.mkdir()
+    monkeypatch.setattr(gpu_carry, "ROOT", tree)
+    assert gpu_carry.main(["resume", str(tar)]) == 2
+    assert "error:" in capsys.readouterr().err
+    assert not (tmp_path / "outside.json").exists()

@@ -71,8 +71,8 @@ def restore() -> list[str]:
 
 def resume_files(tar: pathlib.Path) -> list[str]:
     """Extract ``tar``'s run records (``.json``/``.jsonl`` outside ``actors/`` and
-    ``tensorboard/``) under ``ROOT``; returns their names. ``ValueError`` for a member whose
-    path would leave the tree."""
+    ``tensorboard/``) under ``ROOT``; returns their names. tarfile's ``data`` filter refuses a
+    member whose path would leave the tree (``tarfile.FilterError``)."""
     with tarfile.open(tar) as t:
         members = [
             m
@@ -81,9 +81,6 @@ def resume_files(tar: pathlib.Path) -> list[str]:
             and m.name.endswith((".json", ".jsonl"))
             and not {"actors", "tensorboard"} & set(pathlib.PurePosixPath(m.name).parts)
         ]
-        for m in members:
-            if m.name.startswith("/") or ".." in pathlib.PurePosixPath(m.name).parts:
-                raise ValueError(f"{tar}: {m.name!r} leaves the working tree")
         t.extractall(ROOT, members=members, filter="data")
     return [m.name for m in members]
 
@@ -117,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     elif args.what == "resume":
         try:
             names = resume_files(args.tar)
-        except (OSError, tarfile.TarError, ValueError) as e:
+        except (OSError, tarfile.TarError) as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
         print(f"extracted {len(names)} run records: {', '.join(names) or 'none'}")
