@@ -35,7 +35,11 @@ BENCH = ROOT / "bench"
 BENCH_VARIANTS = {"env": "env only", "sac": "+ SAC", "disc": "+ discriminator", "full": "PAIL"}
 # The run that stands for a cell where a cell was run more than once (the others are in
 # docs/locomotion.md); every other cell is results/<task>-<dataset>/.
-CANONICAL = {("halfcheetah", "M"): "halfcheetah-M-gp10"}
+CANONICAL = {
+    ("halfcheetah", "M"): "halfcheetah-M-gp10",
+    ("hopper", "L"): "hopper-L-gp10",
+    ("walker2d", "M"): "walker2d-M-gp10",
+}
 TASK_ORDER = ("ant", "halfcheetah", "hopper", "humanoid", "walker2d", "cheetah_run",
               "quadruped_walk", "walker_walk")  # fmt: skip
 
@@ -153,6 +157,12 @@ CONTROLLED_RUNS = [
     ("DAC's gradient penalty on the discriminator, weight 10 (halfcheetah's preset)",
      ("disc_grad_penalty",),
      "halfcheetah-M-1to2", "halfcheetah-M-gp10", {"bt_epoch_steps": ONE_BT_STEP}),
+    ("DAC's gradient penalty on the discriminator, weight 10 (walker2d's preset)",
+     ("disc_grad_penalty",),
+     "walker2d-M", "walker2d-M-gp10", {"bt_epoch_steps": ONE_BT_STEP}),
+    ("DAC's gradient penalty on the discriminator, weight 10 (hopper's preset)",
+     ("disc_grad_penalty",),
+     "hopper-L", "hopper-L-gp10", {"bt_epoch_steps": ONE_BT_STEP}),
     ("BPref's reward model: LeakyReLU hidden layers, tanh output",
      ("reward_hidden_activation", "reward_output_activation"),
      "walker2d-M", "walker2d-M-bprefreward", {"bt_epoch_steps": ONE_BT_STEP}),
@@ -195,6 +205,34 @@ def _flat(record: dict) -> dict:
     return flat
 
 
+def _compare(fa: dict, fb: dict) -> tuple[dict, dict, set]:
+    """Two flat configs over the union of their fields, and the fields whose values differ; a
+    field one lacks is taken at the value the older code ran with (``_legacy``), and a field
+    that no config has is not compared."""
+    keys = fa.keys() | fb.keys()
+    va = {k: fa[k] if k in fa else _legacy(k) for k in keys}
+    vb = {k: fb[k] if k in fb else _legacy(k) for k in keys}
+    differ = {k for k in keys if _UNKNOWN not in (va[k], vb[k]) and not _same(va[k], vb[k])}
+    return va, vb, differ
+
+
+# Fields in which a Table 2 cell's run may differ from today's preset without changing what it
+# trained: evaluations between chunk ends, and the BT epoch's steps, one either way at the
+# protocol's 60 queries (batch 128).
+PRESET_SAME = {"eval_points", "bt_epoch_steps"}
+
+
+def preset_drift(run_dir: pathlib.Path, task: str, dataset: str, method: str = "pail") -> dict:
+    """``{field: (the run's value, today's)}`` for each field in which a cell's run differs from
+    today's ``locomotion_preset`` (what ``make experiment`` runs now), ``PRESET_SAME`` aside."""
+    from pail_jax.config import run_record
+    from pail_jax.presets import locomotion_preset
+
+    today = _flat(run_record(*locomotion_preset(task, method, dataset)))
+    ran, now, differ = _compare(_fields(run_dir, method), today)
+    return {k: (ran[k], now[k]) for k in sorted(differ - PRESET_SAME)}
+
+
 def _fields(run_dir: pathlib.Path, method: str) -> dict:
     """A run's config and hyperparameters of ``method`` as one flat dict."""
     return _flat(json.loads((run_dir / "run_config.json").read_text())["methods"][method])
@@ -224,11 +262,9 @@ def controlled_table(results: pathlib.Path = ROOT / "results", runs=None, method
         for key in ("task", "dataset", "seeds"):
             if a[key] != b[key]:
                 raise ValueError(f"{before} and {after}: not the same {key}")
-        fa, fb = _fields(results / before, method), _fields(results / after, method)
-        # a field one run lacks is compared at the value the older code ran with
-        va = {k: fa[k] if k in fa else _legacy(k) for k in fa.keys() | fb.keys()}
-        vb = {k: fb[k] if k in fb else _legacy(k) for k in fa.keys() | fb.keys()}
-        differ = {k for k in va if _UNKNOWN not in (va[k], vb[k]) and not _same(va[k], vb[k])}
+        va, vb, differ = _compare(
+            _fields(results / before, method), _fields(results / after, method)
+        )
         # more evaluation points between chunk ends: the curves, not the training or the number
         other = sorted(differ - set(changed) - set(same) - {"eval_points"})
         if other:
@@ -306,8 +342,12 @@ def locomotion_table(results: pathlib.Path, paper: dict) -> str:
     head += [f"{method_spec(m).label} (ours / paper)" for m in baselines] + ["run"]
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     order = lambda key: (TASK_ORDER.index(key[0]), "LMH".index(key[1]))
+    drift: dict[str, list[str]] = {}  # what differs from today's preset -> the cells
     for task, ds in sorted(cells, key=order):
         s, run = cells[task, ds]
+        if changed := preset_drift(results / run, task, ds):
+            what = ", ".join(f"`{k}` {a!r} (today {b!r})" for k, (a, b) in changed.items())
+            drift.setdefault(what, []).append(f"{task} {ds}")
         r = s["results"]
         p = paper["table2"][f"{task}/{ds}"]
         ours = _pm(*r["pail"]["final_normalised_return"])
@@ -323,6 +363,9 @@ def locomotion_table(results: pathlib.Path, paper: dict) -> str:
             + "".join(f"{c} | " for c in columns)
             + f"[`{run}`](results/{run}/) ({device}, {s['date']}) |"
         )
+    if drift:
+        told = "; ".join(f"{', '.join(where)}: {what}" for what, where in drift.items())
+        lines += ["", f"Run under an earlier preset, which differs from today's in: {told}."]
     return "\n".join(lines)
 
 

@@ -257,12 +257,16 @@ BETA = {
 
 HALF_DISC = {("halfcheetah", "M"), ("halfcheetah", "H")}
 
-# DAC's gradient penalty on the discriminator (Kostrikov et al. 2019, weight 10), per task. On
-# halfcheetah M, one change on the same seeds: 0.97 +- 0.04 with it against 0.53 +- 0.25
-# without (results/halfcheetah-M-gp10/ and halfcheetah-M-1to2/, H200, 2026-12-23); without it
-# the tanh output sat at -0.999 on the agent's samples for the first 1e5 steps, so SAC's
-# r_d + 1 was ~0.001 wherever the agent went. L and H take the task's value untested.
-GRAD_PENALTY = {"halfcheetah": 10.0}
+# DAC's gradient penalty on the discriminator (Kostrikov et al. 2019, weight 10), per task,
+# where a controlled run (one change, the same seeds, H200, 2026-12-23) showed it helps:
+# halfcheetah M 0.97 +- 0.04 against 0.53 +- 0.25 (results/halfcheetah-M-gp10/ against
+# halfcheetah-M-1to2/), walker2d M 0.91 +- 0.04 against 0.63 +- 0.16 (walker2d-M-gp10/ against
+# walker2d-M/), hopper L 0.88 +- 0.08 against 0.77 +- 0.23 (hopper-L-gp10/ against hopper-L/).
+# Without it the tanh output sat at -0.9 to -1.0 on the agent's samples for the first 1e5
+# steps, so SAC's r_d + 1 was near 0 wherever the agent went. The task's other datasets take
+# its value untested (hopper M and H ran without it); the DMC tasks, GridWorld (where it cost
+# arrival, results/gridworld-gp*) and humanoid and ant have none.
+GRAD_PENALTY = {"halfcheetah": 10.0, "hopper": 10.0, "walker2d": 10.0}
 
 
 def locomotion_preset(
@@ -288,9 +292,9 @@ def locomotion_preset(
     much as one that runs 1000 steps (measured on hopper M, 2026-12-13: weight entropy ln(37),
     i.e. uniform rho, and Pearson(r^p, oracle return) = -0.09 over the 37 demonstrations).
     HalfCheetah M and H keep the paper's 1 : 2 ratio of discriminator to SAC updates
-    (Appendix D.5): 8 discriminator updates per 16 SAC updates (``HALF_DISC``). HalfCheetah's
-    discriminator takes DAC's gradient penalty of weight 10 (``GRAD_PENALTY``), the other
-    tasks none.
+    (Appendix D.5): 8 discriminator updates per 16 SAC updates (``HALF_DISC``). HalfCheetah's,
+    hopper's and walker2d's discriminators take DAC's gradient penalty of weight 10
+    (``GRAD_PENALTY``), the other tasks none.
     """
     dmc = task in DMC_TASKS
     cfg = TrainConfig(

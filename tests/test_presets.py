@@ -29,13 +29,18 @@ def test_halfcheetah_m_h_update_the_policy_twice_per_discriminator_update(task, 
         ("halfcheetah", "airl", 0.0),  # AIRL's code: none
         ("halfcheetah", "pebble", 0.0),  # no discriminator phase
         ("halfcheetah", "sail_sac", 10.0),  # SAIL's own 10, on every task
-        ("hopper", "pail", 0.0),
-        ("hopper", "sail_sac", 10.0),
+        ("hopper", "pail", 10.0),
+        ("walker2d", "mce_irl", 10.0),
+        ("hopper", "ailp", 0.0),
+        ("cheetah_run", "pail", 0.0),  # not run with it yet
+        ("humanoid", "pail", 0.0),
+        ("cheetah_run", "sail_sac", 10.0),
     ],
 )
-def test_halfcheetah_discriminators_take_dacs_gradient_penalty(task, method, weight):
-    """``GRAD_PENALTY``: PAIL's and MCE-IRL's discriminator on halfcheetah (issue 28's controlled
-    run, results/halfcheetah-M-gp10/); each baseline keeps its own code's choice."""
+def test_the_mujoco_discriminators_take_dacs_gradient_penalty(task, method, weight):
+    """``GRAD_PENALTY``: PAIL's and MCE-IRL's discriminator on halfcheetah, hopper and walker2d
+    (issue 28's controlled runs, results/{halfcheetah-M,hopper-L,walker2d-M}-gp10/); each
+    baseline keeps its own code's choice."""
     cfg, _ = locomotion_preset(task, method, "M")
     assert cfg.disc_grad_penalty == weight
 

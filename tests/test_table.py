@@ -3,6 +3,7 @@ folder, the device time left, and the order and flags in which it runs what is l
 ``experiments.run.main`` standing in, so nothing trains here), and the README's table with a
 baseline column once ``results/table2`` holds a finished baseline run."""
 
+import dataclasses
 import json
 import pathlib
 
@@ -10,6 +11,8 @@ import numpy as np
 import pytest
 
 from experiments import readme_tables, run, sweep, table, table_figures
+from pail_jax.config import run_record
+from pail_jax.presets import locomotion_preset
 
 
 def _summary(path: pathlib.Path, method: str, task: str, dataset: str, result=(0.5, 0.1), **kw):
@@ -32,6 +35,10 @@ def _summary(path: pathlib.Path, method: str, task: str, dataset: str, result=(0
         **kw.get("extra", {}),
     }
     (path / "summary.json").write_text(json.dumps(s))
+    # the run's config: today's preset of the cell, with ``config`` (field -> value) changed
+    cfg, hp = locomotion_preset(task, method, dataset)
+    record = run_record(dataclasses.replace(cfg, **kw.get("config", {})), hp)
+    (path / "run_config.json").write_text(json.dumps({"methods": {method: record}}))
 
 
 def test_the_runs_of_table_2():
@@ -262,6 +269,23 @@ def test_the_readme_table_gains_a_column_per_finished_baseline(tmp_path):
     after = readme_tables.locomotion_table(results, paper).splitlines()
     assert "MCE-IRL (ours / paper)" in after[0] and "PEBBLE (ours / paper)" in after[0]
     assert "| 0.40 ± 0.05 / 0.45 ± 0.06 | 0.70 ± 0.10 / 0.78 ± 0.05 |" in after[2]
+
+
+def test_the_readme_table_names_the_cells_run_under_an_earlier_preset(tmp_path):
+    """A cell whose run's config differs from today's ``locomotion_preset`` (what ``make
+    experiment`` runs now) is named under the table with the field, its value and today's;
+    the evaluation points between chunk ends are not a difference."""
+    paper = json.loads(readme_tables.PAPER.read_text())
+    results = tmp_path / "results"
+    _summary(results / "hopper-L", "pail", "hopper", "L", config={"eval_points": 1})
+    assert "earlier preset" not in readme_tables.locomotion_table(results, paper)
+    _summary(results / "hopper-M", "pail", "hopper", "M", config={"disc_grad_penalty": 0.0})
+    _summary(results / "hopper-H", "pail", "hopper", "H", config={"disc_grad_penalty": 0.0})
+    last = readme_tables.locomotion_table(results, paper).splitlines()[-1]
+    assert last == (
+        "Run under an earlier preset, which differs from today's in: hopper M, hopper H: "
+        "`disc_grad_penalty` 0.0 (today 10.0)."
+    )
 
 
 def test_iqm_and_its_stratified_bootstrap_interval():
