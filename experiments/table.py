@@ -6,7 +6,9 @@ MCE-IRL, BC-PEBBLE, SAIL-SAC and AILP, and PEBBLE once per task (it ignores the
 demonstrations; its one run stands in each of the task's cells). Each run has its folder,
 ``results/table2/<task>-<dataset>/<method>/`` (PEBBLE: ``results/table2/<task>/pebble/``), so
 that a run can be cut off and resumed on its own. A PAIL cell that the README already reports
-from its own run (``results/<task>-<dataset>/``, ``readme_tables.CANONICAL``) counts as done.
+from its own run (``results/<task>-<dataset>/``, ``readme_tables.CANONICAL``) counts as done,
+unless that run's config differs from today's preset (``readme_tables.preset_drift``): then the
+cell is missing, and ``--status`` says in what the README's run differs.
 
 Without ``--status`` the missing runs are run in turn, in process, and the ones cut off are
 resumed (``--resume``), PAIL's first; ``--max-wall`` bounds the whole call (the run in flight
@@ -62,6 +64,8 @@ class Run:
     summary: dict | None = None
     source: pathlib.Path | None = None  # the folder of the summary (the README's run's for PAIL)
     group: pathlib.Path | None = None  # the sweep whose lanes it runs in (--datasets-as-lanes)
+    # the README's run of the cell, passed over: an earlier preset (its folder, what differs)
+    earlier: tuple[pathlib.Path, str] | None = None
 
     @property
     def name(self) -> str:
@@ -96,14 +100,22 @@ def legacy_dir(task: str, dataset: str, results: pathlib.Path) -> pathlib.Path:
 
 
 def inspect(run: Run, results: pathlib.Path) -> Run:
-    """``run`` with its state read from its folder (and, for PAIL, the README's run)."""
-    sources = [run.path]
+    """``run`` with its state read from its folder (and, for PAIL, the README's run, if that
+    ran today's preset; else ``Run.earlier`` says in what it differs)."""
+    from experiments.readme_tables import preset_drift
+
+    summary = _summary(run.path, run.method)
+    if summary is not None:
+        return dataclasses.replace(run, state="done", summary=summary, source=run.path)
     if run.method == "pail":
-        sources.append(legacy_dir(run.task, run.dataset, results))
-    for source in sources:
+        source = legacy_dir(run.task, run.dataset, results)
         summary = _summary(source, run.method)
-        if summary is not None:
+        drift = preset_drift(source, run.task, run.dataset) if summary is not None else {}
+        if summary is not None and not drift:
             return dataclasses.replace(run, state="done", summary=summary, source=source)
+        if drift:
+            what = ", ".join(f"{k} {a!r} (today {b!r})" for k, (a, b) in drift.items())
+            run = dataclasses.replace(run, earlier=(source, what))
     return _started(run, run.path, lambda record: record["methods"][run.method]["config"])
 
 
@@ -315,6 +327,10 @@ def status_text(runs: list[Run]) -> str:
         if r.group is not None and r.state != "done":
             where = r.group.relative_to(ROOT) if r.group.is_relative_to(ROOT) else r.group
             what += f" (lanes of {where})"
+        if r.earlier is not None and r.state != "done":
+            folder, differ = r.earlier
+            where = folder.relative_to(ROOT) if folder.is_relative_to(ROOT) else folder
+            what += f" ({where}: an earlier preset, {differ})"
         lines.append(f"  {r.name:<{width}}  {what}")
     return "\n".join(lines)
 

@@ -104,6 +104,23 @@ def test_states_estimates_and_status(tmp_path):
     assert "0.87 ± 0.09" in text
 
 
+def test_a_readme_run_under_an_earlier_preset_leaves_its_cell_missing(tmp_path):
+    """The README's run of a PAIL cell counts as done only if it ran today's preset; else the
+    cell is run again, and the status says in what the README's run differs."""
+    results, out = tmp_path / "results", tmp_path / "results" / "table2"
+    _summary(results / "hopper-M", "pail", "hopper", "M", config={"disc_grad_penalty": 0.0})
+    _summary(results / "hopper-H", "pail", "hopper", "H", config={"eval_points": 1})
+    runs = [
+        table.inspect(r, results) for r in table.planned(["hopper-M", "hopper-H"], ["pail"], out)
+    ]
+    assert [r.state for r in runs] == ["missing", "done"]
+    assert runs[0].earlier == (results / "hopper-M", "disc_grad_penalty 0.0 (today 10.0)")
+    line = table.status_text(runs).splitlines()[-2]
+    assert line.endswith(
+        f"({results / 'hopper-M'}: an earlier preset, disc_grad_penalty 0.0 (today 10.0))"
+    )
+
+
 def test_it_runs_what_is_left_and_stops_at_the_first_failure(tmp_path, monkeypatch):
     """Missing runs fresh, partial ones with --resume, each with the wall time left; a run
     that stops (75, --max-wall) stops the table with its status; the README is regenerated
