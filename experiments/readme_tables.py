@@ -233,6 +233,12 @@ def preset_drift(run_dir: pathlib.Path, task: str, dataset: str, method: str = "
     return {k: (ran[k], now[k]) for k in sorted(differ - PRESET_SAME)}
 
 
+def drift_text(drift: dict, quote: str = "") -> str:
+    """``preset_drift``'s answer in words: ``field 0.0 (today 10.0), ...``, each field name
+    between ``quote``s (a backtick in Markdown)."""
+    return ", ".join(f"{quote}{k}{quote} {a!r} (today {b!r})" for k, (a, b) in drift.items())
+
+
 def _fields(run_dir: pathlib.Path, method: str) -> dict:
     """A run's config and hyperparameters of ``method`` as one flat dict."""
     return _flat(json.loads((run_dir / "run_config.json").read_text())["methods"][method])
@@ -346,8 +352,7 @@ def locomotion_table(results: pathlib.Path, paper: dict) -> str:
     for task, ds in sorted(cells, key=order):
         s, run = cells[task, ds]
         if changed := preset_drift(results / run, task, ds):
-            what = ", ".join(f"`{k}` {a!r} (today {b!r})" for k, (a, b) in changed.items())
-            drift.setdefault(what, []).append(f"{task} {ds}")
+            drift.setdefault(drift_text(changed, "`"), []).append(f"{task} {ds}")
         r = s["results"]
         p = paper["table2"][f"{task}/{ds}"]
         ours = _pm(*r["pail"]["final_normalised_return"])

@@ -102,7 +102,7 @@ def legacy_dir(task: str, dataset: str, results: pathlib.Path) -> pathlib.Path:
 def inspect(run: Run, results: pathlib.Path) -> Run:
     """``run`` with its state read from its folder (and, for PAIL, the README's run, if that
     ran today's preset; else ``Run.earlier`` says in what it differs)."""
-    from experiments.readme_tables import preset_drift
+    from experiments.readme_tables import drift_text, preset_drift
 
     summary = _summary(run.path, run.method)
     if summary is not None:
@@ -114,8 +114,7 @@ def inspect(run: Run, results: pathlib.Path) -> Run:
         if summary is not None and not drift:
             return dataclasses.replace(run, state="done", summary=summary, source=source)
         if drift:
-            what = ", ".join(f"{k} {a!r} (today {b!r})" for k, (a, b) in drift.items())
-            run = dataclasses.replace(run, earlier=(source, what))
+            run = dataclasses.replace(run, earlier=(source, drift_text(drift)))
     return _started(run, run.path, lambda record: record["methods"][run.method]["config"])
 
 
