@@ -133,9 +133,16 @@ def build(args: SweepArgs) -> Sweep:
     cfg, hp = presets[datasets[0]]
     for d in datasets[1:]:
         if presets[d][0] != cfg:  # traced hyperparameters may differ (each lane has its own)
+            other = presets[d][0]
+            fields = [
+                f"{f.name} {getattr(other, f.name)!r} against {getattr(cfg, f.name)!r}"
+                for f in dataclasses.fields(cfg)
+                if getattr(other, f.name) != getattr(cfg, f.name)
+            ]
             raise ValueError(
                 f"--datasets: {args.task}'s {d} preset has another configuration than "
-                f"{datasets[0]}'s (one program needs one)"
+                f"{datasets[0]}'s ({', '.join(fields)}; one program needs one: run them apart, "
+                "or --set the field for all)"
             )
     traced = {f.name for f in dataclasses.fields(hp)} - {"teacher"}
     if args.field is not None and args.field not in traced:

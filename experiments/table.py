@@ -20,7 +20,8 @@ per env step (the same method's on the same task if there is one, else the same 
 PAIL's, else ``DEFAULT_RUN_S`` per run).
 
 With ``--datasets-as-lanes`` a task's missing runs of one method whose presets share one
-configuration (hopper's L, M and H; halfcheetah's M and H, its L preset has other updates) run
+configuration (walker2d's L, M and H; hopper's L and M, its H has no gradient penalty;
+halfcheetah's M and H, its L preset has other updates) run
 as lanes of one program: ``experiments.sweep --datasets ... --cell-dirs``, checkpointed and
 resumed in ``results/table2/<task>-<datasets>/<method>/``, which at its end writes each cell's
 run into the cell's own folder, as ``experiments.run`` would have (its ``summary.json`` says

@@ -264,7 +264,7 @@ class TableArgs:
     readme: str | None = "README.md"
     """the file whose results block is regenerated after a run finishes (None: none)"""
     datasets_as_lanes: bool = False
-    """run a task's missing cells of one method whose presets agree (hopper L, M and H) as
+    """run a task's missing cells of one method whose presets agree (walker2d L, M and H) as
     lanes of one program, an experiments.sweep into <out>/<task>-<datasets>/<method>/ that
     writes each cell's run in its own folder at the end"""
 

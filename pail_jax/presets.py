@@ -258,15 +258,27 @@ BETA = {
 HALF_DISC = {("halfcheetah", "M"), ("halfcheetah", "H")}
 
 # DAC's gradient penalty on the discriminator (Kostrikov et al. 2019, weight 10), per task,
-# where a controlled run (one change, the same seeds, H200, 2026-12-23) showed it helps:
+# where a controlled run (one change, the same seeds, 2026-12-23) showed it helps:
 # halfcheetah M 0.97 +- 0.04 against 0.53 +- 0.25 (results/halfcheetah-M-gp10/ against
 # halfcheetah-M-1to2/), walker2d M 0.91 +- 0.04 against 0.63 +- 0.16 (walker2d-M-gp10/ against
-# walker2d-M/), hopper L 0.88 +- 0.08 against 0.77 +- 0.23 (hopper-L-gp10/ against hopper-L/).
-# Without it the tanh output sat at -0.9 to -1.0 on the agent's samples for the first 1e5
-# steps, so SAC's r_d + 1 was near 0 wherever the agent went. The task's other datasets take
-# its value untested (hopper M and H ran without it); the DMC tasks, GridWorld (where it cost
-# arrival, results/gridworld-gp*) and humanoid and ant have none.
+# walker2d-M/), hopper L 0.88 +- 0.08 against 0.77 +- 0.23 (hopper-L-gp10/ against hopper-L/),
+# hopper M 0.97 +- 0.01 against 0.87 +- 0.09 (hopper-M-gp10/ against hopper-M/). Without it the
+# tanh output sat at -0.9 to -1.0 on the agent's samples for the first 1e5 steps, so SAC's
+# r_d + 1 was near 0 wherever the agent went. The task's other datasets take its value untested,
+# except those in NO_GRAD_PENALTY; the DMC tasks, GridWorld (where it cost arrival,
+# results/gridworld-gp*) and humanoid and ant have none.
 GRAD_PENALTY = {"halfcheetah": 10.0, "hopper": 10.0, "walker2d": 10.0}
+# Cells where the controlled run showed the penalty hurts: hopper H 0.79 +- 0.25 with it against
+# 0.93 +- 0.05 without (hopper-H-gp10/ against hopper-H/; two of five seeds fell in the last
+# 3e5 steps, to 345 and 1 109, where without it no chunk-end evaluation after 5e5 steps was
+# under 2 050).
+NO_GRAD_PENALTY = {("hopper", "H")}
+
+
+def grad_penalty(task: str, dataset: str) -> float:
+    """The preset's discriminator gradient-penalty weight for a cell (``GRAD_PENALTY`` less
+    ``NO_GRAD_PENALTY``)."""
+    return 0.0 if (task, dataset) in NO_GRAD_PENALTY else GRAD_PENALTY.get(task, 0.0)
 
 
 def locomotion_preset(
@@ -294,7 +306,7 @@ def locomotion_preset(
     HalfCheetah M and H keep the paper's 1 : 2 ratio of discriminator to SAC updates
     (Appendix D.5): 8 discriminator updates per 16 SAC updates (``HALF_DISC``). HalfCheetah's,
     hopper's and walker2d's discriminators take DAC's gradient penalty of weight 10
-    (``GRAD_PENALTY``), the other tasks none.
+    (``GRAD_PENALTY``), but hopper H (``NO_GRAD_PENALTY``), the other tasks none.
     """
     dmc = task in DMC_TASKS
     cfg = TrainConfig(
@@ -316,7 +328,7 @@ def locomotion_preset(
         replay_capacity=1_000_000,
         disc_hidden=(256, 256) if dmc else (128, 128),
         disc_batch=5000,
-        disc_grad_penalty=GRAD_PENALTY.get(task, 0.0),
+        disc_grad_penalty=grad_penalty(task, dataset),
         reward_bound=1.0,
         reward_offset=1.0,
         reward_hidden=(256, 256, 256),

@@ -181,7 +181,7 @@ def run_seeds(
     ``hparams``: one ``Hyperparams`` for every seed (default: the trainer's), or with
     ``hparams_per_seed`` leaves ``[S]``, one value per seed (a sweep's lanes; a seed number
     may then repeat). ``demos`` (leaves ``[S, n_demos, ...]``): each seed's own D^d in place
-    of the trainer's, so that datasets of one shape (hopper's L, M and H) run as lanes of one
+    of the trainer's, so that datasets of one shape (walker2d's L, M and H) run as lanes of one
     program (``Trainer.init``).
 
     Each metrics entry maps a name to a ``[S]`` array. ``timing`` holds ``compile_s`` (first

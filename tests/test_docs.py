@@ -15,7 +15,9 @@ def test_readme_results_block_is_generated_from_results():
     assert readme_tables.main(["--check", str(ROOT / "README.md")]) == 0
     assert readme_tables.main(["--check", str(ROOT / "docs" / "tasks.md")]) == 0
     block = readme_tables.tables()
-    assert "| PAIL |" in block and "results/hopper-M/" in block
+    assert "| PAIL |" in block and "results/hopper-H/" in block
+    for (task, dataset), run in readme_tables.CANONICAL.items():  # a cell's run stands for it
+        assert f"| {task}, {dataset} |" in block and f"results/{run}/" in block
 
 
 def test_replace_block_needs_the_markers(tmp_path):

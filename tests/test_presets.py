@@ -45,6 +45,15 @@ def test_the_mujoco_discriminators_take_dacs_gradient_penalty(task, method, weig
     assert cfg.disc_grad_penalty == weight
 
 
+def test_hopper_h_keeps_no_gradient_penalty():
+    """``NO_GRAD_PENALTY``: hopper H's controlled run (results/hopper-H-gp10/) fell to 0.79 with
+    the penalty against 0.93 without, so its cell alone of hopper's runs without it."""
+    weights = {d: locomotion_preset("hopper", "pail", d)[0].disc_grad_penalty for d in "LMH"}
+    assert weights == {"L": 10.0, "M": 10.0, "H": 0.0}
+    assert locomotion_preset("hopper", "mce_irl", "H")[0].disc_grad_penalty == 0.0
+    assert locomotion_preset("hopper", "sail_sac", "H")[0].disc_grad_penalty == 10.0
+
+
 def test_beta_comes_from_table_6():
     for (task, dataset), beta in BETA.items():
         _, hp = locomotion_preset(task, "pail", dataset)

@@ -34,28 +34,32 @@ def test_sweep_refuses_ssrr(capsys):
 
 
 def test_datasets_are_lanes_with_their_own_hyperparameters():
-    """hopper L, M and H x 2 seeds: 6 lanes of one program, each with its dataset's
-    demonstrations and its preset's traced hyperparameters (H's beta differs)."""
-    sweep = _build("--task", "hopper", "--datasets", "L,M,H", "--seeds", "3,4")
+    """hopper L and M and halfcheetah M and H x 2 seeds: lanes of one program, each with its
+    dataset's demonstrations and its preset's traced hyperparameters (the betas differ)."""
+    sweep = _build("--task", "halfcheetah", "--datasets", "M,H", "--seeds", "3,4")
     assert [(r["lane"], r["dataset"]) for r in sweep.lanes] == [
-        (0, "L"), (1, "L"), (2, "M"), (3, "M"), (4, "H"), (5, "H")
+        (0, "M"), (1, "M"), (2, "H"), (3, "H")
     ]  # fmt: skip
-    assert sweep.seeds == [3, 4] * 3
+    assert sweep.seeds == [3, 4] * 2
     n = sweep.trainer.config.n_demos
-    assert sweep.demos.obs.shape[:2] == (6, n)
+    assert sweep.demos.obs.shape[:2] == (4, n)
     assert not np.array_equal(sweep.demos.obs[0], sweep.demos.obs[2])
     np.testing.assert_array_equal(sweep.demos.obs[2], sweep.demos.obs[3])
-    betas = [PRESETS["hopper"]("pail", d)[1].beta for d in "LMH"]
+    betas = [PRESETS["halfcheetah"]("pail", d)[1].beta for d in "MH"]
     np.testing.assert_allclose(sweep.hparams.beta, np.repeat(betas, 2), rtol=1e-6)
-    assert betas[2] != betas[1]
-    assert sweep.run["datasets"] == ["L", "M", "H"] and sweep.run["field"] is None
+    assert betas[1] != betas[0]
+    assert sweep.run["datasets"] == ["M", "H"] and sweep.run["field"] is None
     # with a field: every dataset with every value
-    both = _build("--task", "hopper", "--datasets", "M,H", "--field", "beta", "--values", "3,30",
+    both = _build("--task", "hopper", "--datasets", "L,M", "--field", "beta", "--values", "3,30",
                   "--seeds", "0,0")  # fmt: skip
     assert [(r["dataset"], r["beta"]) for r in both.lanes] == [
-        ("M", 3.0), ("M", 30.0), ("H", 3.0), ("H", 30.0)
+        ("L", 3.0), ("L", 30.0), ("M", 3.0), ("M", 30.0)
     ]  # fmt: skip
     np.testing.assert_allclose(both.hparams.beta, [3, 30, 3, 30])
+    # hopper H runs without the gradient penalty (NO_GRAD_PENALTY): one --set makes them one
+    penalty = _build("--task", "hopper", "--datasets", "M,H", "--seeds", "0",
+                     "--set", "disc_grad_penalty=10")  # fmt: skip
+    assert penalty.trainer.config.disc_grad_penalty == 10.0 and len(penalty.lanes) == 2
 
 
 @pytest.mark.parametrize(
@@ -67,6 +71,7 @@ def test_datasets_are_lanes_with_their_own_hyperparameters():
         (["--datasets", "M,M", "--method", "sac"], "takes no demonstrations per lane"),
         (["--datasets", "M,M", "--method", "bc_pebble"], "takes no demonstrations per lane"),
         (["--task", "halfcheetah", "--datasets", "L,M"], "another configuration"),
+        (["--task", "hopper", "--datasets", "M,H"], "disc_grad_penalty 0.0 against 10.0"),
         (["--datasets", "L,M"], "unknown dataset 'L' for gridworld"),
         (["--teachers", "oracle,oracle"], "each teacher once"),
         (["--teachers", "stoc", "--method", "mce_irl"], "asks no queries"),

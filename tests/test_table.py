@@ -41,6 +41,11 @@ def _summary(path: pathlib.Path, method: str, task: str, dataset: str, result=(0
     (path / "run_config.json").write_text(json.dumps({"methods": {method: record}}))
 
 
+def _readme_run(results: pathlib.Path, task: str, dataset: str) -> pathlib.Path:
+    """Where the README's run of a PAIL cell is (``CANONICAL``, else ``<task>-<dataset>``)."""
+    return results / readme_tables.CANONICAL.get((task, dataset), f"{task}-{dataset}")
+
+
 def test_the_runs_of_table_2():
     runs = table.planned(list(table.TABLE_CELLS), list(table.TABLE_METHODS), pathlib.Path("t"))
     assert len(table.TABLE_CELLS) == 18 and len(runs) == 18 * 5 + 8
@@ -56,7 +61,7 @@ def test_states_estimates_and_status(tmp_path):
     its checkpoints), missing; the time left from the finished GPU runs' rate (a CPU run does
     not count), scaled for a partial run by the chunks it has left."""
     results, out = tmp_path / "results", tmp_path / "results" / "table2"
-    _summary(results / "hopper-M", "pail", "hopper", "M", (0.87, 0.09))  # the README's run
+    _summary(_readme_run(results, "hopper", "M"), "pail", "hopper", "M", (0.87, 0.09))
     _summary(out / "hopper-L" / "mce_irl", "mce_irl", "hopper", "L", wall_s=600.0)
     _summary(out / "hopper-H" / "mce_irl", "mce_irl", "hopper", "H", hardware="cpu:cpu, 2 cpus")
     partial = out / "hopper-M" / "mce_irl"
@@ -108,17 +113,16 @@ def test_a_readme_run_under_an_earlier_preset_leaves_its_cell_missing(tmp_path):
     """The README's run of a PAIL cell counts as done only if it ran today's preset; else the
     cell is run again, and the status says in what the README's run differs."""
     results, out = tmp_path / "results", tmp_path / "results" / "table2"
-    _summary(results / "hopper-M", "pail", "hopper", "M", config={"disc_grad_penalty": 0.0})
-    _summary(results / "hopper-H", "pail", "hopper", "H", config={"eval_points": 1})
+    m = _readme_run(results, "hopper", "M")
+    _summary(m, "pail", "hopper", "M", config={"disc_grad_penalty": 0.0})
+    _summary(_readme_run(results, "hopper", "H"), "pail", "hopper", "H", config={"eval_points": 1})
     runs = [
         table.inspect(r, results) for r in table.planned(["hopper-M", "hopper-H"], ["pail"], out)
     ]
     assert [r.state for r in runs] == ["missing", "done"]
-    assert runs[0].earlier == (results / "hopper-M", "disc_grad_penalty 0.0 (today 10.0)")
+    assert runs[0].earlier == (m, "disc_grad_penalty 0.0 (today 10.0)")
     line = table.status_text(runs).splitlines()[-2]
-    assert line.endswith(
-        f"({results / 'hopper-M'}: an earlier preset, disc_grad_penalty 0.0 (today 10.0))"
-    )
+    assert line.endswith(f"({m}: an earlier preset, disc_grad_penalty 0.0 (today 10.0))")
 
 
 def test_it_runs_what_is_left_and_stops_at_the_first_failure(tmp_path, monkeypatch):
@@ -167,14 +171,14 @@ def test_it_runs_what_is_left_and_stops_at_the_first_failure(tmp_path, monkeypat
 def test_datasets_as_lanes_runs_a_tasks_cells_of_one_method_as_one_sweep(
     tmp_path, monkeypatch, capsys
 ):
-    """``--datasets-as-lanes``: hopper's three MCE-IRL cells are one sweep (in its folder, the
-    seeds as a list, each cell written by ``--cell-dirs``), halfcheetah's M and H another and
-    its L (another configuration) a run alone, walker2d's L and H one while its M, begun as a
-    run alone, goes on alone, and BC-PEBBLE (its demonstrations go into the replay) runs
-    alone; a sweep that has started makes its cells partial and is resumed; the status names
-    each run's sweep."""
+    """``--datasets-as-lanes``: hopper's MCE-IRL L and M cells are one sweep (in its folder, the
+    seeds as a list, each cell written by ``--cell-dirs``) and its H (no gradient penalty) a run
+    alone, halfcheetah's M and H another sweep and its L (another configuration) a run alone,
+    walker2d's L and H one while its M, begun as a run alone, goes on alone, and BC-PEBBLE (its
+    demonstrations go into the replay) runs alone; a sweep that has started makes its cells
+    partial and is resumed; the status names each run's sweep."""
     out = tmp_path / "table2"
-    group, single = out / "hopper-LMH" / "mce_irl", out / "walker2d-M" / "mce_irl"
+    group, single = out / "hopper-LM" / "mce_irl", out / "walker2d-M" / "mce_irl"
     (group / "checkpoints" / "3").mkdir(parents=True)
     (single / "checkpoints" / "mce_irl" / "2").mkdir(parents=True)
     config = {"total_env_steps": 1_000_000, "n_envs": 32, "iterations_per_chunk": 3125}
@@ -210,21 +214,23 @@ def test_datasets_as_lanes_runs_a_tasks_cells_of_one_method_as_one_sweep(
     lines = [line.split() for line in capsys.readouterr().out.splitlines()[2:]]
     state = {words[0]: " ".join(words[1:]) for words in lines}
     assert state["hopper-M/mce_irl"] == (
-        "partial 3/10 chunks, ~5 min left (lanes of table2/hopper-LMH/mce_irl)"
+        "partial 3/10 chunks, ~5 min left (lanes of table2/hopper-LM/mce_irl)"
     )
+    assert state["hopper-H/mce_irl"] == "missing ~8 min"
     lanes = "(lanes of table2/halfcheetah-MH/mce_irl)"
     assert state["halfcheetah-H/mce_irl"] == f"missing ~8 min {lanes}"
     assert state["halfcheetah-L/mce_irl"] == state["hopper-L/bc_pebble"] == "missing ~8 min"
     assert state["walker2d-M/mce_irl"] == "partial 2/10 chunks, ~6 min left"
     assert table.main(argv) == 0
     assert [(kind, a[a.index("--task") + 1]) for kind, a in calls] == [
-        ("sweep", "hopper"), ("sweep", "walker2d"), ("run", "walker2d"), ("run", "halfcheetah"),
-        ("sweep", "halfcheetah"),
+        ("sweep", "hopper"), ("run", "hopper"), ("sweep", "walker2d"), ("run", "walker2d"),
+        ("run", "halfcheetah"), ("sweep", "halfcheetah"),
         *[("run", task) for task in ("hopper",) * 3 + ("walker2d",) * 3 + ("halfcheetah",) * 3],
     ]  # fmt: skip
-    first, pair, begun, alone, second = (argv for _, argv in calls[:5])
+    first, hopper_h, pair, begun, alone, second = (argv for _, argv in calls[:6])
     assert first[first.index("--out") + 1] == str(group) and "--resume" in first
-    assert first[first.index("--datasets") + 1] == "L,M,H"
+    assert first[first.index("--datasets") + 1] == "L,M"
+    assert hopper_h[hopper_h.index("--dataset") + 1] == "H" and "--resume" not in hopper_h
     assert first[first.index("--seeds") + 1] == "0,1,2,3,4"
     assert first[first.index("--cell-dirs") + 1] == str(out / "hopper-{dataset}" / "mce_irl")
     assert pair[pair.index("--datasets") + 1] == "L,H"
@@ -278,7 +284,7 @@ def test_the_estimates_scale_the_other_kinds_rate_by_the_lanes_bench(tmp_path):
 def test_the_readme_table_gains_a_column_per_finished_baseline(tmp_path):
     paper = json.loads(readme_tables.PAPER.read_text())
     results = tmp_path / "results"
-    _summary(results / "hopper-M", "pail", "hopper", "M", (0.87, 0.09))
+    _summary(_readme_run(results, "hopper", "M"), "pail", "hopper", "M", (0.87, 0.09))
     before = readme_tables.locomotion_table(results, paper)
     assert "MCE-IRL" not in before and "0.87 ± 0.09" in before
     _summary(results / "table2" / "hopper-M" / "mce_irl", "mce_irl", "hopper", "M", (0.4, 0.05))
@@ -294,14 +300,18 @@ def test_the_readme_table_names_the_cells_run_under_an_earlier_preset(tmp_path):
     the evaluation points between chunk ends are not a difference."""
     paper = json.loads(readme_tables.PAPER.read_text())
     results = tmp_path / "results"
-    _summary(results / "hopper-L", "pail", "hopper", "L", config={"eval_points": 1})
+    run = lambda d, **config: _summary(
+        _readme_run(results, "hopper", d), "pail", "hopper", d, config=config
+    )
+    run("L", eval_points=1)
     assert "earlier preset" not in readme_tables.locomotion_table(results, paper)
-    _summary(results / "hopper-M", "pail", "hopper", "M", config={"disc_grad_penalty": 0.0})
-    _summary(results / "hopper-H", "pail", "hopper", "H", config={"disc_grad_penalty": 0.0})
+    run("L", disc_grad_penalty=0.0)
+    run("M", disc_grad_penalty=0.0)
+    run("H", disc_grad_penalty=10.0)  # hopper H's preset has none (NO_GRAD_PENALTY)
     last = readme_tables.locomotion_table(results, paper).splitlines()[-1]
     assert last == (
-        "Run under an earlier preset, which differs from today's in: hopper M, hopper H: "
-        "`disc_grad_penalty` 0.0 (today 10.0)."
+        "Run under an earlier preset, which differs from today's in: hopper L, hopper M: "
+        "`disc_grad_penalty` 0.0 (today 10.0); hopper H: `disc_grad_penalty` 10.0 (today 0.0)."
     )
 
 
