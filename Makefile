@@ -58,14 +58,16 @@ demos: $(STAMP)
 	$(CLI) demos --task $(TASK)
 
 # Table 2: every cell and method (experiments.table); STATUS=1 only says what is done and left;
-# LANES=1 runs a task's datasets of one method as lanes of one program.
+# LANES=1 runs a task's datasets of one method as lanes of one program; QUERIES=1400 the
+# paper's Table 3 (the methods that ask queries, into results/table2-queries1400/).
 CELLS   ?=
 STATUS  ?=
 LANES   ?=
+QUERIES ?=
 table: $(STAMP)
 	$(CLI) table $(if $(STATUS),--status) $(if $(CELLS),--cells $(CELLS)) \
 		$(if $(METHOD),--methods $(METHOD)) $(if $(MAX_WALL),--max-wall $(MAX_WALL)) \
-		$(if $(LANES),--datasets-as-lanes)
+		$(if $(LANES),--datasets-as-lanes) $(if $(QUERIES),--queries $(QUERIES))
 
 # pytest-xdist workers, one test file each at a time: XLA's CPU compiles (most of the suite's
 # time) use about one core each, so two workers halve the wall time on the 2-core CI machine.

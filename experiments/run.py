@@ -75,7 +75,7 @@ from pail_jax.metrics import (
     read_jsonl,
     versions,
 )
-from pail_jax.presets import PRESETS, check_dataset
+from pail_jax.presets import PRESETS, check_dataset, preset
 from pail_jax.runner import (
     ChunkStops,
     Interrupt,
@@ -142,12 +142,22 @@ def build(args) -> tuple[dict, dict]:
     if args.labeller == "human":
         check_drawable(env)
         check_port(args.port)
+    asking = [m for m in methods if method_spec(m).preferences]
+    if args.queries is not None and not asking:
+        raise ValueError(f"--queries: none of {', '.join(methods)} asks preference queries")
     trainers, record = {}, {}
     for method in methods:
-        cfg, hp = PRESETS[args.task](method, args.dataset)
+        queries = args.queries if method in asking else None
+        cfg, hp = preset(args.task, method, args.dataset, queries)
         if args.steps is not None:
             cfg = dataclasses.replace(cfg, total_env_steps=args.steps)
         cfg, hp = apply_overrides(cfg, hp, overrides)
+        if queries is not None and cfg.total_queries != queries:
+            raise ValueError(
+                f"--queries {queries}: {method} would ask {cfg.total_queries} (the schedule is "
+                "scaled on the preset's steps and rounds; leave --steps or the --set of the "
+                "schedule out)"
+            )
         if (args.labeller != "step" or args.labels) and method_spec(method).preferences:
             cfg = dataclasses.replace(cfg, host_queries=True)
         demos = None

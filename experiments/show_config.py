@@ -13,7 +13,7 @@ import sys
 
 from pail_jax.cli import ConfigArgs, module_main
 from pail_jax.config import apply_overrides, apply_section_overrides
-from pail_jax.presets import PRESETS
+from pail_jax.presets import preset
 from pail_jax.ssrr import SSRRConfig
 
 
@@ -35,7 +35,8 @@ def execute(args: ConfigArgs, argv: list[str]) -> int:
         scfg, overrides = apply_section_overrides(SSRRConfig(), "ssrr", list(args.set))
         if scfg != SSRRConfig() and args.method != "ssrr":
             raise ValueError("--set ssrr.<field> sets SSRR's stages 2-4: give --method ssrr")
-        cfg, hp = apply_overrides(*PRESETS[args.task](args.method, args.dataset), overrides)
+        base = preset(args.task, args.method, args.dataset, args.queries)
+        cfg, hp = apply_overrides(*base, overrides)
         cfg.validate()
         hp.validate()
     except ValueError as e:

@@ -42,7 +42,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from pail_jax.cli import TABLE_CELLS, TABLE_METHODS, TableArgs, module_main
+from pail_jax.cli import QUERY_METHODS, TABLE_CELLS, TABLE_METHODS, TableArgs, module_main
 from pail_jax.runner import EXIT_MAX_WALL
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -100,15 +100,15 @@ def legacy_dir(task: str, dataset: str, results: pathlib.Path) -> pathlib.Path:
     return results / CANONICAL.get((task, dataset), f"{task}-{dataset}")
 
 
-def inspect(run: Run, results: pathlib.Path) -> Run:
-    """``run`` with its state read from its folder (and, for PAIL, the README's run, if that
-    ran today's preset; else ``Run.earlier`` says in what it differs)."""
+def inspect(run: Run, results: pathlib.Path, readme_runs: bool = True) -> Run:
+    """``run`` with its state read from its folder (and, for PAIL with ``readme_runs``, the
+    README's run, if that ran today's preset; else ``Run.earlier`` says in what it differs)."""
     from experiments.readme_tables import drift_text, preset_drift
 
     summary = _summary(run.path, run.method)
     if summary is not None:
         return dataclasses.replace(run, state="done", summary=summary, source=run.path)
-    if run.method == "pail":
+    if run.method == "pail" and readme_runs:
         source = legacy_dir(run.task, run.dataset, results)
         summary = _summary(source, run.method)
         drift = preset_drift(source, run.task, run.dataset) if summary is not None else {}
@@ -133,13 +133,14 @@ def _started(run: Run, folder: pathlib.Path, config: Callable[[dict], dict]) -> 
     return dataclasses.replace(run, state="partial", chunks=(max(steps, default=0), total))
 
 
-def group_runs(runs: list[Run], out: pathlib.Path) -> list[list[Run]]:
+def group_runs(runs: list[Run], out: pathlib.Path, queries: int | None = None) -> list[list[Run]]:
     """``--datasets-as-lanes``: the unfinished runs in the units the table runs them in, each
     at its first run's place. A task's unfinished runs of one method whose presets have one
     configuration (each dataset's traced hyperparameters may differ) form one unit, lanes of
     one program (``Run.group``: its sweep's folder, ``<out>/<task>-<datasets>/<method>``),
     if there are two or more; a method without demonstrations per lane (PEBBLE, BC-PEBBLE)
-    runs alone, and so does a run begun alone (partial in its own folder)."""
+    runs alone, and so does a run begun alone (partial in its own folder). ``queries``: the
+    presets' query budget (``--queries``)."""
     from pail_jax.algorithms.methods import method_spec
     from pail_jax.presets import PRESETS
 
@@ -153,7 +154,7 @@ def group_runs(runs: list[Run], out: pathlib.Path) -> list[list[Run]]:
         if alone or r.state == "partial":  # a run begun alone goes on alone
             units.append([r])
             continue
-        key = (r.task, r.method, PRESETS[r.task](r.method, r.dataset)[0])
+        key = (r.task, r.method, PRESETS[r.task](r.method, r.dataset, queries)[0])
         if key not in by_key:
             by_key[key] = []
             units.append(by_key[key])
@@ -287,14 +288,14 @@ def own_pace(run: Run) -> tuple[str, float] | None:
     return (device, seconds / chunks) if chunks > 0 else None
 
 
-def status_text(runs: list[Run]) -> str:
+def status_text(runs: list[Run], title: str = "Table 2") -> str:
     """Every run's state and the device time left, as printed by ``--status``."""
     factor, source = lanes_factor()
     left = estimates(runs, factor)
     done = [r for r in runs if r.state == "done"]
     partial = [r for r in runs if r.state == "partial"]
     lines = [
-        f"Table 2: {len(done)} of {len(runs)} runs done, {len(partial)} partial, "
+        f"{title}: {len(done)} of {len(runs)} runs done, {len(partial)} partial, "
         f"{len(runs) - len(done) - len(partial)} missing; about {sum(left.values()) / 3600:.1f} h "
         "of device time left (one GPU; estimates from the finished GPU runs)",
     ]
@@ -347,16 +348,30 @@ def execute(args: TableArgs, argv: list[str]) -> int:
         return 2
     out, results = pathlib.Path(args.out), ROOT / "results"
     cells = list(args.cells) or list(TABLE_CELLS)
-    methods = list(args.methods) or list(TABLE_METHODS)
-    runs = [inspect(r, results) for r in planned(cells, methods, out)]
+    methods = list(args.methods) or list(QUERY_METHODS if args.queries else TABLE_METHODS)
+    if args.queries is not None:
+        from pail_jax.presets import preset
+
+        if args.out == TableArgs.out:  # Table 2's folder holds the preset's budget
+            out = pathlib.Path(f"{TableArgs.out}-queries{args.queries}")
+        try:
+            for task, method in {(c.rsplit("-", 1)[0], m) for c in cells for m in methods}:
+                preset(task, method, "M", args.queries)  # refuses a method asking none
+        except ValueError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+    # the README's PAIL runs asked the preset's 60 queries: not a run of another budget
+    readme_runs = args.queries is None
+    runs = [inspect(r, results, readme_runs) for r in planned(cells, methods, out)]
     if args.datasets_as_lanes:
-        units = group_runs(runs, out)
+        units = group_runs(runs, out, args.queries)
     else:
         units = [[r] for r in runs if r.state != "done"]
     now = {r.name: r for unit in units for r in unit}
     runs = [now.get(r.name, r) for r in runs]
     if args.status:
-        print(status_text(runs))
+        title = "Table 2" if args.queries is None else f"Table 2 at {args.queries} queries"
+        print(status_text(runs, title))
         return 0
     from experiments import readme_tables, run, sweep, table_figures
 
@@ -377,6 +392,8 @@ def execute(args: TableArgs, argv: list[str]) -> int:
             datasets = ",".join(x.dataset for x in unit)
             where = ["--task", r.task, "--method", r.method, "--datasets", datasets]
             argv_run = [*where, "--out", str(r.group), "--cell-dirs", str(cell_dirs), *common]
+        if args.queries is not None:
+            argv_run += ["--queries", str(args.queries)]
         if r.state == "partial":
             argv_run.append("--resume")
         if args.max_wall is not None:
@@ -392,9 +409,9 @@ def execute(args: TableArgs, argv: list[str]) -> int:
         if status != 0:
             print(f"table: {name} stopped with status {status}; rerun to go on", file=sys.stderr)
             return status
-        if args.readme:
+        if args.readme and readme_runs:  # the README's tables are of the preset's budget
             readme_tables.main(["--write", args.readme])
-        table_figures.write_figures(results, out)
+        table_figures.write_figures(results, out, readme_runs)
     return 0
 
 

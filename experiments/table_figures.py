@@ -50,10 +50,12 @@ def stratified_bootstrap_ci(
     return float(lo), float(hi)
 
 
-def finished(results: pathlib.Path, out: pathlib.Path) -> list[table.Run]:
-    """Every finished run of Table 2 (``experiments.table``'s view of ``out``)."""
+def finished(results: pathlib.Path, out: pathlib.Path, readme_runs: bool = True) -> list[table.Run]:
+    """Every finished run of Table 2 (``experiments.table``'s view of ``out``; ``readme_runs``:
+    the README's PAIL runs count, as ``table.inspect`` takes it)."""
     runs = table.planned(list(table.TABLE_CELLS), list(table.TABLE_METHODS), out)
-    return [r for r in (table.inspect(r, results) for r in runs) if r.state == "done"]
+    done = (table.inspect(r, results, readme_runs) for r in runs)
+    return [r for r in done if r.state == "done"]
 
 
 def aggregate(runs: list[table.Run]) -> dict[str, dict]:
@@ -139,9 +141,11 @@ def plot_aggregate(agg: dict[str, dict], path: pathlib.Path) -> None:
     plt.close(fig)
 
 
-def write_figures(results: pathlib.Path, out: pathlib.Path) -> list[pathlib.Path]:
+def write_figures(
+    results: pathlib.Path, out: pathlib.Path, readme_runs: bool = True
+) -> list[pathlib.Path]:
     """Draw every figure the finished runs allow; returns the files written."""
-    runs = finished(results, out)
+    runs = finished(results, out, readme_runs)
     if not runs:
         return []
     out.mkdir(parents=True, exist_ok=True)

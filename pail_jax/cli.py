@@ -106,6 +106,9 @@ class RunArgs:
     """seeds 0..N-1, vmapped"""
     steps: int | None = None
     """env steps per seed (None: the preset's)"""
+    queries: int | None = None
+    """the preference-query budget, the preset's schedule scaled to it (the paper's Table 3:
+    1400; None: the preset's, 60 on locomotion, 500 on GridWorld)"""
     out: str | None = None
     """results directory (None: results/<task> or results/<task>-<dataset>)"""
     keep: int = 3
@@ -184,6 +187,9 @@ class SweepArgs:
     with every dataset, value and seed; empty: the preset's teacher)"""
     seeds: Annotated[tuple[int, ...], comma_list(int)] = ()
     """one seed per value, or without --field the seeds (empty: 0 for each value, or 0)"""
+    queries: int | None = None
+    """the preference-query budget, the preset's schedule scaled to it (the paper's Table 3:
+    1400; None: the preset's, 60 on locomotion, 500 on GridWorld)"""
     set: Overrides = ()
     """FIELD=VALUE: override a config or hyperparameter field"""
     out: str | None = None
@@ -229,11 +235,16 @@ class ConfigArgs:
     task: Task
     method: Method = "pail"
     dataset: Dataset = "M"
+    queries: int | None = None
+    """the preference-query budget, the preset's schedule scaled to it (the paper's Table 3:
+    1400; None: the preset's, 60 on locomotion, 500 on GridWorld)"""
     set: Overrides = ()
     """FIELD=VALUE overrides, as run takes them"""
 
 
 TABLE_METHODS = ("pail", "mce_irl", "pebble", "bc_pebble", "sail_sac", "ailp")
+# The paper's Table 3 (1 400 queries): the methods that ask preference queries.
+QUERY_METHODS = ("pail", "pebble", "bc_pebble", "ailp")
 # Table 2's 18 cells, ``<task>-<dataset>``: the MuJoCo tasks x L/M/H, the DMC tasks x M.
 TABLE_CELLS = (
     *(f"{t}-{d}" for t in MUJOCO_TASKS for d in ("L", "M", "H")),
@@ -263,6 +274,10 @@ class TableArgs:
     """where the runs go: <out>/<task>-<dataset>/<method>/ (PEBBLE: <out>/<task>/pebble/)"""
     readme: str | None = "README.md"
     """the file whose results block is regenerated after a run finishes (None: none)"""
+    queries: int | None = None
+    """another preference-query budget (the paper's Table 3: 1400), each preset's schedule
+    scaled to it: the methods that ask queries (pail, pebble, bc_pebble, ailp), into
+    <out>-queries<N>/ (for the default --out), the README's runs and tables left alone"""
     datasets_as_lanes: bool = False
     """run a task's missing cells of one method whose presets agree (walker2d L, M and H) as
     lanes of one program, an experiments.sweep into <out>/<task>-<datasets>/<method>/ that

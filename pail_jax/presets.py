@@ -71,6 +71,34 @@ def method_preset(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyper
     return cfg, spec.hyperparams(hp)
 
 
+def scale_queries(cfg: TrainConfig, queries: int) -> TrainConfig:
+    """PAIL's query schedule of ``cfg`` scaled to a budget of ``queries`` (the paper's Table 3:
+    1 400; Figure 5's query counts; the paper gives no schedule for them): each round after an
+    augmentation asks the preset's share of the budget, rounded (``queries_per_round * queries
+    / total``, at least 1), and the first round the rest, so the preset's own budget gives the
+    preset back (locomotion: 60 = 15 + 9 x 5). The first round draws distinct trajectory pairs
+    of the ``n_demos`` initial demonstrations, at most ``n_demos ** 2``; where the rest would
+    pass that, the rounds after take more (1 400 with 10 demonstrations: 95 + 9 x 145, where
+    the shares would give 347 + 9 x 117). The baselines' schedules then split the same budget
+    their way (a tenth a session, ``pebble_schedule``, ``ailp_schedule``). Raises
+    ``ValueError`` for a budget too small to give the first round one query."""
+    pail = dataclasses.replace(cfg, method="pail")
+    rounds, total = pail.n_aug_rounds, pail.total_queries
+    if queries < 1:
+        raise ValueError(f"--queries must be at least 1, got {queries}")
+    per_round = 0
+    if rounds:
+        share = max(round(cfg.queries_per_round * queries / total), 1)
+        per_round = max(share, -(-(queries - cfg.n_demos**2) // rounds))
+    initial = queries - rounds * per_round
+    if initial < 1:
+        raise ValueError(
+            f"--queries {queries}: the preset has {rounds} query rounds after the first, so it "
+            f"needs at least {rounds + 1} queries"
+        )
+    return dataclasses.replace(cfg, queries_initial=initial, queries_per_round=per_round)
+
+
 def ailp_schedule(cfg: TrainConfig) -> TrainConfig:
     """AILP (Taranovic et al., ICLR 2023; no public code, and PAIL says only that it ran its own
     implementation with AILP's appendix's values): SAC against a logistic discriminator whose
@@ -164,7 +192,9 @@ def pebble_schedule(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyp
     return cfg, hp.replace(lr_reward=3e-4)
 
 
-def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
+def gridworld_preset(
+    method: str = "pail", queries: int | None = None
+) -> tuple[TrainConfig, Hyperparams]:
     """GridWorld (Appendix D.1): 1e5 env steps, 500 queries, state-only discriminator.
 
     Our choices, where the paper is silent (GridWorld has no table): 10 envs per seed, 2
@@ -209,6 +239,7 @@ def gridworld_preset(method: str = "pail") -> tuple[TrainConfig, Hyperparams]:
         n_demos=600,
         n_eval_envs=200,
     )
+    cfg = cfg if queries is None else scale_queries(cfg, queries)
     return method_preset(cfg, Hyperparams(beta=5.0, alpha=0.01, lr_disc=3e-4, lr_reward=1e-3))
 
 
@@ -282,7 +313,7 @@ def grad_penalty(task: str, dataset: str) -> float:
 
 
 def locomotion_preset(
-    task: str, method: str = "pail", dataset: str = "M"
+    task: str, method: str = "pail", dataset: str = "M", queries: int | None = None
 ) -> tuple[TrainConfig, Hyperparams]:
     """MuJoCo and DMC tasks: the paper's protocol (Section 5.3, Appendix D.5, Tables 6-9).
 
@@ -352,6 +383,7 @@ def locomotion_preset(
         lr_disc=1e-4,
         lr_reward=3e-4,
     )
+    cfg = cfg if queries is None else scale_queries(cfg, queries)
     cfg, hp = method_preset(cfg, hp)
     return dataclasses.replace(cfg, eval_points=eval_points_every(cfg, LOCOMOTION_EVAL_EVERY)), hp
 
@@ -371,10 +403,22 @@ def eval_points_every(cfg: TrainConfig, env_steps: int) -> int:
     return 1
 
 
-PRESETS: dict[str, Callable[[str, str], tuple[TrainConfig, Hyperparams]]] = {
-    "gridworld": lambda method, dataset: gridworld_preset(method),
+# ``PRESETS[task](method, dataset, queries=None)``: ``queries`` scales the preset's query budget
+# (``scale_queries``; None: the preset's own).
+PRESETS: dict[str, Callable[..., tuple[TrainConfig, Hyperparams]]] = {
+    "gridworld": lambda method, dataset, queries=None: gridworld_preset(method, queries),
     **{
-        t: (lambda method, dataset, t=t: locomotion_preset(t, method, dataset))
+        t: (lambda m, dataset, queries=None, t=t: locomotion_preset(t, m, dataset, queries))
         for t in (*MUJOCO_TASKS, *DMC_TASKS)
     },
 }
+
+
+def preset(
+    task: str, method: str, dataset: str = "M", queries: int | None = None
+) -> tuple[TrainConfig, Hyperparams]:
+    """``PRESETS[task](method, dataset, queries)``, refusing a query budget (``ValueError``) for
+    a method that asks no preference queries."""
+    if queries is not None and not method_spec(method).preferences:
+        raise ValueError(f"--queries: method {method!r} asks no preference queries")
+    return PRESETS[task](method, dataset, queries)

@@ -79,3 +79,27 @@ def test_locomotion_evaluates_every_2e4_env_steps_where_the_chunk_allows():
     odd = dataclasses.replace(cfg, n_envs=40, iterations_per_chunk=2_500)  # 1e5 steps
     assert eval_points_every(odd, 20_000) == 5
     assert eval_points_every(dataclasses.replace(odd, iterations_per_chunk=2_000), 20_000) == 4
+
+
+def test_a_query_budget_scales_the_presets_schedule():
+    """``scale_queries``: the preset's own budget gives it back (locomotion 15 + 9 x 5 = 60,
+    GridWorld 140 + 9 x 40 = 500), the paper's Table 3 budget is 95 + 9 x 145 = 1 400 for
+    PAIL (the first round's distinct pairs of 10 demonstrations are 100) and 140 a session for
+    the baselines; too small a budget, or one for a method that
+    asks no queries, is refused."""
+    from pail_jax.presets import preset
+
+    def q(task, method, n):
+        cfg = preset(task, method, "M", n)[0]
+        return cfg.queries_initial, cfg.queries_per_round, cfg.total_queries
+
+    assert q("hopper", "pail", 60) == q("hopper", "pail", None) == (15, 5, 60)
+    assert q("gridworld", "pail", 500) == q("gridworld", "pail", None) == (140, 40, 500)
+    assert q("hopper", "pail", 1400) == (95, 145, 1400)
+    assert q("hopper", "pail", 300) == (75, 25, 300)  # the preset's shares
+    for method in ("pebble", "bc_pebble", "ailp"):
+        assert q("walker2d", method, 1400) == (140, 140, 1400)
+    with pytest.raises(ValueError, match="needs at least 10 queries"):
+        preset("hopper", "pail", "M", 9)
+    with pytest.raises(ValueError, match="asks no preference queries"):
+        preset("hopper", "mce_irl", "M", 1400)

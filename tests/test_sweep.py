@@ -1,6 +1,8 @@
 """``experiments.sweep``'s lanes and bad input, built but not compiled (its runs:
 ``test_resume.py``, against a run there)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -196,3 +198,25 @@ def test_run_takes_one_named_teacher(capsys):
     assert "leave --set teacher" in capsys.readouterr().err
     assert run.main(["--task", "gridworld", "--teacher", "stoc", "--labeller", "human"]) == 2
     assert "a person or --labels answers" in capsys.readouterr().err
+
+
+def test_run_and_sweep_take_a_query_budget(capsys):
+    """``--queries N``: the methods that ask queries get the preset's schedule scaled to N
+    (their run record too), the others their preset; a budget no method can use is refused
+    (nothing compiles here)."""
+    from experiments import run
+
+    args = run.RunArgs(task="gridworld", methods=("pail", "mce_irl"), queries=100)
+    trainers, record = run.build(args)
+    assert trainers["pail"].config.total_queries == 100
+    assert record["methods"]["pail"]["config"]["queries_initial"] == 100 - 9 * 8
+    assert (
+        trainers["mce_irl"].config
+        == run.build(dataclasses.replace(args, queries=None))[0]["mce_irl"].config
+    )
+    assert run.main(["--task", "gridworld", "--methods", "mce_irl", "--queries", "100"]) == 2
+    assert "asks preference queries" in capsys.readouterr().err
+    assert run.main(["--task", "gridworld", "--queries", "100", "--steps", "5000"]) == 2
+    assert "pail would ask 28 " in capsys.readouterr().err  # 28 + 0 rounds of 8
+    sweep = _build("--task", "hopper", "--field", "beta", "--values", "10,20", "--queries", "1400")
+    assert sweep.trainer.config.total_queries == 1400

@@ -168,6 +168,34 @@ def test_it_runs_what_is_left_and_stops_at_the_first_failure(tmp_path, monkeypat
     assert table.main(["--cells", "hopper-X"]) == 2  # not a cell: refused by the CLI
 
 
+def test_another_query_budget_runs_the_methods_that_ask_queries_apart(tmp_path, monkeypatch):
+    """``--queries 1400`` (the paper's Table 3): PAIL, PEBBLE, BC-PEBBLE and AILP, each run
+    given the budget; the README's 60-query PAIL run does not count and the README is left
+    alone; a method that asks no queries is refused."""
+    results, out = tmp_path / "results", tmp_path / "results" / "table3"
+    _summary(_readme_run(results, "hopper", "M"), "pail", "hopper", "M")  # 60 queries
+    calls, written = [], []
+
+    def fake_run(argv):
+        calls.append(argv)
+        a = dict(zip(argv[::2], argv[1::2], strict=False))
+        _summary(pathlib.Path(a["--out"]), a["--methods"], a["--task"], a["--dataset"])
+        return 0
+
+    monkeypatch.setattr(run, "main", fake_run)
+    monkeypatch.setattr(readme_tables, "main", lambda argv: written.append(argv) or 0)
+    monkeypatch.setattr(table_figures, "write_figures", lambda *a: [])
+    monkeypatch.setattr(table, "ROOT", tmp_path)
+    argv = ["--cells", "hopper-M", "--out", str(out), "--queries", "1400"]
+    assert table.main(argv) == 0
+    assert [(c[c.index("--methods") + 1], c[c.index("--queries") + 1]) for c in calls] == [
+        ("pail", "1400"), ("pebble", "1400"), ("bc_pebble", "1400"), ("ailp", "1400")
+    ]  # fmt: skip
+    assert calls[0][calls[0].index("--out") + 1] == str(out / "hopper-M" / "pail")
+    assert written == []
+    assert table.main([*argv, "--methods", "mce_irl"]) == 2
+
+
 def test_datasets_as_lanes_runs_a_tasks_cells_of_one_method_as_one_sweep(
     tmp_path, monkeypatch, capsys
 ):
