@@ -347,7 +347,7 @@ def locomotion_table(results: pathlib.Path, paper: dict) -> str:
             cells[s["task"], s["dataset"]] = (s, str(path.parent.relative_to(results)))
     baselines = [
         m
-        for m in ("mce_irl", "pebble", "bc_pebble", "sail_sac", "ailp")
+        for m in ("mce_irl", "pebble", "bc_pebble", "sail_sac", "ailp", "ssrr")
         if any(table2_summary(results, t, d, m) for t, d in cells)
     ]
     head = ["Task, dataset", "Demo (avg / best)", "PAIL (ours)", "paper: Demo (avg / best)",
@@ -368,7 +368,8 @@ def locomotion_table(results: pathlib.Path, paper: dict) -> str:
         for m in baselines:
             b = table2_summary(results, task, ds, m)
             mine = _pm(*b["results"][m]["final_normalised_return"]) if b else "-"
-            columns.append(f"{mine} / {_pm(*p[m]) if m in p else '-'}")
+            theirs = p.get(m) or paper.get("table10", {}).get(f"{task}/{ds}", {}).get(m)
+            columns.append(f"{mine} / {_pm(*theirs) if theirs else '-'}")
         lines.append(
             f"| {task}, {ds} | {r['demo_avg']:.2f} / {r['demo_best']:.2f} | {ours} | "
             f"{p['demo_avg']:.2f} / {p['demo_best']:.2f} | {_pm(*p['pail'])} | "

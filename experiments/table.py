@@ -42,8 +42,16 @@ from collections.abc import Callable
 
 import numpy as np
 
-from pail_jax.cli import QUERY_METHODS, TABLE_CELLS, TABLE_METHODS, TableArgs, module_main
+from pail_jax.cli import (
+    QUERY_METHODS,
+    TABLE_CELLS,
+    TABLE_EXTRA_METHODS,
+    TABLE_METHODS,
+    TableArgs,
+    module_main,
+)
 from pail_jax.runner import EXIT_MAX_WALL
+from pail_jax.tasks import MUJOCO_TASKS
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 # Seconds of one 5-seed run of 1e6 env steps where no GPU run has finished yet: hopper M's PAIL
@@ -75,13 +83,16 @@ class Run:
 
 
 def planned(cells: list[str], methods: list[str], out: pathlib.Path) -> list[Run]:
-    """The runs of ``cells`` x ``methods`` (methods first, in ``TABLE_METHODS`` order; PEBBLE
-    once per task, on dataset M)."""
+    """The runs of ``cells`` x ``methods`` (methods first, in ``TABLE_METHODS`` order, then
+    ``TABLE_EXTRA_METHODS``; PEBBLE once per task, on dataset M; SSRR on the MuJoCo cells, as
+    the paper's Table 10)."""
     runs: list[Run] = []
-    for method in [m for m in TABLE_METHODS if m in methods]:
+    for method in [m for m in TABLE_METHODS + TABLE_EXTRA_METHODS if m in methods]:
         seen = set()
         for cell in [c for c in TABLE_CELLS if c in cells]:
             task, dataset = cell.rsplit("-", 1)
+            if method == "ssrr" and task not in MUJOCO_TASKS:
+                continue
             if method == "pebble":
                 if task in seen:
                     continue
@@ -150,7 +161,7 @@ def group_runs(runs: list[Run], out: pathlib.Path, queries: int | None = None) -
         if r.state == "done":
             continue
         spec = method_spec(r.method)
-        alone = r.method == "pebble" or not spec.needs_demos or spec.demos_in_replay
+        alone = r.method in ("pebble", "ssrr") or not spec.needs_demos or spec.demos_in_replay
         if alone or r.state == "partial":  # a run begun alone goes on alone
             units.append([r])
             continue
@@ -204,6 +215,11 @@ def run_steps(run: Run) -> int:
     from pail_jax.presets import PRESETS
 
     return PRESETS[run.task](run.method, run.dataset)[0].total_env_steps
+
+
+# Runs of a method that trains more than once: SSRR's AIRL stage, then SAC on its reward, the
+# same env steps each (its timing rows are the last stage's).
+STAGES = {"ssrr": 2}
 
 
 def lanes_factor(bench: pathlib.Path | None = None) -> tuple[float, str | None]:
@@ -263,7 +279,8 @@ def estimates(runs: list[Run], factor: float | None = None) -> dict[str, float]:
         if r.state == "done":
             continue
         fraction = 1.0 if r.chunks is None else 1.0 - r.chunks[0] / max(r.chunks[1], 1)
-        left[r.name] = rate(r.method, r.task, r.group is not None) * run_steps(r) * fraction
+        seconds = rate(r.method, r.task, r.group is not None) * run_steps(r) * fraction
+        left[r.name] = seconds * STAGES.get(r.method, 1)
     return left
 
 

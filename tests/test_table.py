@@ -46,6 +46,21 @@ def _readme_run(results: pathlib.Path, task: str, dataset: str) -> pathlib.Path:
     return results / readme_tables.CANONICAL.get((task, dataset), f"{task}-{dataset}")
 
 
+def test_ssrr_runs_on_the_mujoco_cells_alone_as_table_10():
+    runs = table.planned(
+        ["hopper-M", "cheetah_run-M", "walker2d-L"], ["ssrr", "pail"], pathlib.Path("t")
+    )
+    assert [r.name for r in runs] == [
+        "hopper-M/pail", "walker2d-L/pail", "cheetah_run-M/pail", "hopper-M/ssrr", "walker2d-L/ssrr"
+    ]  # fmt: skip
+    ssrr = [r for r in runs if r.method == "ssrr"]
+    assert [len(u) for u in table.group_runs(ssrr, pathlib.Path("t"))] == [1, 1]
+    # AIRL's stage and SAC's: twice a run's env steps
+    assert table.estimates(ssrr[:1], factor=1.0)["hopper-M/ssrr"] == pytest.approx(
+        2 * table.DEFAULT_RUN_S
+    )
+
+
 def test_the_runs_of_table_2():
     runs = table.planned(list(table.TABLE_CELLS), list(table.TABLE_METHODS), pathlib.Path("t"))
     assert len(table.TABLE_CELLS) == 18 and len(runs) == 18 * 5 + 8
@@ -320,6 +335,11 @@ def test_the_readme_table_gains_a_column_per_finished_baseline(tmp_path):
     after = readme_tables.locomotion_table(results, paper).splitlines()
     assert "MCE-IRL (ours / paper)" in after[0] and "PEBBLE (ours / paper)" in after[0]
     assert "| 0.40 ± 0.05 / 0.45 ± 0.06 | 0.70 ± 0.10 / 0.78 ± 0.05 |" in after[2]
+    # SSRR, the paper's Table 10: its paper number from there
+    _summary(results / "table2" / "hopper-M" / "ssrr", "ssrr", "hopper", "M", (0.3, 0.02))
+    last = readme_tables.locomotion_table(results, paper).splitlines()
+    assert last[0].endswith("| SSRR (ours / paper) | run |")
+    assert "| 0.30 ± 0.02 / 0.32 ± 0.05 |" in last[2]
 
 
 def test_the_readme_table_names_the_cells_run_under_an_earlier_preset(tmp_path):
