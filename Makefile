@@ -17,7 +17,7 @@ TEACHER ?=
 LABELS  ?=
 TEST_WORKERS ?= 2
 
-.PHONY: setup lock experiment experts demos table test browser lint format bench bench-compile bench-envs clean
+.PHONY: setup lock experiment experts demos table ablations test browser lint format bench bench-compile bench-envs clean
 
 # The MuJoCo stack of the committed GPU results; everything else as pip resolves it today.
 LOCK_PINS ?= mujoco==4.0.1 mujoco-mjx==3.17.0 dm-control==1.0.52
@@ -68,6 +68,14 @@ table: $(STAMP)
 	$(CLI) table $(if $(STATUS),--status) $(if $(CELLS),--cells $(CELLS)) \
 		$(if $(METHOD),--methods $(METHOD)) $(if $(MAX_WALL),--max-wall $(MAX_WALL)) \
 		$(if $(LANES),--datasets-as-lanes) $(if $(QUERIES),--queries $(QUERIES))
+
+# Figure 5: PAIL's ablations on walker2d M (experiments.ablations); STATUS=1 says what is done and
+# left, REPORT=1 only redraws results/ablations/<task>-<dataset>/fig5.png and table.md.
+REPORT  ?=
+ablations: $(STAMP)
+	$(CLI) ablations $(if $(STATUS),--status) $(if $(REPORT),--report) \
+		$(if $(filter-out gridworld,$(TASK)),--task $(TASK)) --dataset $(DATASET) \
+		$(if $(MAX_WALL),--max-wall $(MAX_WALL))
 
 # pytest-xdist workers, one test file each at a time: XLA's CPU compiles (most of the suite's
 # time) use about one core each, so two workers halve the wall time on the 2-core CI machine.

@@ -290,6 +290,30 @@ class TableArgs:
     writes each cell's run in its own folder at the end"""
 
 
+@dataclasses.dataclass
+class AblationsArgs:
+    """Run the paper's Figure 5 (ablations and sensitivities of PAIL on walker2d M, 5 seeds
+    each: without reweighting and without augmentation, beta, the number of queries and of
+    initial demonstrations) into results/ablations/<task>-<dataset>/, resuming what was cut
+    off, then draw fig5.png and table.md from what has finished; or, with --status, say what is
+    done and left. Exit 0 done, 75 stopped by --max-wall (rerun to go on), else the failing
+    run's status."""
+
+    status: bool = False
+    """print each study's state, run nothing"""
+    report: bool = False
+    """only draw fig5.png and table.md from the finished studies"""
+    task: Task = "walker2d"
+    dataset: Dataset = "M"
+    seeds: int = 5
+    """seeds per study (0..N-1)"""
+    max_wall: float | None = None
+    """seconds for the whole call: the study in flight stops checkpointed (exit 75) before it
+    would pass them"""
+    out: str | None = None
+    """where the studies go (None: results/ablations/<task>-<dataset>)"""
+
+
 # subcommand -> (arguments, the module whose ``execute(args, argv)`` runs it)
 COMMANDS: dict[str, tuple[type, str]] = {
     "run": (RunArgs, "experiments.run"),
@@ -298,6 +322,7 @@ COMMANDS: dict[str, tuple[type, str]] = {
     "demos": (DemosArgs, "experiments.make_demos"),
     "config": (ConfigArgs, "experiments.show_config"),
     "table": (TableArgs, "experiments.table"),
+    "ablations": (AblationsArgs, "experiments.ablations"),
 }
 _TYRO_CONFIG = (tyro.conf.FlagCreatePairsOff,)
 A = TypeVar("A")

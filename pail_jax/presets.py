@@ -74,29 +74,27 @@ def method_preset(cfg: TrainConfig, hp: Hyperparams) -> tuple[TrainConfig, Hyper
 def scale_queries(cfg: TrainConfig, queries: int) -> TrainConfig:
     """PAIL's query schedule of ``cfg`` scaled to a budget of ``queries`` (the paper's Table 3:
     1 400; Figure 5's query counts; the paper gives no schedule for them): each round after an
-    augmentation asks the preset's share of the budget, rounded (``queries_per_round * queries
-    / total``, at least 1), and the first round the rest, so the preset's own budget gives the
-    preset back (locomotion: 60 = 15 + 9 x 5). The first round draws distinct trajectory pairs
-    of the ``n_demos`` initial demonstrations, at most ``n_demos ** 2``; where the rest would
-    pass that, the rounds after take more (1 400 with 10 demonstrations: 95 + 9 x 145, where
-    the shares would give 347 + 9 x 117). The baselines' schedules then split the same budget
-    their way (a tenth a session, ``pebble_schedule``, ``ailp_schedule``). Raises
-    ``ValueError`` for a budget too small to give the first round one query."""
+    augmentation asks the preset's share of the budget, rounded down (``queries_per_round *
+    queries // total``), and the first round the rest, so the preset's own budget gives the
+    preset back (locomotion: 60 = 15 + 9 x 5; 20 = 11 + 9 x 1; a budget under 12, such as 2 or
+    5, is all asked in the first round, the rounds after asking none). The first round draws
+    distinct trajectory pairs of the ``n_demos`` initial demonstrations, at most ``n_demos **
+    2``; where the rest would pass that, the rounds after take more (1 400 with 10
+    demonstrations: 95 + 9 x 145, where the shares would give 347 + 9 x 117). The baselines'
+    schedules then split the same budget their way (a tenth a session, ``pebble_schedule``,
+    ``ailp_schedule``). Raises ``ValueError`` for a budget under 1."""
     pail = dataclasses.replace(cfg, method="pail")
     rounds, total = pail.n_aug_rounds, pail.total_queries
     if queries < 1:
         raise ValueError(f"--queries must be at least 1, got {queries}")
     per_round = 0
     if rounds:
-        share = max(round(cfg.queries_per_round * queries / total), 1)
+        share = cfg.queries_per_round * queries // total
         per_round = max(share, -(-(queries - cfg.n_demos**2) // rounds))
-    initial = queries - rounds * per_round
-    if initial < 1:
-        raise ValueError(
-            f"--queries {queries}: the preset has {rounds} query rounds after the first, so it "
-            f"needs at least {rounds + 1} queries"
-        )
-    return dataclasses.replace(cfg, queries_initial=initial, queries_per_round=per_round)
+        per_round = min(per_round, (queries - 1) // rounds)  # the first round asks one at least
+    return dataclasses.replace(
+        cfg, queries_initial=queries - rounds * per_round, queries_per_round=per_round
+    )
 
 
 def ailp_schedule(cfg: TrainConfig) -> TrainConfig:

@@ -96,10 +96,12 @@ def test_a_query_budget_scales_the_presets_schedule():
     assert q("hopper", "pail", 60) == q("hopper", "pail", None) == (15, 5, 60)
     assert q("gridworld", "pail", 500) == q("gridworld", "pail", None) == (140, 40, 500)
     assert q("hopper", "pail", 1400) == (95, 145, 1400)
-    assert q("hopper", "pail", 300) == (75, 25, 300)  # the preset's shares
     for method in ("pebble", "bc_pebble", "ailp"):
         assert q("walker2d", method, 1400) == (140, 140, 1400)
-    with pytest.raises(ValueError, match="needs at least 10 queries"):
-        preset("hopper", "pail", "M", 9)
+    assert q("hopper", "pail", 20) == (11, 1, 20)
+    assert q("hopper", "pail", 2) == (2, 0, 2)  # all in the first round
+    assert q("hopper", "pail", 300) == (75, 25, 300)
+    with pytest.raises(ValueError, match="at least 1"):
+        preset("hopper", "pail", "M", 0)
     with pytest.raises(ValueError, match="asks no preference queries"):
         preset("hopper", "mce_irl", "M", 1400)
