@@ -212,15 +212,16 @@ def write_report(task: str, dataset: str, out: pathlib.Path) -> list[pathlib.Pat
 
 def estimate_s(study: Study, task: str, dataset: str, seeds: int) -> float:
     """Device seconds of ``study`` from the README's run of the cell (its wall time over its
-    invocations), a sweep's lanes scaled by the datasets-as-lanes bench (``table.lanes_factor``:
-    one run alone's time per ``seeds`` lanes times that fraction)."""
+    invocations): a run's that time, a sweep's that time per the README run's seed count of
+    lanes, times the datasets-as-lanes bench's fraction (``table.lanes_factor``)."""
     from experiments import table
 
     readme = table.inspect(table.Run(task, dataset, "pail", ROOT / "none"), ROOT / "results")
     run_s = (table.wall_s(readme) if readme.state == "done" else None) or table.DEFAULT_RUN_S
     if study.kind == "run":
         return float(run_s)
-    return float(run_s) * len(study.values) * table.lanes_factor()[0]
+    runs = len(study.values) * seeds / (len(readme.summary["seeds"]) if readme.summary else 5)
+    return float(run_s) * runs * table.lanes_factor()[0]
 
 
 def status_text(task: str, dataset: str, seeds: int, out: pathlib.Path) -> str:
