@@ -23,9 +23,9 @@ from pail_jax.runner import restore_latest
 from pail_jax.train import make_train
 
 
-def restore_run(run_dir: pathlib.Path, method: str):
-    """``(trainer, chunks done, state [seeds, ...])`` of a run's latest checkpoint."""
-    run = read_run(run_dir, method)
+def run_trainer(run: dict, method: str):
+    """The trainer of ``method`` that a run's record (``run_config.json``) describes, and the
+    demonstrations it loads (its dataset's first ``n_demos``)."""
     fields = {
         k: tuple(v) if isinstance(v, list) else v
         for k, v in run["methods"][method]["config"].items()
@@ -33,7 +33,13 @@ def restore_run(run_dir: pathlib.Path, method: str):
     cfg = TrainConfig(**fields)
     env = run_env(run)
     demos = load_env_demos(env, dataset_path(run["task"], run["dataset"]), cfg.n_demos)
-    trainer = make_train(cfg, env, demos)
+    return make_train(cfg, env, demos), demos
+
+
+def restore_run(run_dir: pathlib.Path, method: str):
+    """``(trainer, chunks done, state [seeds, ...])`` of a run's latest checkpoint."""
+    run = read_run(run_dir, method)
+    trainer, _ = run_trainer(run, method)
     ckpt = Checkpointer(run_dir / "checkpoints" / method)
     restored = restore_latest(trainer, list(range(run["seeds"])), ckpt)
     if restored is None:

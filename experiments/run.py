@@ -257,6 +257,32 @@ def learned_reward(trainer, state) -> Callable:
     return lambda o, a: nets.disc.apply(state.disc.params, o, a)  # AIRL: its g(s)
 
 
+def save_table4(
+    out: pathlib.Path, method: str, env_steps: int, state, rewards: bool, sample: int
+) -> None:
+    """What Table 4 scores, from a run's last state (leading axis = seed): with ``rewards`` and
+    a method that learns a preference reward, its ensemble to
+    ``out/rewards/<method>/<env_steps>/`` (as ``--save-actors`` saves actors); with
+    ``sample > 0``, ``sample`` filled replay slots a seed, drawn uniformly without replacement
+    (seeded, so the same run saves the same ones), to ``out/replay/<method>.npz`` (``obs [S,
+    N, O]``, ``action [S, N, A]``, ``reward [S, N]``: the oracle reward the env gave)."""
+    if rewards and method_spec(method).preferences:
+        save_actor(out / "rewards" / method, env_steps, state.pref.params)
+    if sample > 0:
+        replay = jax.device_get(state.collect.replay)
+        sizes = np.asarray(replay.size).reshape(-1)
+        n = int(min(sample, sizes.min()))
+        rng = np.random.default_rng(0)
+        idx = np.stack([rng.choice(int(size), n, replace=False) for size in sizes])
+        pick = lambda x: np.take_along_axis(
+            np.asarray(x), idx.reshape(idx.shape + (1,) * (np.ndim(x) - 2)), axis=1
+        )
+        (out / "replay").mkdir(parents=True, exist_ok=True)
+        data = replay.data
+        np.savez_compressed(out / "replay" / f"{method}.npz", obs=pick(data.obs),
+                            action=pick(data.action), reward=pick(data.reward))  # fmt: skip
+
+
 def read_run(run_dir: pathlib.Path, method: str) -> dict:
     """A finished or running ``experiments.run`` output's ``run_config.json``, checked to hold
     ``method``; raises ``ValueError`` with one sentence otherwise."""
@@ -400,13 +426,18 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_fo
             ckpt, cfg.n_chunks, args.control.checkpoint_every, interrupt, out_of_time
         )
 
-        def on_chunk(c, s, host, method=method, loggers=loggers, stops=stops):
+        def on_chunk(
+            c, s, host, method=method, loggers=loggers, stops=stops, n_chunks=cfg.n_chunks
+        ):
             _check_health(method, seeds, host)
             writer.write_chunk(c, host, seeds, method=method)
             for logger in loggers:
                 logger.write_chunk(host)
             if args.save_actors:  # one checkpoint per chunk, leading axis = seed
                 save_actor(out / "actors" / method, int(host["env_steps"][0]), s.sac.actor)
+            if c == n_chunks - 1:
+                steps = int(host["env_steps"][0])
+                save_table4(out, method, steps, s, args.save_rewards, args.replay_sample)
             stops.after_chunk(c, s)
             line = {
                 "method": method,

@@ -115,6 +115,13 @@ class RunArgs:
     """checkpoints kept per method"""
     save_actors: bool = False
     """save every seed's actor after each chunk to <out>/actors/<method>/<env_steps>/"""
+    save_rewards: bool = False
+    """at the run's end, save each preference method's reward ensemble (every seed) to
+    <out>/rewards/<method>/: what experiments.reward_correlation scores without the checkpoints
+    (the paper's Table 4)"""
+    replay_sample: int = 0
+    """at the run's end, save this many uniformly drawn replay transitions a seed (obs, action,
+    oracle reward) to <out>/replay/<method>.npz, for Table 4's "R.B." columns (0: none)"""
     set: Overrides = ()
     """FIELD=VALUE, e.g. beta=10, teacher.mistake_prob=0.1 or (SSRR) ssrr.n_snippets=1000
     (pail-jax config lists them)"""

@@ -72,7 +72,8 @@ def shared_compiles():
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory) -> pathlib.Path:
     out = tmp_path_factory.mktemp("full")
-    assert main([*TINY, "--out", str(out), "--save-actors"]) == 0
+    saves = ["--save-actors", "--save-rewards", "--replay-sample", "50"]
+    assert main([*TINY, "--out", str(out), *saves]) == 0
     return out
 
 
@@ -209,21 +210,64 @@ def test_a_checkpoint_without_eval_start_restores(uninterrupted, tmp_path):
         np.testing.assert_array_equal(a, b)
 
 
-def test_reward_correlation_scores_a_runs_preference_reward(uninterrupted, capsys):
-    """Table 4's tool on the run: Pearson r of the preference ensemble's mean reward against
-    the oracle reward, on the run's demonstrations and on its replay, per seed."""
+def test_reward_correlation_scores_a_runs_preference_reward(uninterrupted, tmp_path, capsys):
+    """Table 4's tool on the run's checkpoint (a copy without what the run saved at its end):
+    Pearson r of the preference ensemble's mean reward against the oracle reward, on the run's
+    demonstrations and on its whole replay, per seed."""
+    import shutil
+
     from experiments.reward_correlation import main as corr_main
     from experiments.reward_correlation import pearson
 
     x = np.arange(5.0)
     assert pearson(x, 2 * x + 1) == pytest.approx(1) and pearson(x, -x) == pytest.approx(-1)
     assert np.isnan(pearson(x, np.ones(5)))
+    run_dir = tmp_path / "run"
+    shutil.copytree(uninterrupted, run_dir, ignore=shutil.ignore_patterns("rewards", "replay"))
     for how in ("demos", "replay"):
-        assert corr_main(["--run", str(uninterrupted), "--eval", how]) == 0
-    rows = read_jsonl(uninterrupted / "reward_correlation.jsonl")
+        assert corr_main(["--run", str(run_dir), "--eval", how]) == 0
+    rows = read_jsonl(run_dir / "reward_correlation.jsonl")
+    assert all("chunks" in r for r in rows) and "saved sample" not in rows[1]["eval"]
     assert [r["eval"].split(" ")[0] for r in rows] == ["demos", "replay"]
     assert all(len(r["pearson"]) == 2 and all(-1 <= v <= 1 for v in r["pearson"]) for r in rows)
     assert "pail reward vs oracle on demos: r = " in capsys.readouterr().out
+
+
+def test_reward_correlation_takes_what_the_run_saved_at_its_end(uninterrupted):
+    """``--save-rewards`` and ``--replay-sample 50`` (what travels back from a GPU call, where
+    the checkpoints stay): the saved ensemble is the last checkpoint's, so Table 4's
+    demonstrations entry is the checkpoint's to float rounding; the replay entry is scored on
+    the saved sample, 50 filled slots a seed."""
+    from experiments.inspect_demos import restore_run
+    from experiments.reward_correlation import (
+        demo_transitions,
+        learned_reward,
+        pearson,
+        saved_replay,
+        saved_rewards,
+    )
+
+    trainer, params, env_steps, _ = saved_rewards(uninterrupted, "pail")
+    _, _, state = restore_run(uninterrupted, "pail")
+    for a, b in zip(jax.tree_util.tree_leaves(params), jax.tree_util.tree_leaves(state.pref.params),
+                    strict=True):  # fmt: skip
+        np.testing.assert_array_equal(a, b)
+    assert env_steps == 2000
+    obs, action, reward = saved_replay(uninterrupted, "pail")
+    assert obs.shape[:2] == action.shape[:2] == reward.shape == (2, 50)
+    filled = np.asarray(state.collect.replay.data.obs[0, : int(state.collect.replay.size[0])])
+    assert all(any(np.array_equal(o, f) for f in filled) for o in obs[0])  # slots of the buffer
+    from experiments.reward_correlation import main as corr_main
+
+    for how in ("demos", "replay"):
+        assert corr_main(["--run", str(uninterrupted), "--eval", how]) == 0
+    rows = read_jsonl(uninterrupted / "reward_correlation.jsonl")
+    demos = [r for r in rows if r["eval"] == "demos" and "env_steps" in r]
+    held = jax.tree_util.tree_map(lambda x: x[0], state.demos.store.trajs)
+    o, a, oracle = demo_transitions(held, trainer.config.n_demos)
+    expect = pearson(learned_reward(trainer, state.pref.params, 0, o, a), oracle)
+    assert demos and demos[-1]["pearson"][0] == pytest.approx(expect, abs=1e-6)
+    assert any("saved sample, 50 a seed" in r["eval"] for r in rows)
 
 
 def test_tensorboard_events_repeat_the_jsonl(uninterrupted):
