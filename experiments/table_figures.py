@@ -166,8 +166,14 @@ def main(argv: list[str] | None = None) -> int:
 
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", default="results/table2", help="the table's folder")
+    p.add_argument(
+        "--without-readme-runs",
+        action="store_true",
+        help="leave out the README's PAIL runs (a table of another query budget, --queries)",
+    )
     args = p.parse_args(argv)
-    for path in write_figures(table.ROOT / "results", pathlib.Path(args.out)):
+    results, out = table.ROOT / "results", pathlib.Path(args.out)
+    for path in write_figures(results, out, not args.without_readme_runs):
         print(path)
     return 0
 
