@@ -269,13 +269,13 @@ def save_table4(
     if rewards and method_spec(method).preferences:
         save_actor(out / "rewards" / method, env_steps, state.pref.params)
     if sample > 0:
-        replay = jax.device_get(state.collect.replay)
-        sizes = np.asarray(replay.size).reshape(-1)
+        replay = state.collect.replay  # gathered where it is: only the sample comes to the host
+        sizes = np.asarray(jax.device_get(replay.size)).reshape(-1)
         n = int(min(sample, sizes.min()))
         rng = np.random.default_rng(0)
-        idx = np.stack([rng.choice(int(size), n, replace=False) for size in sizes])
-        pick = lambda x: np.take_along_axis(
-            np.asarray(x), idx.reshape(idx.shape + (1,) * (np.ndim(x) - 2)), axis=1
+        idx = jnp.asarray(np.stack([rng.choice(int(size), n, replace=False) for size in sizes]))
+        pick = lambda x: np.asarray(
+            jnp.take_along_axis(x, idx.reshape(idx.shape + (1,) * (x.ndim - 2)), axis=1)
         )
         (out / "replay").mkdir(parents=True, exist_ok=True)
         data = replay.data
