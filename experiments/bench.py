@@ -343,7 +343,7 @@ def main(argv: list[str] | None = None) -> int:
         "iterations_per_chunk": iterations,
         "updates_per_iteration": {"disc": preset.n_disc_updates, "sac": preset.n_policy_updates},
         "preset_aug_every_env_steps": preset.aug_every_env_steps,
-        # the discriminator variants' second backward pass (hopper's preset since 2026-12-23)
+        # the discriminator variants' second backward pass (hopper M's preset since 2026-12-23)
         "disc_grad_penalty": preset.disc_grad_penalty,
         "evaluation": "none" if args.no_eval else "one per chunk (eval_points rows: their own)",
         "xla_flags": os.environ.get("XLA_FLAGS", ""),  # a flag lever: rows of two processes
