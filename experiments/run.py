@@ -123,6 +123,8 @@ def build(args) -> tuple[dict, dict]:
         methods.insert(methods.index("ssrr"), "airl")
     if args.seeds < 1:
         raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
+    if args.replay_sample < 0:
+        raise ValueError(f"--replay-sample must be >= 0, got {args.replay_sample}")
     args.control.validate(args.keep)
     if args.wandb and importlib.util.find_spec("wandb") is None:
         raise ValueError(WANDB_MISSING)
