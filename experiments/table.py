@@ -240,14 +240,18 @@ def lanes_factor(bench: pathlib.Path | None = None) -> tuple[float, str | None]:
     return (1.0, None) if found is None else (found[1], found[2])
 
 
-def estimates(runs: list[Run], factor: float | None = None) -> dict[str, float]:
+def estimates(
+    runs: list[Run], factor: float | None = None, reference: list[Run] | None = None
+) -> dict[str, float]:
     """Device seconds each unfinished run still needs (by ``Run.name``), from the finished GPU
-    runs' seconds per env step: those of its own kind first (a run alone, or lanes of a sweep
-    with their share of its time), then of the other kind, scaled by ``factor`` (a grouped
-    run's time over a run alone's; ``lanes_factor()`` where not given)."""
+    runs' seconds per env step (those of ``runs`` and of ``reference``, finished runs of
+    another table, such as Table 2's for a table of another query budget): those of its own
+    kind first (a run alone, or lanes of a sweep with their share of its time), then of the
+    other kind, scaled by ``factor`` (a grouped run's time over a run alone's;
+    ``lanes_factor()`` where not given)."""
     factor = lanes_factor()[0] if factor is None else factor
     rates: dict[tuple[str, str, bool], list[float]] = {}
-    for r in runs:
+    for r in [*runs, *(reference or [])]:
         seconds = wall_s(r) if r.state == "done" else None
         if seconds is not None and r.summary["hardware"].startswith("gpu:"):
             key = (r.method, r.task, "sweep" in r.summary)
@@ -305,10 +309,11 @@ def own_pace(run: Run) -> tuple[str, float] | None:
     return (device, seconds / chunks) if chunks > 0 else None
 
 
-def status_text(runs: list[Run], title: str = "Table 2") -> str:
-    """Every run's state and the device time left, as printed by ``--status``."""
+def status_text(runs: list[Run], title: str = "Table 2", reference: list[Run] | None = None) -> str:
+    """Every run's state and the device time left, as printed by ``--status`` (the rates also
+    from ``reference``'s finished runs, ``estimates``)."""
     factor, source = lanes_factor()
-    left = estimates(runs, factor)
+    left = estimates(runs, factor, reference)
     done = [r for r in runs if r.state == "done"]
     partial = [r for r in runs if r.state == "partial"]
     lines = [
@@ -387,8 +392,12 @@ def execute(args: TableArgs, argv: list[str]) -> int:
     now = {r.name: r for unit in units for r in unit}
     runs = [now.get(r.name, r) for r in runs]
     if args.status:
-        title = "Table 2" if args.queries is None else f"Table 2 at {args.queries} queries"
-        print(status_text(runs, title))
+        title, reference = "Table 2", None
+        if args.queries is not None:  # its time from Table 2's runs until its own finish
+            title = f"Table 2 at {args.queries} queries"
+            table2 = planned(cells, methods, pathlib.Path(TableArgs.out))
+            reference = [r for r in (inspect(r, results) for r in table2) if r.state == "done"]
+        print(status_text(runs, title, reference))
         return 0
     from experiments import readme_tables, run, sweep, table_figures
 

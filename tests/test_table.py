@@ -183,12 +183,15 @@ def test_it_runs_what_is_left_and_stops_at_the_first_failure(tmp_path, monkeypat
     assert table.main(["--cells", "hopper-X"]) == 2  # not a cell: refused by the CLI
 
 
-def test_another_query_budget_runs_the_methods_that_ask_queries_apart(tmp_path, monkeypatch):
+def test_another_query_budget_runs_the_methods_that_ask_queries_apart(
+    tmp_path, monkeypatch, capsys
+):
     """``--queries 1400`` (the paper's Table 3): PAIL, PEBBLE, BC-PEBBLE and AILP, each run
     given the budget; the README's 60-query PAIL run does not count and the README is left
     alone; a method that asks no queries is refused."""
     results, out = tmp_path / "results", tmp_path / "results" / "table3"
-    _summary(_readme_run(results, "hopper", "M"), "pail", "hopper", "M")  # 60 queries
+    slow = {"timing": {"pail": {"compile_s": 1100.0, "steady_env_steps_per_s": 12500.0}}}
+    _summary(_readme_run(results, "hopper", "M"), "pail", "hopper", "M", extra=slow)  # 60 queries
     calls, written = [], []
 
     def fake_run(argv):
@@ -202,6 +205,12 @@ def test_another_query_budget_runs_the_methods_that_ask_queries_apart(tmp_path, 
     monkeypatch.setattr(table_figures, "write_figures", lambda *a: [])
     monkeypatch.setattr(table, "ROOT", tmp_path)
     argv = ["--cells", "hopper-M", "--out", str(out), "--queries", "1400"]
+    monkeypatch.chdir(tmp_path)  # Table 2's folder, results/table2, is relative
+    assert table.main([*argv, "--status"]) == 0
+    status = capsys.readouterr().out
+    assert "Table 2 at 1400 queries: 0 of 4 runs done" in status
+    # until a run of its own finishes, its time is the README's 60-query run's: 1 100 s + 400 s
+    assert "hopper-M/pail       missing   ~25 min" in status
     assert table.main(argv) == 0
     assert [(c[c.index("--methods") + 1], c[c.index("--queries") + 1]) for c in calls] == [
         ("pail", "1400"), ("pebble", "1400"), ("bc_pebble", "1400"), ("ailp", "1400")
