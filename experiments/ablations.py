@@ -55,10 +55,15 @@ class Study:
     values: tuple[float, ...] = ()
 
 
-def preset_beta(task: str, dataset: str) -> float:
+def cell_preset(task: str, dataset: str):
+    """PAIL's preset of the cell: ``(TrainConfig, Hyperparams)``."""
     from pail_jax.presets import PRESETS
 
-    return float(PRESETS[task]("pail", dataset)[1].beta)
+    return PRESETS[task]("pail", dataset)
+
+
+def preset_beta(task: str, dataset: str) -> float:
+    return float(cell_preset(task, dataset)[1].beta)
 
 
 def studies(task: str, dataset: str) -> list[Study]:
@@ -136,11 +141,10 @@ def panels(task: str, dataset: str, found: dict[str, dict]) -> dict[str, list[tu
     ]
     betas = [(float(k), v) for k, v in sorted(found.get("beta", {}).items(),
                                               key=lambda kv: float(kv[0]))]  # fmt: skip
-    queries = [(n, pick(f"queries{n}", "")) for n in QUERIES] + [(60, preset)]
-    demos = [(k, pick(f"demos{k}", "")) for k in DEMOS] + [(10, preset)]
-    keep = lambda points: sorted(
-        [(x, *v) for x, v in points if v is not None], key=lambda p: (isinstance(p[0], str), p[0])
-    )
+    cfg = cell_preset(task, dataset)[0]  # the preset's budget and demonstrations: its point
+    queries = [(n, pick(f"queries{n}", "")) for n in QUERIES] + [(cfg.total_queries, preset)]
+    demos = [(k, pick(f"demos{k}", "")) for k in DEMOS] + [(cfg.n_demos, preset)]
+    keep = lambda points: sorted([(x, *v) for x, v in points if v is not None], key=lambda p: p[0])
     return {
         "components": [(x, *v) for x, v in components if v is not None],
         "beta": keep(betas),

@@ -75,7 +75,7 @@ from pail_jax.metrics import (
     read_jsonl,
     versions,
 )
-from pail_jax.presets import PRESETS, check_dataset, preset
+from pail_jax.presets import PRESETS, check_dataset, check_queries, preset
 from pail_jax.runner import (
     ChunkStops,
     Interrupt,
@@ -154,12 +154,7 @@ def build(args) -> tuple[dict, dict]:
         if args.steps is not None:
             cfg = dataclasses.replace(cfg, total_env_steps=args.steps)
         cfg, hp = apply_overrides(cfg, hp, overrides)
-        if queries is not None and cfg.total_queries != queries:
-            raise ValueError(
-                f"--queries {queries}: {method} would ask {cfg.total_queries} (the schedule is "
-                "scaled on the preset's steps and rounds; leave --steps or the --set of the "
-                "schedule out)"
-            )
+        check_queries(cfg, queries, method)
         if (args.labeller != "step" or args.labels) and method_spec(method).preferences:
             cfg = dataclasses.replace(cfg, host_queries=True)
         demos = None

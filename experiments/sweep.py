@@ -50,7 +50,7 @@ from pail_jax.metrics import (
     read_jsonl,
     versions,
 )
-from pail_jax.presets import check_dataset, preset
+from pail_jax.presets import check_dataset, check_queries, preset
 from pail_jax.runner import (
     ChunkStops,
     Interrupt,
@@ -132,11 +132,7 @@ def build(args: SweepArgs) -> Sweep:
         for d in datasets
     }
     cfg, hp = presets[datasets[0]]
-    if args.queries is not None and cfg.total_queries != args.queries:
-        raise ValueError(
-            f"--queries {args.queries}: the sweep would ask {cfg.total_queries} (the schedule is "
-            "scaled on the preset's; leave the --set of the schedule out)"
-        )
+    check_queries(cfg, args.queries, "the sweep")
     for d in datasets[1:]:
         if presets[d][0] != cfg:  # traced hyperparameters may differ (each lane has its own)
             other = presets[d][0]

@@ -44,8 +44,8 @@ import numpy as np
 
 from pail_jax.cli import (
     QUERY_METHODS,
+    TABLE_ALL_METHODS,
     TABLE_CELLS,
-    TABLE_EXTRA_METHODS,
     TABLE_METHODS,
     TableArgs,
     module_main,
@@ -87,7 +87,7 @@ def planned(cells: list[str], methods: list[str], out: pathlib.Path) -> list[Run
     ``TABLE_EXTRA_METHODS``; PEBBLE once per task, on dataset M; SSRR on the MuJoCo cells, as
     the paper's Table 10)."""
     runs: list[Run] = []
-    for method in [m for m in TABLE_METHODS + TABLE_EXTRA_METHODS if m in methods]:
+    for method in [m for m in TABLE_ALL_METHODS if m in methods]:
         seen = set()
         for cell in [c for c in TABLE_CELLS if c in cells]:
             task, dataset = cell.rsplit("-", 1)
@@ -161,7 +161,7 @@ def group_runs(runs: list[Run], out: pathlib.Path, queries: int | None = None) -
         if r.state == "done":
             continue
         spec = method_spec(r.method)
-        alone = r.method in ("pebble", "ssrr") or not spec.needs_demos or spec.demos_in_replay
+        alone = r.method == "pebble" or not spec.needs_demos or spec.demos_in_replay
         if alone or r.state == "partial":  # a run begun alone goes on alone
             units.append([r])
             continue

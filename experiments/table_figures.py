@@ -53,8 +53,7 @@ def stratified_bootstrap_ci(
 def finished(results: pathlib.Path, out: pathlib.Path, readme_runs: bool = True) -> list[table.Run]:
     """Every finished run of Table 2 (``experiments.table``'s view of ``out``; ``readme_runs``:
     the README's PAIL runs count, as ``table.inspect`` takes it)."""
-    methods = table.TABLE_METHODS + table.TABLE_EXTRA_METHODS
-    runs = table.planned(list(table.TABLE_CELLS), list(methods), out)
+    runs = table.planned(list(table.TABLE_CELLS), list(table.TABLE_ALL_METHODS), out)
     done = (table.inspect(r, results, readme_runs) for r in runs)
     return [r for r in done if r.state == "done"]
 
@@ -124,7 +123,7 @@ def plot_task(task: str, runs: list[table.Run], path: pathlib.Path) -> None:
 def plot_aggregate(agg: dict[str, dict], path: pathlib.Path) -> None:
     """``aggregate.png``: each method's IQM with its 95 % bootstrap interval."""
     plt = _plt()
-    methods = [m for m in table.TABLE_METHODS + table.TABLE_EXTRA_METHODS if m in agg]
+    methods = [m for m in table.TABLE_ALL_METHODS if m in agg]
     fig, ax = plt.subplots(figsize=(6, 1.3 + 0.45 * len(methods)))
     for i, m in enumerate(methods):
         lo, hi = agg[m]["ci95"]

@@ -253,6 +253,7 @@ TABLE_METHODS = ("pail", "mce_irl", "pebble", "bc_pebble", "sail_sac", "ailp")
 # The paper's Table 10, asked for by name: SSRR (AIRL, then SAC on its learned reward) on the
 # MuJoCo cells.
 TABLE_EXTRA_METHODS = ("ssrr",)
+TABLE_ALL_METHODS = TABLE_METHODS + TABLE_EXTRA_METHODS
 # The paper's Table 3 (1 400 queries): the methods that ask preference queries.
 QUERY_METHODS = ("pail", "pebble", "bc_pebble", "ailp")
 # Table 2's 18 cells, ``<task>-<dataset>``: the MuJoCo tasks x L/M/H, the DMC tasks x M.
@@ -273,9 +274,7 @@ class TableArgs:
     """print what is done and what is left (with its estimated device time), run nothing"""
     cells: Annotated[tuple[str, ...], comma_list(str, TABLE_CELLS, "cell")] = ()
     """cells <task>-<dataset> (default: all 18)"""
-    methods: Annotated[
-        tuple[str, ...], comma_list(str, TABLE_METHODS + TABLE_EXTRA_METHODS, "method")
-    ] = ()
+    methods: Annotated[tuple[str, ...], comma_list(str, TABLE_ALL_METHODS, "method")] = ()
     """methods (default: Table 2's six; ssrr, the paper's Table 10, runs on the MuJoCo cells
     when named)"""
     seeds: int = 5

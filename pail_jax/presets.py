@@ -412,6 +412,16 @@ PRESETS: dict[str, Callable[..., tuple[TrainConfig, Hyperparams]]] = {
 }
 
 
+def check_queries(cfg: TrainConfig, queries: int | None, who: str) -> None:
+    """``ValueError`` where ``cfg`` (a preset scaled to ``queries``, then overridden) no longer
+    asks ``queries``: ``--steps`` or a ``--set`` of the schedule changed its rounds."""
+    if queries is not None and cfg.total_queries != queries:
+        raise ValueError(
+            f"--queries {queries}: {who} would ask {cfg.total_queries} (the schedule is scaled "
+            "on the preset's steps and rounds, which --steps or a --set of the schedule changed)"
+        )
+
+
 def preset(
     task: str, method: str, dataset: str = "M", queries: int | None = None
 ) -> tuple[TrainConfig, Hyperparams]:
