@@ -1,5 +1,6 @@
 """tools/gpu_carry.py, a helper for device calls (not an installed module): in a repository of
-its own, ``keep`` deletes the data a job does not read (GridWorld's always stays), the size
+its own, ``keep`` deletes the data a job does not read (GridWorld's always stays; with
+``--drop-results`` the other runs' records too), the size
 counts the working tree and ``.gpu/``, and ``restore`` checks the deleted files out again."""
 
 import pathlib
@@ -19,6 +20,8 @@ def _repo(root: pathlib.Path) -> None:
         "experiments/data/walker2d_M.npz": 200,
         "experiments/data/gridworld_M.npz": 50,
         "experiments/data/experts/hopper/snapshots/1/d": 300,
+        "results/hopper-H/metrics.jsonl": 40,
+        "results/gridworld-pail/metrics.jsonl": 30,
         "README.md": 5,
     }
     for name, size in files.items():
@@ -37,7 +40,7 @@ def test_keep_size_and_restore(tmp_path, monkeypatch, capsys):
     _repo(tmp_path)
     monkeypatch.setattr(gpu_carry, "ROOT", tmp_path)
     full = gpu_carry.carried_bytes()
-    assert full == 100 + 10 + 200 + 50 + 300 + 5 + len(".gpu/\n") + 1000
+    assert full == 100 + 10 + 200 + 50 + 300 + 40 + 30 + 5 + len(".gpu/\n") + 1000
     assert gpu_carry.main(["keep", "hopper_M"]) == 0
     left = (tmp_path / "experiments/data").rglob("*")
     assert sorted(p.name for p in left if p.is_file()) == [
@@ -46,6 +49,10 @@ def test_keep_size_and_restore(tmp_path, monkeypatch, capsys):
     assert gpu_carry.carried_bytes() == full - 200 - 300
     assert "carry 0.0 MB of 67.1 MB" in capsys.readouterr().out
     assert gpu_carry.main(["keep", "ant_L"]) == 2  # matches nothing: nothing deleted
+    assert gpu_carry.main(["keep", "hopper_M", "--drop-results", "hopper-H"]) == 0
+    assert not (tmp_path / "results/gridworld-pail/metrics.jsonl").exists()
+    assert (tmp_path / "results/hopper-H/metrics.jsonl").exists()
+    assert gpu_carry.carried_bytes() == full - 200 - 300 - 30
     assert gpu_carry.main(["restore"]) == 0
     assert gpu_carry.carried_bytes() == full
     monkeypatch.setattr(gpu_carry, "LIMIT", full - 1)

@@ -61,6 +61,15 @@ def keep(names: list[str]) -> list[str]:
     return gone
 
 
+def drop_results(keep_paths: list[str]) -> list[str]:
+    """Delete the tracked files under ``results/`` whose path contains none of ``keep_paths``;
+    returns them."""
+    gone = [f for f in _git("ls-files", "-z", "results") if not any(k in f for k in keep_paths)]
+    for f in gone:
+        (ROOT / f).unlink(missing_ok=True)
+    return gone
+
+
 def restore() -> list[str]:
     """Check the deleted tracked files out again; returns them."""
     deleted = _git("ls-files", "-z", "-d")
@@ -98,6 +107,13 @@ def main(argv: list[str] | None = None) -> int:
     sub = p.add_subparsers(dest="what", required=True)
     k = sub.add_parser("keep", help="delete the data files that match none of NAME")
     k.add_argument("names", nargs="+", metavar="NAME", help="e.g. hopper_M (a substring)")
+    k.add_argument(
+        "--drop-results",
+        nargs="*",
+        metavar="KEEP",
+        default=None,
+        help="also delete the tracked results/ files whose path contains none of KEEP",
+    )
     sub.add_parser("restore", help="check the deleted tracked files out again")
     sub.add_parser("size", help="what the call would carry, against 64 MiB")
     r = sub.add_parser("resume", help="extract a save.tar's run records for a --resume call")
@@ -109,6 +125,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"no data file matches {', '.join(args.names)}", file=sys.stderr)
             return 2
         print(f"deleted {len(keep(args.names))} data files; kept {len(matched)}")
+        if args.drop_results is not None:
+            print(f"deleted {len(drop_results(args.drop_results))} results files")
     elif args.what == "restore":
         print(f"restored {len(restore())} files")
     elif args.what == "resume":
