@@ -71,7 +71,6 @@ from pail_jax.metrics import (
     hardware,
     invocation_stamp,
     invocations,
-    keep_rows,
     read_jsonl,
     versions,
 )
@@ -81,7 +80,7 @@ from pail_jax.runner import (
     Interrupt,
     WallBudget,
     open_run_dir,
-    restore_latest,
+    resume_state,
     run_seeds,
     seed_keys,
     take_seed,
@@ -399,11 +398,8 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_fo
         ckpt = Checkpointer(out / "checkpoints" / method, keep=args.keep)
         state, start = None, 0
         if args.control.resume:
-            restored = restore_latest(trainer, seeds, ckpt)
-            if restored is not None:
-                start, state = restored
-            mine = lambda r, m=method, c=start: r.get("method") != m or r["chunk"] < c
-            keep_rows(metrics_path, mine)
+            mine = lambda r, m=method: r.get("method") == m
+            start, state = resume_state(trainer, seeds, ckpt, metrics_path, mine)
 
         if state is None and method_spec(method).policy_reward == "regression":
             airl = trainers["airl"], full_states["airl"]

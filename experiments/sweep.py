@@ -46,7 +46,6 @@ from pail_jax.metrics import (
     TensorBoardWriter,
     invocation_stamp,
     invocations,
-    keep_rows,
     read_jsonl,
     versions,
 )
@@ -56,7 +55,7 @@ from pail_jax.runner import (
     Interrupt,
     WallBudget,
     open_run_dir,
-    restore_latest,
+    resume_state,
     run_seeds,
     take_seed,
 )
@@ -348,10 +347,9 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
     ckpt = Checkpointer(out / "checkpoints", keep=args.keep)
     state, start = None, 0
     if args.control.resume:
-        restored = restore_latest(trainer, seeds, ckpt, stacked, demos)
-        if restored is not None:
-            start, state = restored
-        keep_rows(metrics_path, lambda r: r["chunk"] < start)
+        start, state = resume_state(
+            trainer, seeds, ckpt, metrics_path, hparams=stacked, demos=demos
+        )
     writer = JsonlWriter(metrics_path, append=True)
     names = [_lane_name(lane, args.field, s) for lane, s in zip(lanes, seeds, strict=True)]
     tensorboard = TensorBoardWriter(

@@ -23,7 +23,7 @@ from tqdm import tqdm
 
 from pail_jax.buffers import TrajectoryBatch
 from pail_jax.config import Hyperparams
-from pail_jax.metrics import resume_conflict
+from pail_jax.metrics import keep_rows, read_jsonl, resume_conflict
 from pail_jax.train import Trainer, TrainState, eval_starts
 
 
@@ -133,6 +133,35 @@ def restore_latest(
 
         older.append(({f: getattr(like, f) for f in fields}, upgrade))
     return ckpt.restore_latest(like, older)
+
+
+def resume_state(
+    trainer: Trainer,
+    seeds: list[int],
+    ckpt,
+    metrics_path: pathlib.Path,
+    mine: Callable[[dict], bool] = lambda r: True,
+    hparams: Hyperparams | None = None,
+    demos: TrajectoryBatch | None = None,
+) -> tuple[int, TrainState | None]:
+    """For ``--resume``: ``(chunks done, state)`` from ``restore_latest`` (``(0, None)`` when
+    there is no checkpoint), with the rows of ``metrics_path`` that ``mine`` claims and that lie
+    at or past the chunk restored dropped, since those chunks run again. Where rows are dropped
+    with no checkpoint at all (the checkpoints stayed on a machine that is gone, or were
+    deleted), stderr says so in one sentence: the run starts over rather than stopping."""
+    restored = restore_latest(trainer, seeds, ckpt, hparams, demos)
+    start, state = (0, None) if restored is None else restored
+    rows = sum(1 for r in read_jsonl(metrics_path) if mine(r))
+    kept = keep_rows(metrics_path, lambda r: not mine(r) or r["chunk"] < start)
+    dropped = rows - sum(1 for r in kept if mine(r))
+    if restored is None and dropped:
+        print(
+            f"note: --resume found {dropped} rows in {metrics_path} but no checkpoint under "
+            f"{ckpt.directory}: it starts again from step 0",
+            file=sys.stderr,
+            flush=True,
+        )
+    return start, state
 
 
 class Interrupt:

@@ -578,6 +578,19 @@ def test_max_wall_stops_checkpointed_and_resumes(uninterrupted, tmp_path, capsys
     assert main([*TINY, "--out", str(tmp_path), "--max-wall", "-1"]) == 2
 
 
+def test_resume_without_checkpoints_starts_over_and_says_so(uninterrupted, tmp_path, capsys):
+    """The records of a run stopped by ``--max-wall`` without its checkpoints (they stay on a
+    lent machine that is gone): ``--resume`` says so in one line and runs it from step 0, to
+    the same rows as a run never stopped."""
+    assert main([*TINY, "--out", str(tmp_path), "--max-wall", "0"]) == 75
+    shutil.rmtree(tmp_path / "checkpoints")
+    capsys.readouterr()
+    assert main([*TINY, "--out", str(tmp_path), "--resume"]) == 0
+    err = capsys.readouterr().err
+    assert "--resume found 2 rows" in err and "starts again from step 0" in err
+    assert _rows(tmp_path) == _rows(uninterrupted)
+
+
 def test_complete_run_without_its_last_rows_says_so(uninterrupted, tmp_path, capsys):
     """A finished run resumed with a ``metrics.jsonl`` that lacks the last chunk (as happened
     when a device call carried an older copy): status 4 and one sentence, no traceback."""
