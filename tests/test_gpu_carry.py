@@ -57,6 +57,7 @@ def test_keep_size_and_restore(tmp_path, monkeypatch, capsys):
     assert gpu_carry.carried_bytes() == full
     monkeypatch.setattr(gpu_carry, "LIMIT", full - 1)
     assert gpu_carry.main(["size"]) == 1
+    assert "--drop-results" in capsys.readouterr().err
 
 
 def test_resume_extracts_only_the_runs_records(tmp_path, monkeypatch, capsys):

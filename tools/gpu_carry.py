@@ -99,6 +99,12 @@ def report() -> int:
     gpu = ROOT / ".gpu"
     note = "" if gpu.is_dir() else " (no .gpu/: build it with bash tools/gpu_bundle.sh)"
     print(f"carry {total / 1e6:.1f} MB of {LIMIT / 1e6:.1f} MB{note}")
+    if total > LIMIT:
+        print(
+            "over the limit: keep only the data and the records the call reads, e.g. "
+            "`keep hopper_M --drop-results hopper-M-new`",
+            file=sys.stderr,
+        )
     return 0 if total <= LIMIT else 1
 
 
