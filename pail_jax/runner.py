@@ -151,9 +151,9 @@ def resume_state(
     deleted), stderr says so in one sentence: the run starts over rather than stopping."""
     restored = restore_latest(trainer, seeds, ckpt, hparams, demos)
     start, state = (0, None) if restored is None else restored
-    rows = sum(1 for r in read_jsonl(metrics_path) if mine(r))
-    kept = keep_rows(metrics_path, lambda r: not mine(r) or r["chunk"] < start)
-    dropped = rows - sum(1 for r in kept if mine(r))
+    again = lambda r: mine(r) and r["chunk"] >= start
+    dropped = sum(1 for r in read_jsonl(metrics_path) if again(r))
+    keep_rows(metrics_path, lambda r: not again(r))
     if restored is None and dropped:
         print(
             f"note: --resume found {dropped} rows in {metrics_path} but no checkpoint under "
