@@ -146,7 +146,9 @@ def phase_split(rows: dict[str, dict], preset: TrainConfig) -> dict:
     """Seconds per 1e5 env steps (per seed-batch) of each phase, from the variant rows.
 
     The reward-model phase is measured once per chunk and charged once per the preset's
-    ``aug_every_env_steps``; the others scale with env steps.
+    ``aug_every_env_steps``; the others scale with env steps. A phase needs its variant's row
+    and the one before (``full`` needs ``disc``); those it cannot split off are listed under
+    ``not_measured`` and left out of the preset's rates.
     """
     steps = rows["env"]["env_steps_per_chunk"]
     t = {v: rows[v]["steady_s_per_chunk"] for v in VARIANTS if v in rows}
@@ -156,7 +158,7 @@ def phase_split(rows: dict[str, dict], preset: TrainConfig) -> dict:
         split["sac"] = (t["sac"] - t["env"]) * per
     if "disc" in t:
         split["disc"] = (t["disc"] - t["sac"]) * per
-    if "full" in t:
+    if "full" in t and "disc" in t:  # without the disc row the reward model can't be split off
         round_s = t["full"] - t["disc"]
         split["reward_model"] = round_s * 1e5 / preset.aug_every_env_steps
         split["reward_model_round_s"] = round_s
@@ -169,6 +171,8 @@ def phase_split(rows: dict[str, dict], preset: TrainConfig) -> dict:
         "fraction": {k: round(split[k] / total, 3) for k in phases},
         "preset_env_steps_per_s_per_seed": round(1e5 / total, 1),
         "preset_env_steps_per_s_total": round(seeds * 1e5 / total, 1),
+        # phases the rows could not split off, so left out of the rates above
+        "not_measured": [k for k in ("sac", "disc", "reward_model") if k not in split],
     }
 
 
@@ -410,7 +414,9 @@ def main(argv: list[str] | None = None) -> int:
     for split in splits:
         print(f"phase split, {split['seeds']} seed(s), s per 1e5 env steps:", end=" ")
         print(split["s_per_1e5_env_steps"], "->", split["preset_env_steps_per_s_per_seed"], end="")
-        print(" env steps/s per seed at the preset schedule")
+        missing = split["not_measured"]
+        print(" env steps/s per seed at the preset schedule", end="")
+        print(f", without {', '.join(missing)} (not measured)" if missing else "")
     return 0 if all(math.isfinite(x["preset_env_steps_per_s_total"]) for x in splits) else 1
 
 

@@ -36,6 +36,7 @@ BENCH_VARIANTS = {"env": "env only", "sac": "+ SAC", "disc": "+ discriminator", 
 # The run that stands for a cell where a cell was run more than once (the others are in
 # docs/locomotion.md); every other cell is results/<task>-<dataset>/.
 CANONICAL = {
+    ("cheetah_run", "M"): "cheetah_run-M-gp10",
     ("halfcheetah", "M"): "halfcheetah-M-gp10",
     ("hopper", "L"): "hopper-L-gp10",
     ("hopper", "M"): "hopper-M-gp10",
@@ -173,6 +174,9 @@ CONTROLLED_RUNS = [
     ("BPref's reward model: LeakyReLU hidden layers, tanh output",
      ("reward_hidden_activation", "reward_output_activation"),
      "walker2d-M", "walker2d-M-bprefreward", {"bt_epoch_steps": ONE_BT_STEP}),
+    ("DAC's gradient penalty on the discriminator, weight 10 (cheetah_run's preset)",
+     ("disc_grad_penalty",),
+     "cheetah_run-M", "cheetah_run-M-gp10", {"bt_epoch_steps": ONE_BT_STEP}),
 ]  # fmt: skip
 
 

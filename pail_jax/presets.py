@@ -291,12 +291,15 @@ HALF_DISC = {("halfcheetah", "M"), ("halfcheetah", "H")}
 # halfcheetah M 0.97 +- 0.04 against 0.53 +- 0.25 (results/halfcheetah-M-gp10/ against
 # halfcheetah-M-1to2/), walker2d M 0.91 +- 0.04 against 0.63 +- 0.16 (walker2d-M-gp10/ against
 # walker2d-M/), hopper L 0.88 +- 0.08 against 0.77 +- 0.23 (hopper-L-gp10/ against hopper-L/),
-# hopper M 0.97 +- 0.01 against 0.87 +- 0.09 (hopper-M-gp10/ against hopper-M/). Without it the
+# hopper M 0.97 +- 0.01 against 0.87 +- 0.09 (hopper-M-gp10/ against hopper-M/), and on
+# cheetah_run M (2026-12-24) 0.75 +- 0.03 against 0.72 +- 0.05 (cheetah_run-M-gp10/ against
+# cheetah_run-M/; within seed noise, taken for its higher mean and end: 4 of 5 seeds higher over
+# the last 3e5 steps). Without it the
 # tanh output sat at -0.9 to -1.0 on the agent's samples for the first 1e5 steps, so SAC's
 # r_d + 1 was near 0 wherever the agent went. The task's other datasets take its value untested,
-# except those in NO_GRAD_PENALTY; the DMC tasks, GridWorld (where it cost arrival,
-# results/gridworld-gp*) and humanoid and ant have none.
-GRAD_PENALTY = {"halfcheetah": 10.0, "hopper": 10.0, "walker2d": 10.0}
+# except those in NO_GRAD_PENALTY; walker_walk and quadruped_walk, GridWorld (where it cost
+# arrival, results/gridworld-gp*) and humanoid and ant have none.
+GRAD_PENALTY = {"cheetah_run": 10.0, "halfcheetah": 10.0, "hopper": 10.0, "walker2d": 10.0}
 # Cells where the controlled run showed the penalty hurts: hopper H 0.79 +- 0.25 with it against
 # 0.93 +- 0.05 without (hopper-H-gp10/ against hopper-H/; two of five seeds fell in the last
 # 3e5 steps, to 345 and 1 109, where without it no chunk-end evaluation after 5e5 steps was
@@ -334,8 +337,8 @@ def locomotion_preset(
     i.e. uniform rho, and Pearson(r^p, oracle return) = -0.09 over the 37 demonstrations).
     HalfCheetah M and H keep the paper's 1 : 2 ratio of discriminator to SAC updates
     (Appendix D.5): 8 discriminator updates per 16 SAC updates (``HALF_DISC``). HalfCheetah's,
-    hopper's and walker2d's discriminators take DAC's gradient penalty of weight 10
-    (``GRAD_PENALTY``), but hopper H (``NO_GRAD_PENALTY``), the other tasks none.
+    hopper's, walker2d's and cheetah_run's discriminators take DAC's gradient penalty of
+    weight 10 (``GRAD_PENALTY``), but hopper H (``NO_GRAD_PENALTY``), the other tasks none.
     """
     dmc = task in DMC_TASKS
     cfg = TrainConfig(

@@ -45,6 +45,20 @@ def test_phase_split_differences_and_amortised_reward_model():
     assert split["preset_env_steps_per_s_per_seed"] == pytest.approx(1e5 / total, abs=0.1)
     assert split["preset_env_steps_per_s_total"] == pytest.approx(5e5 / total, abs=0.5)
     assert sum(split["fraction"].values()) == pytest.approx(1.0, abs=2e-3)
+    assert split["not_measured"] == []
+
+
+def test_phase_split_without_the_disc_row_leaves_the_reward_model_out_and_says_so():
+    # the census's env,sac,full: full - disc is the reward model's round, disc is not there
+    preset, _ = locomotion_preset("hopper", "pail", "M")
+    rows = {
+        v: {"seeds": 1, "env_steps_per_chunk": 3200, "steady_s_per_chunk": t}
+        for v, t in {"env": 1.0, "sac": 3.0, "full": 9.0}.items()
+    }
+    split = phase_split(rows, preset)
+    assert set(split["s_per_1e5_env_steps"]) == {"env", "sac"}
+    assert split["not_measured"] == ["disc", "reward_model"]
+    assert split["preset_env_steps_per_s_per_seed"] == pytest.approx(3200 / 3.0, abs=0.1)
 
 
 @pytest.mark.parametrize(

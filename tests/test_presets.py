@@ -32,15 +32,16 @@ def test_halfcheetah_m_h_update_the_policy_twice_per_discriminator_update(task, 
         ("hopper", "pail", 10.0),
         ("walker2d", "mce_irl", 10.0),
         ("hopper", "ailp", 0.0),
-        ("cheetah_run", "pail", 0.0),  # not run with it yet
+        ("cheetah_run", "pail", 10.0),  # results/cheetah_run-M-gp10/
+        ("walker_walk", "pail", 0.0),  # not run with it yet
         ("humanoid", "pail", 0.0),
         ("cheetah_run", "sail_sac", 10.0),
     ],
 )
 def test_the_mujoco_discriminators_take_dacs_gradient_penalty(task, method, weight):
-    """``GRAD_PENALTY``: PAIL's and MCE-IRL's discriminator on halfcheetah, hopper and walker2d
-    (issue 28's controlled runs, results/{halfcheetah-M,hopper-L,walker2d-M}-gp10/); each
-    baseline keeps its own code's choice."""
+    """``GRAD_PENALTY``: PAIL's and MCE-IRL's discriminator on halfcheetah, hopper, walker2d and
+    cheetah_run (issue 28's controlled runs, results/{halfcheetah-M,hopper-L,walker2d-M,
+    cheetah_run-M}-gp10/); each baseline keeps its own code's choice."""
     cfg, _ = locomotion_preset(task, method, "M")
     assert cfg.disc_grad_penalty == weight
 

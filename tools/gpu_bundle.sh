@@ -13,7 +13,8 @@ mkdir -p "$WHL" "$SITE"
   mujoco==4.0.1 mujoco-core==4.0.1 mujoco-mjx==3.17.0 brax==0.14.2 trimesh ml-collections \
   jaxopt tensorboardX glfw pyopengl dm-env dm-tree lxml pyparsing tyro==1.0.17 \
   docstring-parser==0.18.0 typeguard==4.7.0
-# dm_control's wheel is 56 MB, mostly locomotion, dog and test assets the suite never loads.
+# dm_control's wheel is 56 MB, mostly locomotion, dog and test assets the suite never loads
+# (dog.py stays: dm_control.suite imports it, and it loads its assets only when built).
 TMP=$(mktemp -d)
 "$PY" -m pip download -q --no-deps --only-binary=:all: -d "$TMP" dm-control==1.0.52
 "$PY" - "$TMP"/dm_control-*.whl "$SITE" <<'PYEOF'
@@ -21,9 +22,17 @@ import sys, zipfile
 wheel, site = sys.argv[1:]
 with zipfile.ZipFile(wheel) as z:
     keep = [n for n in z.namelist()
-            if not n.startswith(("dm_control/locomotion/", "dm_control/suite/dog", "dm_control/mujoco/testing/"))
+            if not n.startswith(("dm_control/locomotion/", "dm_control/mujoco/testing/"))
             and "/dog_assets/" not in n]
     z.extractall(site, members=keep)
+# every module dm_control.suite imports must have come out (a missing one fails on the machine)
+import pathlib, re
+suite = pathlib.Path(site, "dm_control/suite")
+missing = [m for m in re.findall(r"^from dm_control\.suite import (\w+)$",
+                                 (suite / "__init__.py").read_text(), re.M)
+           if not (suite / f"{m}.py").exists() and not (suite / m).is_dir()]
+if missing:
+    sys.exit(f"gpu_bundle: dm_control.suite imports {missing}, left out of {site}")
 PYEOF
 rm -rf "$TMP"
 cat > .gpu/activate.sh <<'SH'
