@@ -12,7 +12,8 @@ variants of the task's preset, each one phase more than the last:
 Differences give the time of each phase. ``--eval-points 0,1,5`` also times the full variant
 with 0 (none), 1 and 5 evaluations per chunk, for the evaluations' share of the time, and
 ``--levers presample_batches`` with each named switch on (a speed lever against the row
-without it). Compile time (init and the first chunk) is reported apart from the steady state
+without it; ``compare_all_lookup=false``, a lever of the code, ``CODE_LEVERS``, off).
+Compile time (init and the first chunk) is reported apart from the steady state
 (``--chunks`` chunks after the warm-up ones). A chunk is ``--iterations`` iterations (default:
 the preset's; 100 on CPU for presets with chunks over 2e4 env steps, where a locomotion chunk
 of 1e5 would take most of an hour), and PAIL augments once per chunk, so the reward-model time
@@ -27,9 +28,11 @@ prints the tables.
 """
 
 import argparse
+import contextlib
 import dataclasses
 import datetime
 import functools
+import importlib
 import itertools
 import json
 import math
@@ -91,6 +94,42 @@ def parse_lever(lever: str, preset: TrainConfig) -> dict[str, bool]:
     if on == getattr(preset, name):
         raise ValueError(f"--levers: {lever!r} is the preset's own setting; nothing to compare")
     return {name: on}
+
+
+# Levers in the code rather than in TrainConfig: name -> (module, attribute, the value that
+# switches the lever off). The code's own setting is on, so ``--levers name=false`` times the
+# full variant with the attribute at that value while its program is traced.
+CODE_LEVERS = {
+    # sample_index's one-kernel lookup in small CDFs (off: jnp.searchsorted's binary search)
+    "compare_all_lookup": ("pail_jax.buffers.trajectory", "COMPARE_ALL_MAX_CATEGORIES", 0),
+}
+
+
+def parse_code_lever(lever: str) -> str | None:
+    """``--levers`` entry -> the ``CODE_LEVERS`` name it switches off, or None where it names
+    no code lever. Raises ValueError for a code lever not set ``=false``."""
+    name, _, value = lever.partition("=")
+    if name not in CODE_LEVERS:
+        return None
+    if value.lower() != "false":
+        raise ValueError(f"--levers: {name!r} is on in the code; time it against {name}=false")
+    return name
+
+
+@contextlib.contextmanager
+def code_lever_off(name: str | None):
+    """Inside: the code lever ``name`` off (its attribute at the off value); None: nothing."""
+    if name is None:
+        yield
+        return
+    module, attr, off = CODE_LEVERS[name]
+    mod = importlib.import_module(module)
+    on = getattr(mod, attr)
+    setattr(mod, attr, off)
+    try:
+        yield
+    finally:
+        setattr(mod, attr, on)
 
 
 def _round_up(x: int, multiple: int) -> int:
@@ -288,7 +327,8 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="e.g. presample_batches,scan_updates=false: also time the full variant with each "
         "of these switches of TrainConfig on (or set to =true/=false), in the same process "
-        "(before/after rows)",
+        f"(before/after rows); or a lever of the code switched off ({', '.join(CODE_LEVERS)}: "
+        "name=false)",
     )
     p.add_argument("--out", default=None, help="JSON lines file (default bench/<task>.jsonl)")
     args = p.parse_args(argv)
@@ -328,12 +368,14 @@ def main(argv: list[str] | None = None) -> int:
         # the full variant with one change each: a lever switched on, or K evaluations
         extras = []
         for lever in args.levers.split(",") if args.levers else []:
-            extras.append(({"lever": lever}, {**parse_lever(lever, preset), "eval_points": evals}))
+            code = parse_code_lever(lever)
+            change = {} if code else parse_lever(lever, preset)
+            extras.append(({"lever": lever}, {**change, "eval_points": evals}, code))
         for k in [int(x) for x in args.eval_points.split(",")] if args.eval_points else []:
-            extras.append(({"eval_points": k}, {"eval_points": k}))
+            extras.append(({"eval_points": k}, {"eval_points": k}, None))
         full = variant_config(preset, "full", iterations, args.chunks)
-        extras = [(tag, make_train(dataclasses.replace(full, **change), env, demos, hp))
-                  for tag, change in extras]  # fmt: skip
+        extras = [(tag, make_train(dataclasses.replace(full, **change), env, demos, hp), code)
+                  for tag, change, code in extras]  # fmt: skip
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -376,8 +418,9 @@ def main(argv: list[str] | None = None) -> int:
             emit(rows[v])
             table(rows[v])
         no_eval = None  # the 0-evaluation row, once timed: the others' evaluation share
-        for tag, trainer in extras:
-            row = {"variant": "full", **tag, **time_trainer(trainer, s, args.chunks)}
+        for tag, trainer, code in extras:
+            with code_lever_off(code):  # traced inside: a code lever's off setting
+                row = {"variant": "full", **tag, **time_trainer(trainer, s, args.chunks)}
             t = row["steady_s_per_chunk"]
             if "lever" in tag and "full" in rows:
                 row["speedup_vs_full"] = round(rows["full"]["steady_s_per_chunk"] / t, 3)

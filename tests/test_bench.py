@@ -92,6 +92,20 @@ def test_parse_lever_sets_a_switch_and_refuses_the_rest():
             parse_lever(bad, preset)
 
 
+def test_a_code_lever_is_off_only_while_its_program_is_traced():
+    from experiments.bench import code_lever_off, parse_code_lever
+    from pail_jax.buffers.trajectory import searchsorted_method
+
+    assert parse_code_lever("compare_all_lookup=false") == "compare_all_lookup"
+    assert parse_code_lever("presample_batches") is None  # TrainConfig's, parse_lever's
+    with pytest.raises(ValueError, match="on in the code"):
+        parse_code_lever("compare_all_lookup")
+    assert searchsorted_method(19, 5000) == "compare_all"
+    with code_lever_off("compare_all_lookup"):
+        assert searchsorted_method(19, 5000) == "scan"  # the binary search, as before
+    assert searchsorted_method(19, 5000) == "compare_all"
+
+
 HLO = """HloModule m
 
 %ib (p: (s32[], f32[8])) -> (s32[], f32[8]) {

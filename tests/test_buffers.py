@@ -10,7 +10,9 @@ from pail_jax.buffers import (
     make_preference_buffer,
     make_replay_buffer,
     make_trajectory_store,
+    sample_index,
 )
+from pail_jax.buffers.trajectory import searchsorted_method
 
 
 def _transitions(start, n, O=3, A=2):
@@ -91,6 +93,29 @@ def test_trajectory_store_sampling_follows_weights_and_lengths():
     w = jnp.array([0.25, 0.0, 0.75])
     obs, _ = store.sample_steps(s, jax.random.PRNGKey(1), w, 8000)
     assert float(jnp.mean(obs[:, 0] == 2.0)) == pytest.approx(0.75, abs=0.02)
+
+
+def test_sample_index_compares_small_cdfs_in_one_pass_with_the_search_s_indices():
+    # zero weights (ties in the CDF, invalid slots) and a 5 000-draw batch, as the
+    # discriminator's demonstration sampling; the binary search is the reference
+    w = jnp.array([0.0, 2.0, 0.0, 0.0, 1.0, 3.0, 0.0, 0.5] * 3 + [0.0])
+    key = jax.random.PRNGKey(3)
+    idx = sample_index(key, w, (5000,))
+    cdf = jnp.cumsum(w)
+    u = jax.random.uniform(key, (5000,)) * cdf[-1]
+    ref = jnp.minimum(jnp.searchsorted(cdf, u, side="right", method="scan"), w.shape[0] - 1)
+    np.testing.assert_array_equal(idx, ref)
+    assert not np.any(np.asarray(w)[np.asarray(idx)] == 0.0)  # never a zero-weight slot
+    assert searchsorted_method(25, 5000) == "compare_all"
+    assert searchsorted_method(1_000_000, 256) == "scan"  # a replay-sized CDF searches
+    assert searchsorted_method(2048, 1 << 14) == "scan"  # too many comparisons in all
+    # one fused comparison: no loop beyond the draws' own (the CPU's threefry is a rolled
+    # loop), where the search adds one
+    loops = lambda f: jax.jit(f).lower(key, w).as_text().count("stablehlo.while")
+    draws = loops(lambda k, w: jax.random.uniform(k, (5000,)) * jnp.cumsum(w)[-1])
+    assert loops(lambda k, w: sample_index(k, w, (5000,))) == draws
+    search = lambda k, w: jnp.searchsorted(jnp.cumsum(w), jax.random.uniform(k, (5000,)))
+    assert loops(search) == draws + 1
 
 
 def test_trajectory_store_never_samples_padding():

@@ -5,6 +5,7 @@ Trajectories are padded to ``max_len`` and carry their ``length``; ``valid`` mar
 Steps at or beyond ``length`` are zeros and always masked.
 """
 
+import math
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -42,15 +43,34 @@ class TrajectoryStoreState:
     count: jax.Array  # int32 scalar, total trajectories ever written
 
 
+# Up to this many categories, and this many comparisons in all, ``sample_index`` compares each
+# draw with every CDF entry in one fused kernel; above, a binary search (a loop of log2 N trips,
+# each its own kernels and copies: the discriminator update's only loop in the GPU census of
+# 2026-12-24, docs/benchmarks.md).
+COMPARE_ALL_MAX_CATEGORIES = 2048
+COMPARE_ALL_MAX_COMPARISONS = 1 << 24
+
+
+def searchsorted_method(n_categories: int, n_draws: int) -> str:
+    """``jnp.searchsorted``'s method for ``n_draws`` lookups in a CDF of ``n_categories``."""
+    small = n_categories <= COMPARE_ALL_MAX_CATEGORIES
+    few = n_categories * n_draws <= COMPARE_ALL_MAX_COMPARISONS
+    return "compare_all" if small and few else "scan"
+
+
 def sample_index(key: jax.Array, weights: jax.Array, shape: tuple[int, ...]) -> jax.Array:
     """Draw indices ``i`` with probability ``weights[i] / sum(weights)`` (``weights >= 0``).
 
-    Inverse-CDF sampling, ``O(n log N)``: ``jax.random.categorical`` draws a Gumbel variate per
-    category and sample (``n x N``), which dominated the train step on CPU.
+    ``weights``: ``[N]``; returns int32 of ``shape``. Inverse-CDF sampling: ``n`` uniforms
+    looked up in the ``[N]`` CDF (``jax.random.categorical`` draws a Gumbel variate per
+    category and sample, which dominated the train step on CPU). The lookup compares against
+    every entry for small ``N`` and searches for large (``searchsorted_method``); both give
+    the same index.
     """
     cdf = jnp.cumsum(weights)
     u = jax.random.uniform(key, shape) * cdf[-1]
-    idx = jnp.searchsorted(cdf, u, side="right")
+    method = searchsorted_method(weights.shape[0], math.prod(shape))
+    idx = jnp.searchsorted(cdf, u, side="right", method=method)
     return jnp.minimum(idx, weights.shape[0] - 1).astype(jnp.int32)
 
 
