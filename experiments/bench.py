@@ -132,6 +132,26 @@ def code_lever_off(name: str | None):
         setattr(mod, attr, on)
 
 
+def row_meta(args: argparse.Namespace, preset: TrainConfig, iterations: int, argv) -> dict:
+    """The fields every row of one bench run carries: what ran, where, and the preset's
+    settings that change what a row's time means."""
+    return {
+        "task": args.task,
+        "dataset": args.dataset,
+        "hardware": hardware(),
+        "date": datetime.date.today().isoformat(),
+        "command": command_line("experiments.bench", argv),
+        "n_envs": preset.n_envs,
+        "iterations_per_chunk": iterations,
+        "updates_per_iteration": {"disc": preset.n_disc_updates, "sac": preset.n_policy_updates},
+        "preset_aug_every_env_steps": preset.aug_every_env_steps,
+        # the discriminator variants' second backward pass (hopper M's preset since 2026-12-23)
+        "disc_grad_penalty": preset.disc_grad_penalty,
+        "evaluation": "none" if args.no_eval else "one per chunk (eval_points rows: their own)",
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),  # a flag lever: rows of two processes
+    }
+
+
 def _round_up(x: int, multiple: int) -> int:
     return -(-x // multiple) * multiple
 
@@ -379,21 +399,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    meta = {
-        "task": args.task,
-        "dataset": args.dataset,
-        "hardware": hardware(),
-        "date": datetime.date.today().isoformat(),
-        "command": command_line("experiments.bench", argv),
-        "n_envs": preset.n_envs,
-        "iterations_per_chunk": iterations,
-        "updates_per_iteration": {"disc": preset.n_disc_updates, "sac": preset.n_policy_updates},
-        "preset_aug_every_env_steps": preset.aug_every_env_steps,
-        # the discriminator variants' second backward pass (hopper M's preset since 2026-12-23)
-        "disc_grad_penalty": preset.disc_grad_penalty,
-        "evaluation": "none" if args.no_eval else "one per chunk (eval_points rows: their own)",
-        "xla_flags": os.environ.get("XLA_FLAGS", ""),  # a flag lever: rows of two processes
-    }
+    meta = row_meta(args, preset, iterations, argv)
     out = pathlib.Path(args.out or f"bench/{args.task}.jsonl")
     out.parent.mkdir(parents=True, exist_ok=True)
 

@@ -235,3 +235,19 @@ def test_hlo_census_finds_the_update_loop_of_a_compiled_program():
     assert c is not None and len(c["per_update"]) == 1
     assert c["per_update"][0]["kernels"] >= 2  # two matrix products at least
     assert c["per_iteration"]["kernels"] >= 4 * c["per_update"][0]["kernels"]
+
+
+@pytest.mark.parametrize("dataset, weight", [("M", 10.0), ("H", 0.0)])
+def test_each_bench_row_names_the_penalty_its_programs_carry(dataset, weight):
+    # hopper M's preset has DAC's penalty, hopper H's not (NO_GRAD_PENALTY): rows of the two
+    # time different discriminator updates and must say so
+    import argparse
+
+    from experiments.bench import row_meta
+
+    preset = locomotion_preset("hopper", "pail", dataset)[0]
+    args = argparse.Namespace(task="hopper", dataset=dataset, no_eval=True)
+    meta = row_meta(args, preset, 100, ["--task", "hopper", "--dataset", dataset])
+    assert meta["disc_grad_penalty"] == weight
+    assert meta["evaluation"] == "none" and meta["iterations_per_chunk"] == 100
+    assert meta["updates_per_iteration"] == {"disc": 16, "sac": 16}
