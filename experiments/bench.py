@@ -132,7 +132,9 @@ def code_lever_off(name: str | None):
         setattr(mod, attr, on)
 
 
-def row_meta(args: argparse.Namespace, preset: TrainConfig, iterations: int, argv) -> dict:
+def row_meta(
+    args: argparse.Namespace, preset: TrainConfig, iterations: int, argv: list[str] | None
+) -> dict:
     """The fields every row of one bench run carries: what ran, where, and the preset's
     settings that change what a row's time means."""
     return {

@@ -95,7 +95,7 @@ def test_trajectory_store_sampling_follows_weights_and_lengths():
     assert float(jnp.mean(obs[:, 0] == 2.0)) == pytest.approx(0.75, abs=0.02)
 
 
-def test_sample_index_compares_small_cdfs_in_one_pass_with_the_search_s_indices():
+def test_sample_index_looks_small_cdfs_up_in_one_pass_with_the_searchs_indices():
     # zero weights (ties in the CDF, invalid slots) and a 5 000-draw batch, as the
     # discriminator's demonstration sampling; the binary search is the reference
     w = jnp.array([0.0, 2.0, 0.0, 0.0, 1.0, 3.0, 0.0, 0.5] * 3 + [0.0])
