@@ -12,6 +12,10 @@ sys.path.insert(0, str(ROOT / "tools"))
 
 import gpu_carry  # noqa: E402
 
+SUITE_INIT = (
+    "import collections\nfrom dm_control.suite import cheetah\nfrom dm_control.suite import dog\n"
+)
+
 
 def _repo(root: pathlib.Path) -> None:
     files = {
@@ -30,6 +34,11 @@ def _repo(root: pathlib.Path) -> None:
     (root / ".gitignore").write_text(".gpu/\n")
     (root / ".gpu").mkdir()
     (root / ".gpu" / "w.whl").write_bytes(b"x" * 1000)
+    suite = root / ".gpu/site/dm_control/suite"  # as dm_control's: one module a line
+    suite.mkdir(parents=True)
+    (suite / "__init__.py").write_text(SUITE_INIT)
+    for name in ("cheetah.py", "dog.py"):
+        (suite / name).write_text("")
     git = ["git", "-c", "user.name=t", "-c", "user.email=t@t"]
     subprocess.run(["git", "init", "-q"], cwd=root, check=True)
     subprocess.run(["git", "add", "-A"], cwd=root, check=True)
@@ -40,7 +49,7 @@ def test_keep_size_and_restore(tmp_path, monkeypatch, capsys):
     _repo(tmp_path)
     monkeypatch.setattr(gpu_carry, "ROOT", tmp_path)
     full = gpu_carry.carried_bytes()
-    assert full == 100 + 10 + 200 + 50 + 300 + 40 + 30 + 5 + len(".gpu/\n") + 1000
+    assert full == 100 + 10 + 200 + 50 + 300 + 40 + 30 + 5 + len(".gpu/\n") + 1000 + len(SUITE_INIT)
     assert gpu_carry.main(["keep", "hopper_M"]) == 0
     left = (tmp_path / "experiments/data").rglob("*")
     assert sorted(p.name for p in left if p.is_file()) == [
@@ -101,3 +110,16 @@ def test_resume_refuses_a_member_outside_the_tree(tmp_path, monkeypatch, capsys)
     assert gpu_carry.main(["resume", str(tar)]) == 2
     assert "error:" in capsys.readouterr().err
     assert not (tmp_path / "outside.json").exists()
+
+
+def test_a_bundle_without_a_module_the_suite_imports_fails_here(tmp_path, monkeypatch, capsys):
+    # the bundle of 2026-12-23 and before left out dm_control/suite/dog.py: every DMC task then
+    # failed on the machine, after its start
+    _repo(tmp_path)
+    monkeypatch.setattr(gpu_carry, "ROOT", tmp_path)
+    assert gpu_carry.main(["bundle"]) == 0 and gpu_carry.main(["size"]) == 0
+    (tmp_path / ".gpu/site/dm_control/suite/dog.py").unlink()
+    assert gpu_carry.bundle_missing(tmp_path / ".gpu/site") == ["dm_control.suite.dog"]
+    assert gpu_carry.main(["bundle"]) == 1
+    assert "lacks dm_control.suite.dog" in capsys.readouterr().err
+    assert gpu_carry.main(["size"]) == 1  # before every call in docs/gpu.md's recipe

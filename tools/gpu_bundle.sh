@@ -25,16 +25,10 @@ with zipfile.ZipFile(wheel) as z:
             if not n.startswith(("dm_control/locomotion/", "dm_control/mujoco/testing/"))
             and "/dog_assets/" not in n]
     z.extractall(site, members=keep)
-# every module dm_control.suite imports must have come out (a missing one fails on the machine)
-import pathlib, re
-suite = pathlib.Path(site, "dm_control/suite")
-missing = [m for m in re.findall(r"^from dm_control\.suite import (\w+)$",
-                                 (suite / "__init__.py").read_text(), re.M)
-           if not (suite / f"{m}.py").exists() and not (suite / m).is_dir()]
-if missing:
-    sys.exit(f"gpu_bundle: dm_control.suite imports {missing}, left out of {site}")
 PYEOF
 rm -rf "$TMP"
+# every module dm_control.suite imports must have come out (a missing one fails on the machine)
+"$PY" tools/gpu_carry.py bundle
 cat > .gpu/activate.sh <<'SH'
 # Source on the lent machine from the repository root: installs .gpu/whl once per machine.
 test -d /tmp/site || pip install -q --no-index --no-deps --target /tmp/site .gpu/whl/*.whl
