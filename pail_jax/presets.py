@@ -293,8 +293,8 @@ HALF_DISC = {("halfcheetah", "M"), ("halfcheetah", "H")}
 # walker2d-M/), hopper L 0.88 +- 0.08 against 0.77 +- 0.23 (hopper-L-gp10/ against hopper-L/),
 # hopper M 0.97 +- 0.01 against 0.87 +- 0.09 (hopper-M-gp10/ against hopper-M/), and on
 # cheetah_run M (2026-12-24) 0.75 +- 0.03 against 0.72 +- 0.05 (cheetah_run-M-gp10/ against
-# cheetah_run-M/; within seed noise, taken for its higher mean and end: 4 of 5 seeds higher over
-# the last 3e5 steps). Without it the
+# cheetah_run-M/; within seed noise, taken for its higher mean and smaller spread: 3 of 5 seeds
+# higher over the last 3 evaluations). Without it the
 # tanh output sat at -0.9 to -1.0 on the agent's samples for the first 1e5 steps, so SAC's
 # r_d + 1 was near 0 wherever the agent went. The task's other datasets take its value untested,
 # except those in NO_GRAD_PENALTY; walker_walk and quadruped_walk, GridWorld (where it cost
