@@ -92,7 +92,7 @@ def test_parse_lever_sets_a_switch_and_refuses_the_rest():
             parse_lever(bad, preset)
 
 
-def test_a_code_lever_is_off_only_while_its_program_is_traced():
+def test_a_code_lever_is_off_only_inside_its_context():
     from experiments.bench import code_lever_off, parse_code_lever
     from pail_jax.buffers.trajectory import searchsorted_method
 

@@ -1,7 +1,8 @@
 """tools/gpu_carry.py, a helper for device calls (not an installed module): in a repository of
 its own, ``keep`` deletes the data a job does not read (GridWorld's always stays; with
 ``--drop-results`` the other runs' records too), the size
-counts the working tree and ``.gpu/``, and ``restore`` checks the deleted files out again."""
+counts the working tree and ``.gpu/``, ``restore`` checks the deleted files out again, and
+``bundle`` (and ``size``) fails where ``.gpu/site`` lacks a module ``dm_control.suite`` imports."""
 
 import pathlib
 import subprocess

@@ -56,22 +56,23 @@ def carried_bytes(extra: tuple[str, ...] = (".gpu",)) -> int:
     return total
 
 
-def keep(names: list[str]) -> list[str]:
-    """Delete the data files that match none of ``names`` (or ``ALWAYS``); returns them."""
-    wanted = (*names, *ALWAYS)
-    gone = [f for f in data_files() if not any(n in f for n in wanted)]
+def _delete_unmatched(files: list[str], names: tuple[str, ...]) -> list[str]:
+    """Delete the ``files`` whose path contains none of ``names``; returns them."""
+    gone = [f for f in files if not any(n in f for n in names)]
     for f in gone:
         (ROOT / f).unlink(missing_ok=True)
     return gone
+
+
+def keep(names: list[str]) -> list[str]:
+    """Delete the data files that match none of ``names`` (or ``ALWAYS``); returns them."""
+    return _delete_unmatched(data_files(), (*names, *ALWAYS))
 
 
 def drop_results(keep_paths: list[str]) -> list[str]:
     """Delete the tracked files under ``results/`` whose path contains none of ``keep_paths``;
     returns them."""
-    gone = [f for f in _git("ls-files", "-z", "results") if not any(k in f for k in keep_paths)]
-    for f in gone:
-        (ROOT / f).unlink(missing_ok=True)
-    return gone
+    return _delete_unmatched(_git("ls-files", "-z", "results"), tuple(keep_paths))
 
 
 def restore() -> list[str]:
