@@ -102,6 +102,8 @@ def parse_lever(lever: str, preset: TrainConfig) -> dict[str, bool]:
 CODE_LEVERS = {
     # sample_index's one-kernel lookup in small CDFs (off: jnp.searchsorted's binary search)
     "compare_all_lookup": ("pail_jax.buffers.trajectory", "COMPARE_ALL_MAX_CATEGORIES", 0),
+    # the scanned updates carry the last metrics (off: every update's stacked, the last kept)
+    "carried_metrics": ("pail_jax.algorithms.phases", "CARRY_LAST_METRICS", False),
 }
 
 

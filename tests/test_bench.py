@@ -104,6 +104,12 @@ def test_a_code_lever_is_off_only_inside_its_context():
     with code_lever_off("compare_all_lookup"):
         assert searchsorted_method(19, 5000) == "scan"  # the binary search, as before
     assert searchsorted_method(19, 5000) == "compare_all"
+    from pail_jax.algorithms import phases
+
+    assert parse_code_lever("carried_metrics=false") == "carried_metrics"
+    with code_lever_off("carried_metrics"):
+        assert phases.CARRY_LAST_METRICS is False  # every update's metrics stacked, as before
+    assert phases.CARRY_LAST_METRICS is True
 
 
 HLO = """HloModule m

@@ -22,12 +22,19 @@ def mce_parts_state(tiny_env, tiny_demos, tiny_hparams):
     return parts, init(parts, _as_batch(tiny_demos), jax.random.PRNGKey(0), hp)
 
 
-def test_repeat_updates_scanned_equals_unrolled():
-    step = lambda c, _: (c + 1, {"x": c * 2})
+@pytest.mark.parametrize("carried", [True, False])
+def test_repeat_updates_scanned_equals_unrolled(carried, monkeypatch):
+    monkeypatch.setattr(phases, "CARRY_LAST_METRICS", carried)
+    step = lambda c, x: (c + x, {"x": c * 2, "w": jnp.float32(0.5) * x})
+    xs = jnp.arange(1, 4, dtype=jnp.int32)
     assert phases.repeat_updates(step, jnp.int32(5), 0, scan=True) == (5, {})
     for scan in (True, False):
-        carry, m = phases.repeat_updates(step, jnp.int32(0), 3, scan=scan)
-        assert int(carry) == 3 and int(m["x"]) == 4  # the last step's metrics
+        carry, m = phases.repeat_updates(step, jnp.int32(0), 3, scan=scan, xs=xs)
+        assert int(carry) == 6 and int(m["x"]) == 6 and float(m["w"]) == 1.5  # the last step's
+    scanned = jax.jit(lambda c: phases.repeat_updates(step, c, 3, scan=True, xs=xs))
+    hlo = scanned.lower(jnp.int32(0)).as_text()
+    # the carried form keeps only the last metrics: no per-step row written into a stack
+    assert ("dynamic_update_slice" in hlo) is not carried
 
 
 @pytest.mark.parametrize("method", ["pail", "mce_irl"])

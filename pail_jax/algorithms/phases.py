@@ -342,6 +342,14 @@ def augment(
     return demos.replace(store=store), ring.replace(valid=ring.valid.at[idx].set(False))
 
 
+# The scanned updates carry the last step's metrics rather than stacking every step's and
+# keeping the last: a stacked output is a dynamic-update-slice kernel per metric per update
+# (6 of the GPU's 100 a SAC update in the census of 2026-12-24, docs/benchmarks.md), which XLA
+# keeps although only the last row is read. ``experiments.bench --levers
+# carried_metrics=false`` times the stacked form.
+CARRY_LAST_METRICS = True
+
+
 def repeat_updates(step: Callable, carry, n: int, scan: bool, xs=None) -> tuple[Any, Metrics]:
     """``n`` applications of ``step(carry, x) -> (carry, metrics)``, ``x`` the i-th slice of
     ``xs`` (leaves ``[n, ...]``; ``None`` without): one traced step under ``lax.scan``
@@ -349,6 +357,13 @@ def repeat_updates(step: Callable, carry, n: int, scan: bool, xs=None) -> tuple[
     ``n == 0``)."""
     if n == 0:
         return carry, {}
+    if scan and CARRY_LAST_METRICS:
+        x0 = None if xs is None else jax.tree_util.tree_map(lambda v: v[0], xs)
+        shapes = jax.eval_shape(lambda c, x: step(c, x)[1], carry, x0)
+        zeros = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
+        carried = lambda c, x: (step(c[0], x), None)
+        (carry, m), _ = jax.lax.scan(carried, (carry, zeros), xs, length=n)
+        return carry, m
     if scan:
         carry, m = jax.lax.scan(step, carry, xs, length=n)
         return carry, jax.tree_util.tree_map(lambda x: x[-1], m)
