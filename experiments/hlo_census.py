@@ -16,9 +16,10 @@ and in PAIL's chunk the discriminator's first):
   jax lowers them unrolled for a GPU;
 - ``by_op``: the kernels by HLO opcode.
 
-Each row names its bench ``variant`` (``label_variants``). ``--keep-hlo DIR`` keeps the
-counted modules gzipped and ``--recount DIR --hardware ...`` counts them again without the
-device they were compiled for.
+Each row names its bench ``variant`` (``label_variants``, from the rows of this call only,
+``rows_of_call``). ``--keep-hlo DIR`` keeps the counted modules gzipped and ``--recount DIR
+--hardware ...`` counts them again without the device they were compiled for (with
+``--bench-out FILE``, naming the modules kept unnamed from the last call's rows of FILE).
 
 The counts are of the program XLA compiled on this backend: a CPU's fusions are not a GPU's, so
 compare ours and brax's on the same device only. Appends one JSON line per program to
@@ -198,6 +199,7 @@ def program_of(path: pathlib.Path, text: str) -> str | None:
 
 
 KEPT_SEP = "--"  # a kept module's file: <bench variant>--<XLA's dump file name>.gz
+UNNAMED = "unknown"  # a kept module's variant where label_variants could not name it
 
 
 def census_dir(dump: pathlib.Path, iterations: int, updates: int | tuple[int, ...]) -> list[dict]:
@@ -213,6 +215,7 @@ def census_dir(dump: pathlib.Path, iterations: int, updates: int | tuple[int, ..
         if name is None:
             continue
         variant, _, dumped = path.name.rpartition(KEPT_SEP)
+        variant = None if variant == UNNAMED else variant
         found = census(text, iterations, updates)
         if found is not None:
             module = dumped.split(".")[0]
@@ -224,20 +227,39 @@ _TAGS = ("lever", "eval_points", "datasets")  # a bench row timing another progr
 
 
 def label_variants(rows: list[dict], bench_rows: list[dict]) -> list[dict]:
-    """Names each row's bench variant: brax's module ``brax_sac``, ours the bench's own
+    """Names each unnamed row's bench variant: brax's module ``brax_sac``, ours the bench's own
     variants in the order it ran them (its rows' order, a lever's row ``full+lever=...``), which
-    is the modules' compile order, where there are as many of ours as the bench timed; else
-    ours keep ``variant`` None."""
+    is the modules' compile order, where there are as many of ours unnamed as the bench timed;
+    else those keep ``variant`` None. A row already named (a kept file's) keeps its name.
+    ``bench_rows`` must be the rows of the one call that compiled the modules
+    (``rows_of_call``)."""
     ours = [
         "+".join([r["variant"], *(f"{k}={r[k]}" for k in _TAGS if k in r)])
         for r in bench_rows
         if r.get("variant") not in (None, "brax_sac", "split")  # split: no program of its own
     ]
-    mine = [r for r in rows if r["program"] == "ours"]
+    mine = [r for r in rows if r["program"] == "ours" and r.get("variant") is None]
     names = iter(ours if len(ours) == len(mine) else [None] * len(mine))
     return [
-        {**r, "variant": "brax_sac" if r["program"] == "brax_sac" else next(names)} for r in rows
+        r
+        if r.get("variant") is not None
+        else {**r, "variant": "brax_sac" if r["program"] == "brax_sac" else next(names)}
+        for r in rows
     ]
+
+
+def rows_of_call(bench_rows: list[dict], xla_flags: str | None = None) -> list[dict]:
+    """The rows of one ``experiments.bench`` call among ``bench_rows`` (a ``--bench-out`` file
+    appends to the rows of earlier calls): those whose ``xla_flags`` are ``xla_flags``, which
+    name the call's own dump directory; by default the last row's."""
+    if not bench_rows:
+        return []
+    flags = bench_rows[-1].get("xla_flags") if xla_flags is None else xla_flags
+    return [r for r in bench_rows if r.get("xla_flags") == flags]
+
+
+def _read_rows(path) -> list[dict]:
+    return [json.loads(x) for x in pathlib.Path(path).read_text().splitlines() if x.strip()]
 
 
 def _run_bench(args, updates):
@@ -258,14 +280,14 @@ def _run_bench(args, updates):
         if rc != 0:
             print(f"error: experiments.bench exited with {rc}", file=sys.stderr)
             return None, [], dump
-        bench_rows = [json.loads(x) for x in pathlib.Path(bench_out).read_text().splitlines()]
+        bench_rows = rows_of_call(_read_rows(bench_out), flags)
         rows = label_variants(census_dir(dump, args.iterations, updates), bench_rows)
         if args.keep_hlo:
             keep = pathlib.Path(args.keep_hlo)
             keep.mkdir(parents=True, exist_ok=True)
             for r in rows:
                 for path in dump.glob(f"{r['module']}.*after_optimizations.txt"):
-                    kept = keep / f"{r['variant'] or 'unknown'}{KEPT_SEP}{path.name}.gz"
+                    kept = keep / f"{r['variant'] or UNNAMED}{KEPT_SEP}{path.name}.gz"
                     kept.write_bytes(gzip.compress(path.read_bytes()))
     return rows, bench_rows, dump
 
@@ -279,7 +301,12 @@ def main(argv: list[str] | None = None) -> int:
         default="--seeds 1 --variants sac --brax --no-eval --chunks 1",
         help="experiments.bench's arguments besides --task and --iterations",
     )
-    p.add_argument("--bench-out", default=None, help="the bench rows (default: a temporary file)")
+    p.add_argument(
+        "--bench-out",
+        default=None,
+        help="the bench rows (default: a temporary file); with --recount, the file whose last "
+        "call compiled the modules, to name those a kept file's name does not",
+    )
     p.add_argument("--dump", default=None, help="keep XLA's dump here (default: a temporary dir)")
     p.add_argument("--out", default="bench/hlo_census.jsonl")
     p.add_argument(
@@ -324,7 +351,22 @@ def main(argv: list[str] | None = None) -> int:
         if not dump.is_dir():
             print(f"error: --recount {dump}: no such directory", file=sys.stderr)
             return 2
-        rows, bench_rows = census_dir(dump, args.iterations, updates), [{"hardware": args.hardware}]
+        rows = census_dir(dump, args.iterations, updates)
+        bench_rows = [{"hardware": args.hardware}]
+        if args.bench_out:  # the call that compiled them: name its unnamed modules
+            if not pathlib.Path(args.bench_out).is_file():
+                print(f"error: --bench-out {args.bench_out}: no such file", file=sys.stderr)
+                return 2
+            called = rows_of_call(_read_rows(args.bench_out))
+            rows = label_variants(rows, called)
+            hardware = {r.get("hardware") for r in called}
+            if hardware != {args.hardware}:
+                print(
+                    f"error: --hardware {args.hardware!r} but the call's rows say "
+                    f"{', '.join(map(repr, sorted(map(str, hardware))))}",
+                    file=sys.stderr,
+                )
+                return 2
     else:
         rows, bench_rows, dump = _run_bench(args, updates)
         if rows is None:

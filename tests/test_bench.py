@@ -209,6 +209,16 @@ def test_hlo_census_follows_a_pred_conditional_and_recounts_kept_hlo(tmp_path, c
     assert row["program"] == "ours" and row["hardware"] == "test device"
     assert row["variant"] == "full" and row["module"] == "module_0001"
     assert row["per_iteration"] == c["per_iteration"]
+    # a module kept unnamed is named from the last call's rows of --bench-out
+    (tmp_path / name).rename(tmp_path / name.replace("full--", "unknown--"))
+    bench = tmp_path / "bench.jsonl"
+    rows = [{"variant": "sac", "hardware": "test device", "xla_flags": f} for f in ("a", "b")]
+    bench.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    out.unlink()
+    assert main([*argv, "--hardware", "test device", "--bench-out", str(bench)]) == 0
+    assert json.loads(out.read_text())["variant"] == "sac"
+    assert main([*argv, "--hardware", "another", "--bench-out", str(bench)]) == 2
+    assert main([*argv, "--hardware", "test device", "--bench-out", str(tmp_path / "no")]) == 2
 
 
 def test_label_variants_names_ours_in_the_bench_order_only_when_they_pair():
@@ -222,6 +232,23 @@ def test_label_variants_names_ours_in_the_bench_order_only_when_they_pair():
     # one of ours has no loop of the iterations' trips: which is which is not known
     named = label_variants(rows[:2], bench)
     assert [r["variant"] for r in named] == [None, "brax_sac"]
+    # a kept file's name stands; only the unnamed are paired with the bench's rows
+    kept = [{"program": "ours", "variant": "env"}, *rows]
+    assert [r["variant"] for r in label_variants(kept, bench)] == [
+        "env", "sac", "brax_sac", "full+lever=sac_fused"
+    ]  # fmt: skip
+
+
+def test_rows_of_call_keeps_only_the_call_that_compiled_the_modules():
+    from experiments.hlo_census import rows_of_call
+
+    # a --bench-out file that already held an earlier call's rows (the census of 2026-12-24
+    # named none of its six modules: it paired them with nine rows)
+    old = [{"variant": v, "xla_flags": "--xla_dump_to=/tmp/a/dump"} for v in ("env", "sac")]
+    new = [{"variant": v, "xla_flags": "--xla_dump_to=/tmp/b/dump"} for v in ("sac", "full")]
+    assert rows_of_call(old + new) == new
+    assert rows_of_call(old + new, "--xla_dump_to=/tmp/a/dump") == old
+    assert rows_of_call([]) == []
 
 
 def test_hlo_census_finds_the_update_loop_of_a_compiled_program():
