@@ -8,8 +8,8 @@ ones git does not ignore) plus the ``carry`` paths, 64 MiB in all; the tracked d
 
 - ``keep NAME ...`` deletes every tracked file under ``experiments/data/`` whose name is an
   ``.npz`` dataset or lies under ``experts/``, except those whose path contains one of the
-  names (GridWorld's dataset is always kept: the tests' and the CLI's default task), then
-  prints the size as ``size`` does;
+  names (GridWorld's dataset is always kept: the tests' and the CLI's default task; those of
+  them an earlier ``keep`` deleted come back), then prints the size as ``size`` does;
 - ``restore`` checks the deleted tracked files out again (``git ls-files -d``): run it before
   any commit, so that no commit records the data as deleted;
 - ``size`` prints what the call would carry, the working tree and ``.gpu/``, against 64 MiB, and
@@ -65,8 +65,14 @@ def _delete_unmatched(files: list[str], names: tuple[str, ...]) -> list[str]:
 
 
 def keep(names: list[str]) -> list[str]:
-    """Delete the data files that match none of ``names`` (or ``ALWAYS``); returns them."""
-    return _delete_unmatched(data_files(), (*names, *ALWAYS))
+    """Delete the data files that match none of ``names`` (or ``ALWAYS``); returns them. Those
+    that match and an earlier ``keep`` deleted are checked out again first: ``keep hopper_H``
+    then ``keep hopper_H hopper_M`` once sent a call without ``hopper_M.npz`` (2026-12-24)."""
+    files, wanted = data_files(), (*names, *ALWAYS)
+    missing = [f for f in files if any(n in f for n in wanted) and not (ROOT / f).exists()]
+    if missing:
+        subprocess.run(["git", "checkout", "--", *missing], cwd=ROOT, check=True)
+    return _delete_unmatched(files, wanted)
 
 
 def drop_results(keep_paths: list[str]) -> list[str]:
