@@ -61,6 +61,22 @@ def arrays_sha256(arrays: dict[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
+def dataset_sha256(path: str | pathlib.Path) -> str:
+    """``arrays_sha256`` of the dataset file ``path`` (every array in it): the digest its card
+    holds, recorded in each run's ``run_config.json`` as ``demos_sha256`` so that a run says
+    which build of a dataset it trained on (cheetah_run M was rebuilt on 2026-12-24)."""
+    with np.load(path) as z:
+        return arrays_sha256({k: z[k] for k in z.files})
+
+
+def legacy_demos(stored: dict, given: dict) -> dict:
+    """A stored run record for ``--resume`` to compare with ``given``: a run recorded before
+    ``demos_sha256`` existed takes the given digest (its dataset is not known to differ)."""
+    if "demos_sha256" in given and "demos_sha256" not in stored:
+        return {**stored, "demos_sha256": given["demos_sha256"]}
+    return stored
+
+
 def load_env_demos(env, path: str | pathlib.Path, n: int | None = None) -> TrajectoryBatch:
     """``load_demos`` with the sizes taken from ``env`` (an ``envs.base.Env``)."""
     from envs.base import pose_size

@@ -331,7 +331,38 @@ def table2_summary(results: pathlib.Path, task: str, dataset: str, method: str) 
     return s if method in s.get("results", {}) else None
 
 
-def locomotion_table(results: pathlib.Path, paper: dict) -> str:
+def dataset_drift(run_dir: pathlib.Path, summary: dict, data: pathlib.Path = DATA) -> str | None:
+    """Where the run in ``run_dir`` trained on another build of its dataset than the one shipped
+    in ``data``: the shipped build's Demo (avg / best), else None. By the digests where the run
+    recorded one (``demos_sha256``, since 2026-12-24) against the shipped ``.npz`` (or its card's
+    ``arrays_sha256`` where the file is not built); for an older run by its summary's Demo (avg)
+    and (best), which its report took from the card of its day, against the card's."""
+    task, ds = summary["task"], summary["dataset"]
+    card_path = data / f"{task}_{ds}.json"
+    if not card_path.exists():
+        return None
+    card = json.loads(card_path.read_text())
+    now = f"{card['demo_avg_first10']:.2f} / {card['demo_best_first10']:.2f}"
+    config = run_dir / "run_config.json"
+    recorded = json.loads(config.read_text()).get("demos_sha256") if config.exists() else None
+    if recorded is not None:
+        npz = data / f"{task}_{ds}.npz"
+        if npz.exists():
+            from experiments.demos import dataset_sha256
+
+            shipped = dataset_sha256(npz)
+        else:
+            shipped = card.get("arrays_sha256")
+        return None if shipped in (None, recorded) else now
+    r = summary["results"]
+    same = all(
+        abs(r[mine] - card[theirs]) < 1e-6
+        for mine, theirs in (("demo_avg", "demo_avg_first10"), ("demo_best", "demo_best_first10"))
+    )
+    return None if same else now
+
+
+def locomotion_table(results: pathlib.Path, paper: dict, data: pathlib.Path = DATA) -> str:
     """Table 2's cells run so far: normalised return, mean of the last 3 evaluations, mean ±
     std over seeds, beside the paper's. PAIL from ``results/table2/`` where the table ran it,
     else from the cell's own run (``CANONICAL``); a column per baseline that
@@ -360,11 +391,14 @@ def locomotion_table(results: pathlib.Path, paper: dict) -> str:
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     order = lambda key: (TASK_ORDER.index(key[0]), "LMH".index(key[1]))
     drift: dict[str, list[str]] = {}  # what differs from today's preset -> the cells
+    rebuilt = []  # the cells whose run trained on an earlier build of the dataset
     for task, ds in sorted(cells, key=order):
         s, run = cells[task, ds]
         if changed := preset_drift(results / run, task, ds):
             drift.setdefault(drift_text(changed, "`"), []).append(f"{task} {ds}")
         r = s["results"]
+        if now := dataset_drift(results / run, s, data):
+            rebuilt.append(f"{task} {ds} ({r['demo_avg']:.2f} / {r['demo_best']:.2f}, now {now})")
         p = paper["table2"][f"{task}/{ds}"]
         ours = _pm(*r["pail"]["final_normalised_return"])
         device = s["hardware"].split(",")[0].split(":")[-1]
@@ -380,9 +414,17 @@ def locomotion_table(results: pathlib.Path, paper: dict) -> str:
             + "".join(f"{c} | " for c in columns)
             + f"[`{run}`](results/{run}/) ({device}, {s['date']}) |"
         )
+    notes = []
     if drift:
         told = "; ".join(f"{', '.join(where)}: {what}" for what, where in drift.items())
-        lines += ["", f"Run under an earlier preset, which differs from today's in: {told}."]
+        notes.append(f"Run under an earlier preset, which differs from today's in: {told}.")
+    if rebuilt:
+        notes.append(
+            "Run on an earlier build of the dataset than the one shipped (Demo avg / best; "
+            f"[docs/tasks.md](docs/tasks.md)): {'; '.join(rebuilt)}."
+        )
+    if notes:
+        lines += ["", " ".join(notes)]
     return "\n".join(lines)
 
 

@@ -43,6 +43,8 @@ import envs
 from experiments.demos import (
     DemoFileError,
     dataset_path,
+    dataset_sha256,
+    legacy_demos,
     load_env_demos,
     missing_dataset_message,
 )
@@ -146,7 +148,7 @@ def build(args) -> tuple[dict, dict]:
     asking = [m for m in methods if method_spec(m).preferences]
     if args.queries is not None and not asking:
         raise ValueError(f"--queries: none of {', '.join(methods)} asks preference queries")
-    trainers, record = {}, {}
+    trainers, record, digest = {}, {}, None
     for method in methods:
         queries = args.queries if method in asking else None
         cfg, hp = preset(args.task, method, args.dataset, queries)
@@ -162,15 +164,16 @@ def build(args) -> tuple[dict, dict]:
             if args.demos is None and not path.exists():
                 raise DemoFileError(missing_dataset_message(args.task, args.dataset))
             demos = load_env_demos(env, path, cfg.n_demos)
+            digest = digest or dataset_sha256(path)
             if args.labeller == "human":
                 check_demo_poses(env, demos, path)
         if args.teacher and method_spec(method).preferences:
             # B-Pref's thresholds relative to the dataset's demonstrations (the run's D^d)
-            ref = (
-                demos
-                if demos is not None
-                else load_env_demos(env, dataset_path(args.task, args.dataset), cfg.n_demos)
-            )
+            ref = demos
+            if ref is None:  # the thresholds still come from the dataset
+                ref_path = dataset_path(args.task, args.dataset)
+                ref = load_env_demos(env, ref_path, cfg.n_demos)
+                digest = digest or dataset_sha256(ref_path)
             margin = segment_margin(ref, cfg.segment_length)
             hp = hp.replace(teacher=bpref_teacher(args.teacher, float(margin)))
         trainer = make_train(cfg, env, demos, hp)
@@ -179,6 +182,8 @@ def build(args) -> tuple[dict, dict]:
     if "ssrr" in record:  # stages 2-4's settings, so that --resume refuses other ones
         record["ssrr"]["stages"] = json.loads(json.dumps(dataclasses.asdict(scfg)))
     run = {"task": args.task, "dataset": args.dataset, "seeds": args.seeds, "methods": record}
+    if digest is not None:  # which build of the dataset (its card's arrays_sha256)
+        run["demos_sha256"] = digest
     if hasattr(env, "solver"):
         run["solver"] = dataclasses.asdict(env.solver)
     return trainers, run
@@ -339,6 +344,7 @@ def execute(args: RunArgs, argv: list[str]) -> int:
             resume=args.control.resume,
             overwrite=args.control.overwrite,
             cli="experiments.run",
+            stored_as=lambda stored: legacy_demos(stored, run),
         )
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)

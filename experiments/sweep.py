@@ -34,7 +34,13 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
-from experiments.demos import DemoFileError, dataset_path, load_env_demos
+from experiments.demos import (
+    DemoFileError,
+    dataset_path,
+    dataset_sha256,
+    legacy_demos,
+    load_env_demos,
+)
 from experiments.sweep_report import report
 from pail_jax.algorithms.methods import method_spec
 from pail_jax.buffers import TrajectoryBatch
@@ -208,6 +214,8 @@ def build(args: SweepArgs) -> Sweep:
     if teachers:
         run["teachers"] = teachers
         run["teacher_margin"] = margins
+    if loaded:  # which build of each dataset (its card's arrays_sha256)
+        run["demos_sha256"] = {d: dataset_sha256(dataset_path(args.task, d)) for d in datasets}
     return Sweep(trainer, stacked, lane_seeds, demos, lanes, run)
 
 
@@ -278,6 +286,8 @@ def write_cells(
         record = {"config": run["config"], "hparams": hparams}
         cell_run = {"task": run["task"], "dataset": d, "seeds": len(seeds),
                     "methods": {method: record}}  # fmt: skip
+        if "demos_sha256" in run:
+            cell_run["demos_sha256"] = run["demos_sha256"][d]
         if hasattr(sweep.trainer.env, "solver"):  # as experiments.run records it
             cell_run["solver"] = dataclasses.asdict(sweep.trainer.env.solver)
         cell.mkdir(parents=True, exist_ok=True)
@@ -338,6 +348,7 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
             overwrite=args.control.overwrite,
             cli="experiments.sweep",
             what="sweep",
+            stored_as=lambda stored: legacy_demos(stored, run),
         )
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)

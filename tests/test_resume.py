@@ -441,6 +441,26 @@ def test_resume_with_other_config_names_fields(uninterrupted, capsys):
     assert code == 2 and "methods.pail.hparams.beta" in err
 
 
+def test_a_run_records_its_datasets_digest_and_resumes_only_on_that_build(uninterrupted, capsys):
+    """``run_config.json`` holds ``demos_sha256``, the digest of the dataset's arrays (a card's
+    ``arrays_sha256``); ``--resume`` on another build of the dataset is refused, and a run
+    recorded before the field existed still resumes."""
+    from experiments.demos import arrays_sha256, dataset_path, legacy_demos
+
+    path = uninterrupted / "run_config.json"
+    record = json.loads(path.read_text())
+    with np.load(dataset_path("gridworld", "M")) as z:
+        assert record["demos_sha256"] == arrays_sha256({k: z[k] for k in z.files})
+    try:
+        path.write_text(json.dumps({**record, "demos_sha256": "0" * 64}))
+        assert main([*TINY, "--out", str(uninterrupted), "--resume"]) == 2
+        assert "demos_sha256" in capsys.readouterr().err
+    finally:
+        path.write_text(json.dumps(record, indent=2) + "\n")
+    older = {k: v for k, v in record.items() if k != "demos_sha256"}
+    assert legacy_demos(older, record) == record and legacy_demos(record, older) == record
+
+
 @pytest.mark.parametrize(
     "cli, args, message",
     [

@@ -6,6 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from experiments.demos import dataset_path, dataset_sha256
 from experiments.sweep import build, main
 from pail_jax.cli import SweepArgs, parse
 from pail_jax.presets import PRESETS
@@ -51,6 +52,9 @@ def test_datasets_are_lanes_with_their_own_hyperparameters():
     np.testing.assert_allclose(sweep.hparams.beta, np.repeat(betas, 2), rtol=1e-6)
     assert betas[1] != betas[0]
     assert sweep.run["datasets"] == ["M", "H"] and sweep.run["field"] is None
+    digests = sweep.run["demos_sha256"]  # each dataset's build, as a card's arrays_sha256
+    assert sorted(digests) == ["H", "M"] and digests["M"] != digests["H"]
+    assert digests["H"] == dataset_sha256(dataset_path("halfcheetah", "H"))
     # with a field: every dataset with every value
     both = _build("--task", "hopper", "--datasets", "L,M", "--field", "beta", "--values", "3,30",
                   "--seeds", "0,0")  # fmt: skip

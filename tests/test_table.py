@@ -41,6 +41,9 @@ def _summary(path: pathlib.Path, method: str, task: str, dataset: str, result=(0
     (path / "run_config.json").write_text(json.dumps({"methods": {method: record}}))
 
 
+NO_DATA = pathlib.Path("/nonexistent")  # no dataset cards: no cell's dataset is compared
+
+
 def _readme_run(results: pathlib.Path, task: str, dataset: str) -> pathlib.Path:
     """Where the README's run of a PAIL cell is (``CANONICAL``, else ``<task>-<dataset>``)."""
     return results / readme_tables.CANONICAL.get((task, dataset), f"{task}-{dataset}")
@@ -337,16 +340,16 @@ def test_the_readme_table_gains_a_column_per_finished_baseline(tmp_path):
     paper = json.loads(readme_tables.PAPER.read_text())
     results = tmp_path / "results"
     _summary(_readme_run(results, "hopper", "M"), "pail", "hopper", "M", (0.87, 0.09))
-    before = readme_tables.locomotion_table(results, paper)
+    before = readme_tables.locomotion_table(results, paper, NO_DATA)
     assert "MCE-IRL" not in before and "0.87 ± 0.09" in before
     _summary(results / "table2" / "hopper-M" / "mce_irl", "mce_irl", "hopper", "M", (0.4, 0.05))
     _summary(results / "table2" / "hopper" / "pebble", "pebble", "hopper", "M", (0.7, 0.1))
-    after = readme_tables.locomotion_table(results, paper).splitlines()
+    after = readme_tables.locomotion_table(results, paper, NO_DATA).splitlines()
     assert "MCE-IRL (ours / paper)" in after[0] and "PEBBLE (ours / paper)" in after[0]
     assert "| 0.40 ± 0.05 / 0.45 ± 0.06 | 0.70 ± 0.10 / 0.78 ± 0.05 |" in after[2]
     # SSRR, the paper's Table 10: its paper number from there
     _summary(results / "table2" / "hopper-M" / "ssrr", "ssrr", "hopper", "M", (0.3, 0.02))
-    last = readme_tables.locomotion_table(results, paper).splitlines()
+    last = readme_tables.locomotion_table(results, paper, NO_DATA).splitlines()
     assert last[0].endswith("| SSRR (ours / paper) | run |")
     assert "| 0.30 ± 0.02 / 0.32 ± 0.05 |" in last[2]
 
@@ -361,15 +364,50 @@ def test_the_readme_table_names_the_cells_run_under_an_earlier_preset(tmp_path):
         _readme_run(results, "hopper", d), "pail", "hopper", d, config=config
     )
     run("L", eval_points=1)
-    assert "earlier preset" not in readme_tables.locomotion_table(results, paper)
+    assert "earlier preset" not in readme_tables.locomotion_table(results, paper, NO_DATA)
     run("L", disc_grad_penalty=0.0)
     run("M", disc_grad_penalty=0.0)
     run("H", disc_grad_penalty=10.0)  # hopper H's preset has none (NO_GRAD_PENALTY)
-    last = readme_tables.locomotion_table(results, paper).splitlines()[-1]
+    last = readme_tables.locomotion_table(results, paper, NO_DATA).splitlines()[-1]
     assert last == (
         "Run under an earlier preset, which differs from today's in: hopper L, hopper M: "
         "`disc_grad_penalty` 0.0 (today 10.0); hopper H: `disc_grad_penalty` 10.0 (today 0.0)."
     )
+
+
+def test_the_readme_table_names_the_cells_run_on_an_earlier_build_of_their_dataset(tmp_path):
+    """A cell's run that trained on another build of its dataset than the shipped one is named
+    under the table with the two builds' Demo (avg / best): by the digest the run recorded
+    (``demos_sha256``) against the shipped ``.npz``, else by its summary's Demo against the
+    card's."""
+    from experiments.demos import arrays_sha256
+
+    paper = json.loads(readme_tables.PAPER.read_text())
+    results, data = tmp_path / "results", tmp_path / "data"
+    data.mkdir()
+    card = {"demo_avg_first10": 0.5, "demo_best_first10": 0.8}
+    arrays = {"obs": np.zeros((2, 3), np.float32)}
+    for d in "LM":
+        (data / f"hopper_{d}.json").write_text(json.dumps(card))
+        np.savez(data / f"hopper_{d}.npz", **arrays)
+    for d in "LMH":
+        _summary(_readme_run(results, "hopper", d), "pail", "hopper", d)
+    assert "earlier build" not in readme_tables.locomotion_table(results, paper, data)
+    # L: an older run (no digest) whose report saw another card; M: the digest of another build
+    path = _readme_run(results, "hopper", "L") / "summary.json"
+    s = json.loads(path.read_text())
+    s["results"]["demo_avg"] = 0.4
+    path.write_text(json.dumps(s))
+    config = _readme_run(results, "hopper", "M") / "run_config.json"
+    record = json.loads(config.read_text())
+    config.write_text(json.dumps({**record, "demos_sha256": arrays_sha256(arrays)}))
+    last = readme_tables.locomotion_table(results, paper, data).splitlines()[-1]
+    assert last.endswith(": hopper L (0.40 / 0.80, now 0.50 / 0.80).")  # M's is the shipped file's
+    config.write_text(json.dumps({**record, "demos_sha256": "0" * 64}))
+    last = readme_tables.locomotion_table(results, paper, data).splitlines()[-1]
+    assert last.endswith(
+        "hopper L (0.40 / 0.80, now 0.50 / 0.80); hopper M (0.50 / 0.80, now 0.50 / 0.80)."
+    )  # H has no card here: not compared
 
 
 def test_iqm_and_its_stratified_bootstrap_interval():
