@@ -10,6 +10,8 @@ import sys
 import tarfile
 import time
 
+import pytest
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 
@@ -126,3 +128,34 @@ def test_pack_keeps_under_the_limit_smallest_first(tmp_path, monkeypatch):
     assert {"keep/metrics.jsonl", "keep/summary.json", "keep/snapshots/big"} <= names
     assert "keep/snapshots/bigger" not in names
     assert pack(["keep"], tmp_path / "all.tar") == []
+
+
+def test_what_one_tar_cannot_hold_goes_into_the_next_parts(tmp_path, monkeypatch):
+    """With ``parts`` 3 the files that do not fit ``save.tar`` go into ``save.1.tar`` and
+    ``save.2.tar``, each under the limit; only a file larger than one tar is left out, and a
+    part that a later pack no longer needs is removed."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "keep" / "actors").mkdir(parents=True)
+    (tmp_path / "keep" / "summary.json").write_text("s" * 30)
+    for i in range(4):
+        (tmp_path / "keep" / "actors" / f"a{i}").write_bytes(b"a" * 40_000)
+    (tmp_path / "keep" / "huge").write_bytes(b"h" * 200_000)
+    limit = 60 * 1024
+    left = pack(["keep"], tmp_path / "save.tar", max_bytes=limit, parts=3)
+    assert left == ["keep/actors/a3", "keep/huge"]  # the three tars hold three actors
+    names = []
+    for part in ("save.tar", "save.1.tar", "save.2.tar"):
+        assert (tmp_path / part).stat().st_size <= limit
+        with tarfile.open(tmp_path / part) as tar:
+            names += [m.name for m in tar.getmembers() if m.isfile()]
+    assert sorted(names) == ["keep/actors/a0", "keep/actors/a1", "keep/actors/a2",
+                             "keep/summary.json"]  # fmt: skip
+    (tmp_path / "keep" / "huge").unlink()
+    shutil.rmtree(tmp_path / "keep" / "actors")
+    assert pack(["keep"], tmp_path / "save.tar", max_bytes=limit, parts=3) == []
+    assert not (tmp_path / "save.1.tar").exists() and not (tmp_path / "save.2.tar").exists()
+    # the tool's own limits: 8 files (the logs too) and 64 MiB in all
+    job = ["--cmd", "true", "--out", str(tmp_path / "o")]
+    for bad in (["--parts", "0"], ["--parts", "8"], ["--parts", "5"]):
+        with pytest.raises(SystemExit, match="2"):
+            main([*job, *bad])

@@ -95,6 +95,14 @@ def test_resume_extracts_only_the_runs_records(tmp_path, monkeypatch, capsys):
                                                       "timing.jsonl")]  # fmt: skip
     files = sorted(str(p.relative_to(tree)) for p in tree.rglob("*") if p.is_file())
     assert files == sorted(got)
+    # a second part (device_batch --parts) adds its records too
+    (src / "results/r2").mkdir()
+    (src / "results/r2/summary.json").write_text("{}\n")
+    with tarfile.open(tmp_path / "save.1.tar", "w") as t:
+        t.add(src / "results/r2/summary.json", arcname="results/r2/summary.json")
+    subprocess.run(["git", "init", "-q"], cwd=tree, check=True)  # main then prints the size
+    assert gpu_carry.main(["resume", str(tar), str(tmp_path / "save.1.tar")]) == 0
+    assert (tree / "results/r2/summary.json").is_file()
     assert gpu_carry.main(["resume", str(tmp_path / "missing.tar")]) == 2
     assert "error:" in capsys.readouterr().err
 

@@ -13,9 +13,12 @@ brings back what the jobs had written. A cheetah_run run once lost its last chun
 they were written 14 s before the limit, after the last of the packs that then came every 30 s.
 ``$OUT`` returns flat files only, hence the tar. A file over the device tool's 16 MiB comes
 back not at all, so the tar is kept under ``--max-mib`` (default 16): when the saved files do
-not fit, the smallest go in first (metrics, summaries, logs) and the rest are named on stdout as
-left out. (A quadruped expert with 1024-unit networks lost its whole record that way on
-2026-12-16: its policy snapshots made a tar over the limit.) Exits with the largest job exit
+not fit, the smallest go in first (metrics, summaries, logs), what does not fit goes into
+``save.1.tar`` and ``save.2.tar`` (``--parts``, default 3: the tool returns 8 files and 64 MiB
+in all, the logs included), and the rest are named on stdout as left out. (A quadruped expert
+with 1024-unit networks lost its whole record on 2026-12-16: its policy snapshots made a tar
+over the limit; cheetah_run M's actor snapshots of 2026-12-24 did not fit one tar.) Extract
+every part: ``for t in save*.tar; do tar xf $t; done``. Exits with the largest job exit
 status, or 128 + the signal number.
 """
 
@@ -48,6 +51,7 @@ def walk(paths: list[str], exclude: tuple[str, ...] = ()) -> Iterator[str]:
 
 TAR_BLOCK = 512
 MIB = 1 << 20
+OUT_FILES, OUT_MIB = 8, 64  # what the device tool returns from $OUT: files, MiB in all
 
 
 def tar_bytes(size: int) -> int:
@@ -56,19 +60,31 @@ def tar_bytes(size: int) -> int:
     return (3 + -(-size // TAR_BLOCK)) * TAR_BLOCK
 
 
-def fitting(entries: list[tuple[str, int]], budget: int) -> set[str]:
-    """The files of ``entries`` (``(path, size)``, ``size`` -1 for a folder) that go into a tar
-    of at most ``budget`` bytes: every folder, then files from the smallest up while they fit."""
+def fitting(entries: list[tuple[str, int]], budget: int, parts: int = 1) -> list[set[str]]:
+    """The files of ``entries`` (``(path, size)``, ``size`` -1 for a folder) that go into each
+    of up to ``parts`` tars of at most ``budget`` bytes: every folder in the first, then files
+    from the smallest up, each into the first tar it fits (a file larger than one tar fits
+    none). Returns one set per tar, the empty ones dropped from the end (the first is kept)."""
     # the end-of-archive blocks and the padding to tarfile's last whole record
-    used = sum(tar_bytes(0) for _, size in entries if size < 0) + 2 * TAR_BLOCK + tarfile.RECORDSIZE
-    taken = set()
+    fixed = 2 * TAR_BLOCK + tarfile.RECORDSIZE
+    used = [fixed + sum(tar_bytes(0) for _, size in entries if size < 0)]
+    used += [fixed] * (parts - 1)
+    taken: list[set[str]] = [set() for _ in range(parts)]
     for path, size in sorted((e for e in entries if e[1] >= 0), key=lambda e: (e[1], e[0])):
         cost = tar_bytes(size)
-        if used + cost > budget:
-            break
-        used += cost
-        taken.add(path)
+        fit = next((i for i in range(parts) if used[i] + cost <= budget), None)
+        if fit is None:
+            continue
+        used[fit] += cost
+        taken[fit].add(path)
+    while len(taken) > 1 and not taken[-1]:
+        taken.pop()
     return taken
+
+
+def part_name(dest: pathlib.Path, i: int) -> pathlib.Path:
+    """The ``i``-th tar of ``dest``: ``save.tar``, then ``save.1.tar``, ``save.2.tar``, ..."""
+    return dest if i == 0 else dest.with_name(f"{dest.stem}.{i}{dest.suffix}")
 
 
 def pack(
@@ -76,10 +92,13 @@ def pack(
     dest: pathlib.Path,
     exclude: tuple[str, ...] = (),
     max_bytes: int | None = None,
+    parts: int = 1,
 ) -> list[str]:
     """Tar the existing ``paths`` into ``dest`` atomically (a partial tar never replaces one);
     return the files left out because the tar would be over ``max_bytes`` (smallest files are
-    kept first; ``None``: no limit).
+    kept first; ``None``: no limit). With ``parts`` > 1, what does not fit ``dest`` goes into
+    ``save.1.tar`` ... (``part_name``), each under ``max_bytes`` too, and a part an earlier
+    pack wrote that this one does not need is removed.
 
     Folders and files named in ``exclude`` are left out (e.g. ``checkpoints``). A file or
     folder that a job removes while the tar is written (orbax renames its
@@ -93,18 +112,21 @@ def pack(
         except FileNotFoundError:
             continue
     files = {p for p, size in entries if size >= 0}
-    taken = files if max_bytes is None else fitting(entries, max_bytes)
-    tmp = dest.with_suffix(".tmp")
-    with tarfile.open(tmp, "w") as tar:
-        for path, size in entries:
-            if size >= 0 and path not in taken:
-                continue
-            try:
-                tar.add(path, recursive=False)
-            except FileNotFoundError:
-                continue
-    tmp.replace(dest)
-    return sorted(files - taken)
+    taken = [files] if max_bytes is None else fitting(entries, max_bytes, parts)
+    for i, mine in enumerate(taken):
+        tmp = dest.with_suffix(".tmp")
+        with tarfile.open(tmp, "w") as tar:
+            for path, size in entries:
+                if (size < 0 and i > 0) or (size >= 0 and path not in mine):
+                    continue
+                try:
+                    tar.add(path, recursive=False)
+                except FileNotFoundError:
+                    continue
+        tmp.replace(part_name(dest, i))
+    for i in range(len(taken), parts):
+        part_name(dest, i).unlink(missing_ok=True)
+    return sorted(files - set().union(*taken))
 
 
 def signature(paths: list[str], exclude: tuple[str, ...] = ()) -> tuple:
@@ -135,12 +157,23 @@ def main(argv: list[str] | None = None) -> int:
         help="largest save.tar (the device tool returns no file over 16 MiB)",
     )
     p.add_argument(
+        "--parts",
+        type=int,
+        default=3,
+        help="tars at most (save.tar, save.1.tar, ...): the tool returns 8 files and 64 MiB in "
+        "all, the job logs included",
+    )
+    p.add_argument(
         "--grace",
         type=float,
         default=20.0,
         help="seconds the jobs get to stop after a signal before they are killed",
     )
     args = p.parse_args(argv)
+    if args.parts < 1 or args.parts + len(args.cmd) > OUT_FILES:
+        p.error(f"--parts {args.parts}: 1 or more, and with a log per --cmd at most {OUT_FILES}")
+    if args.parts * args.max_mib > OUT_MIB:
+        p.error(f"--parts {args.parts} of --max-mib {args.max_mib:g}: over {OUT_MIB} MiB in all")
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
@@ -156,10 +189,10 @@ def main(argv: list[str] | None = None) -> int:
     reported: list[str] = []
 
     def save() -> None:
-        left = pack(args.save, out / "save.tar", exclude, int(args.max_mib * MIB))
+        left = pack(args.save, out / "save.tar", exclude, int(args.max_mib * MIB), args.parts)
         if left and left != reported:  # each new set once, not at every pack
             print(
-                f"save.tar over {args.max_mib:g} MiB: left out {len(left)} files: "
+                f"{args.parts} tars of {args.max_mib:g} MiB: left out {len(left)} files: "
                 + " ".join(left),
                 flush=True,
             )

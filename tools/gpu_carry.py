@@ -17,7 +17,8 @@ ones git does not ignore) plus the ``carry`` paths, 64 MiB in all; the tracked d
 - ``bundle`` checks that ``.gpu/site/`` holds every module ``dm_control.suite`` imports (an
   older ``tools/gpu_bundle.sh`` left out ``dog.py``, and the DMC tasks failed on the machine
   after its start); ``size`` and the others check it too, and exit 1 where one is missing;
-- ``resume SAVE_TAR`` extracts from a call's ``save.tar`` only the runs' records, the ``.json``
+- ``resume SAVE_TAR ...`` extracts from a call's ``save.tar`` (and its parts, ``save.1.tar``
+  ...: ``tools/device_batch.py --parts``) only the runs' records, the ``.json``
   and ``.jsonl`` files outside ``actors/`` and ``tensorboard/``, into the working tree: what a
   ``--resume`` call needs of the run (the checkpoints stay on the machine), without the actors
   that push the carry over the limit; then prints the size. Extract the whole tar after the
@@ -165,7 +166,9 @@ def main(argv: list[str] | None = None) -> int:
     sub.add_parser("size", help="what the call would carry, against 64 MiB")
     sub.add_parser("bundle", help="check .gpu/site for the modules dm_control.suite imports")
     r = sub.add_parser("resume", help="extract a save.tar's run records for a --resume call")
-    r.add_argument("tar", type=pathlib.Path, metavar="SAVE_TAR")
+    r.add_argument(
+        "tars", type=pathlib.Path, nargs="+", metavar="SAVE_TAR", help="save.tar and its parts"
+    )
     args = p.parse_args(argv)
     if args.what == "keep":
         matched = [f for f in data_files() if any(n in f for n in args.names)]
@@ -181,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"restored {len(restore())} files")
     elif args.what == "resume":
         try:
-            names = resume_files(args.tar)
+            names = [n for tar in args.tars for n in resume_files(tar)]
         except (OSError, tarfile.TarError) as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
