@@ -193,6 +193,20 @@ class TrainConfig:
     def demo_capacity(self) -> int:
         return self.n_demos + self.n_aug_rounds * self.aug_m
 
+    def _chunk_hint(self) -> str:
+        """A chunk that fits: the largest divisor of the iterations up to the given chunk that
+        the augmentation interval and the evaluation points also take (``--steps`` on a small
+        run otherwise meets the preset's 1e5-step chunk)."""
+        for d in range(min(self.iterations_per_chunk, self.n_iterations), 0, -1):
+            if (
+                self.n_iterations % d == 0
+                and self.aug_every_env_steps % (self.n_envs * d) == 0
+                and d % max(self.eval_points, 1) == 0
+            ):
+                chunks = self.n_iterations // d
+                return f": e.g. --set iterations_per_chunk={d} ({chunks} chunk{'s' * (chunks > 1)})"
+        return ""
+
     def validate(self) -> None:
         """Raise ``ValueError`` naming the field and the expected value; called before compiling."""
         method = method_spec(self.method)  # raises for an unknown method
@@ -252,7 +266,7 @@ class TrainConfig:
         if self.n_iterations % self.iterations_per_chunk:
             raise ValueError(
                 f"iterations_per_chunk={self.iterations_per_chunk} must divide the "
-                f"{self.n_iterations} iterations (total_env_steps / n_envs)"
+                f"{self.n_iterations} iterations (total_env_steps / n_envs){self._chunk_hint()}"
             )
         if self.eval_points < 0 or self.iterations_per_chunk % max(self.eval_points, 1):
             raise ValueError(

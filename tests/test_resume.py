@@ -465,6 +465,8 @@ def test_a_run_records_its_datasets_digest_and_resumes_only_on_that_build(uninte
     "cli, args, message",
     [
         ("run", ["--task", "gridworld", "--dataset", "H"], "valid datasets: M"),
+        # a small run meets the preset's chunk: the error proposes one that fits
+        ("run", ["--task", "gridworld", "--steps", "6000"], "iterations_per_chunk=200 (3 chunks)"),
         ("run", ["--task", "gridworld", "--set", "segment_length=200"], "longer than the episode"),
         ("run", ["--task", "gridworld", "--set", "beta=0"], "beta must be > 0"),
         ("run", ["--task", "gridworld", "--set", "beta=-1"], "beta must be > 0"),
