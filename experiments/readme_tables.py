@@ -263,6 +263,20 @@ def _cell_result(s: dict, method: str) -> str:
     return _pm(*s["results"][method]["final_normalised_return"])
 
 
+def dataset_build(run_dir: pathlib.Path, summary: dict) -> tuple | None:
+    """Which build of its dataset a run trained on, as far as its records say: ``("sha256",
+    digest)`` where it recorded one (``demos_sha256``), else ``("demo", avg, best)`` from its
+    summary (rounded to 1e-6), else None."""
+    config = run_dir / "run_config.json"
+    digest = json.loads(config.read_text()).get("demos_sha256") if config.exists() else None
+    if digest is not None:
+        return ("sha256", digest)
+    r = summary.get("results", {})
+    if "demo_avg" in r and "demo_best" in r:
+        return ("demo", round(r["demo_avg"], 6), round(r["demo_best"], 6))
+    return None
+
+
 def controlled_table(results: pathlib.Path = ROOT / "results", runs=None, method: str = "pail"):
     """Issue 28's controlled runs (``CONTROLLED_RUNS``): each change, its cell's number before
     and after on the same seeds, with both runs' device and date; ``ValueError`` for a pair that
@@ -279,6 +293,9 @@ def controlled_table(results: pathlib.Path = ROOT / "results", runs=None, method
         for key in ("task", "dataset", "seeds"):
             if a[key] != b[key]:
                 raise ValueError(f"{before} and {after}: not the same {key}")
+        builds = [dataset_build(results / r, s) for r, s in ((before, a), (after, b))]
+        if all(builds) and builds[0][0] == builds[1][0] and builds[0] != builds[1]:
+            raise ValueError(f"{before} and {after}: not the same build of the dataset")
         va, vb, differ = _compare(
             _fields(results / before, method), _fields(results / after, method)
         )
@@ -336,30 +353,27 @@ def dataset_drift(run_dir: pathlib.Path, summary: dict, data: pathlib.Path = DAT
     in ``data``: the shipped build's Demo (avg / best), else None. By the digests where the run
     recorded one (``demos_sha256``, since 2026-12-24) against the shipped ``.npz`` (or its card's
     ``arrays_sha256`` where the file is not built); for an older run by its summary's Demo (avg)
-    and (best), which its report took from the card of its day, against the card's."""
+    and (best), which its report took from the card of its day, against the card's
+    (``dataset_build``)."""
     task, ds = summary["task"], summary["dataset"]
     card_path = data / f"{task}_{ds}.json"
-    if not card_path.exists():
+    build = dataset_build(run_dir, summary)
+    if build is None or not card_path.exists():
         return None
     card = json.loads(card_path.read_text())
-    now = f"{card['demo_avg_first10']:.2f} / {card['demo_best_first10']:.2f}"
-    config = run_dir / "run_config.json"
-    recorded = json.loads(config.read_text()).get("demos_sha256") if config.exists() else None
-    if recorded is not None:
+    if build[0] == "sha256":
         npz = data / f"{task}_{ds}.npz"
         if npz.exists():
             from experiments.demos import dataset_sha256
 
-            shipped = dataset_sha256(npz)
+            shipped = ("sha256", dataset_sha256(npz))
         else:
-            shipped = card.get("arrays_sha256")
-        return None if shipped in (None, recorded) else now
-    r = summary["results"]
-    same = all(
-        abs(r[mine] - card[theirs]) < 1e-6
-        for mine, theirs in (("demo_avg", "demo_avg_first10"), ("demo_best", "demo_best_first10"))
-    )
-    return None if same else now
+            shipped = ("sha256", card.get("arrays_sha256", build[1]))
+    else:
+        shipped = ("demo", round(card["demo_avg_first10"], 6), round(card["demo_best_first10"], 6))
+    if shipped == build:
+        return None
+    return f"{card['demo_avg_first10']:.2f} / {card['demo_best_first10']:.2f}"
 
 
 def locomotion_table(results: pathlib.Path, paper: dict, data: pathlib.Path = DATA) -> str:

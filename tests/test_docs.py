@@ -132,7 +132,7 @@ def test_dataset_table_rows_come_from_the_cards(tmp_path):
 
 
 def test_a_controlled_pair_is_one_change_on_the_same_seeds(tmp_path):
-    def run(name, seeds=(0, 1), drop=None, **fields):
+    def run(name, seeds=(0, 1), drop=None, demos=None, digest=None, **fields):
         config = {"n_disc_updates": 16, "obs_norm": False, "new_field": 1} | fields
         config.pop(drop, None)  # a field the earlier run did not record yet
         (tmp_path / name).mkdir()
@@ -140,8 +140,12 @@ def test_a_controlled_pair_is_one_change_on_the_same_seeds(tmp_path):
         summary = {"task": "hopper", "dataset": "M", "seeds": list(seeds), "date": "d",
                    "hardware": "gpu:NVIDIA H200, 16 cpus, jax 0.11.2", "final": final,
                    "results": {"pail": {"final_normalised_return": [0.5, 0.1]}}}  # fmt: skip
+        if demos is not None:  # the Demo (avg, best) its report saw
+            summary["results"] |= {"demo_avg": demos[0], "demo_best": demos[1]}
         (tmp_path / name / "summary.json").write_text(json.dumps(summary))
         cfg = {"methods": {"pail": {"config": config, "hparams": {"teacher": {"skip": 0.0}}}}}
+        if digest is not None:
+            cfg["demos_sha256"] = digest
         (tmp_path / name / "run_config.json").write_text(json.dumps(cfg))
 
     run("a")
@@ -187,3 +191,14 @@ def test_a_controlled_pair_is_one_change_on_the_same_seeds(tmp_path):
     ]:
         with pytest.raises(ValueError, match=why):
             table(before, after, changed)
+    # the pair trained on one build of the dataset: by the digests, else by the Demo they saw
+    run("d1", demos=(0.61, 0.71))
+    run("d2", demos=(0.70, 0.80), n_disc_updates=8)
+    run("h1", digest="1" * 64)
+    run("h2", digest="2" * 64, n_disc_updates=8)
+    run("h3", digest="1" * 64, n_disc_updates=8, demos=(0.70, 0.80))
+    for before, after in (("d1", "d2"), ("h1", "h2")):
+        with pytest.raises(ValueError, match="not the same build of the dataset"):
+            table(before, after)
+    assert len(table("h1", "h3").splitlines()) == 3
+    assert len(table("d1", "h3").splitlines()) == 3  # recorded two ways: not compared
