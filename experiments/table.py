@@ -7,8 +7,9 @@ demonstrations; its one run stands in each of the task's cells). Each run has it
 ``results/table2/<task>-<dataset>/<method>/`` (PEBBLE: ``results/table2/<task>/pebble/``), so
 that a run can be cut off and resumed on its own. A PAIL cell that the README already reports
 from its own run (``results/<task>-<dataset>/``, ``readme_tables.CANONICAL``) counts as done,
-unless that run's config differs from today's preset (``readme_tables.preset_drift``): then the
-cell is missing, and ``--status`` says in what the README's run differs.
+unless that run's config differs from today's preset (``readme_tables.preset_drift``) or it
+trained on an earlier build of the dataset (``readme_tables.dataset_drift``): then the cell is
+missing, and ``--status`` says in what the README's run differs.
 
 Without ``--status`` the missing runs are run in turn, in process, and the ones cut off are
 resumed (``--resume``), PAIL's first; ``--max-wall`` bounds the whole call (the run in flight
@@ -73,7 +74,7 @@ class Run:
     summary: dict | None = None
     source: pathlib.Path | None = None  # the folder of the summary (the README's run's for PAIL)
     group: pathlib.Path | None = None  # the sweep whose lanes it runs in (--datasets-as-lanes)
-    # the README's run of the cell, passed over: an earlier preset (its folder, what differs)
+    # the README's run of the cell, passed over: an earlier preset or dataset (its folder, why)
     earlier: tuple[pathlib.Path, str] | None = None
 
     @property
@@ -111,10 +112,13 @@ def legacy_dir(task: str, dataset: str, results: pathlib.Path) -> pathlib.Path:
     return results / CANONICAL.get((task, dataset), f"{task}-{dataset}")
 
 
-def inspect(run: Run, results: pathlib.Path, readme_runs: bool = True) -> Run:
+def inspect(
+    run: Run, results: pathlib.Path, readme_runs: bool = True, data: pathlib.Path | None = None
+) -> Run:
     """``run`` with its state read from its folder (and, for PAIL with ``readme_runs``, the
-    README's run, if that ran today's preset; else ``Run.earlier`` says in what it differs)."""
-    from experiments.readme_tables import drift_text, preset_drift
+    README's run, if that ran today's preset on the dataset shipped in ``data``, by default
+    ``experiments/data``; else ``Run.earlier`` says in what it differs)."""
+    from experiments.readme_tables import DATA, dataset_drift, drift_text, preset_drift
 
     summary = _summary(run.path, run.method)
     if summary is not None:
@@ -122,11 +126,16 @@ def inspect(run: Run, results: pathlib.Path, readme_runs: bool = True) -> Run:
     if run.method == "pail" and readme_runs:
         source = legacy_dir(run.task, run.dataset, results)
         summary = _summary(source, run.method)
-        drift = preset_drift(source, run.task, run.dataset) if summary is not None else {}
-        if summary is not None and not drift:
-            return dataclasses.replace(run, state="done", summary=summary, source=source)
-        if drift:
-            run = dataclasses.replace(run, earlier=(source, drift_text(drift)))
+        why = None
+        if summary is not None:
+            if drift := preset_drift(source, run.task, run.dataset):
+                why = f"an earlier preset, {drift_text(drift)}"
+            elif now := dataset_drift(source, summary, DATA if data is None else data):
+                why = f"an earlier build of its dataset (Demo now {now})"
+            else:
+                return dataclasses.replace(run, state="done", summary=summary, source=source)
+        if why is not None:
+            run = dataclasses.replace(run, earlier=(source, why))
     return _started(run, run.path, lambda record: record["methods"][run.method]["config"])
 
 
@@ -353,7 +362,7 @@ def status_text(runs: list[Run], title: str = "Table 2", reference: list[Run] | 
         if r.earlier is not None and r.state != "done":
             folder, differ = r.earlier
             where = folder.relative_to(ROOT) if folder.is_relative_to(ROOT) else folder
-            what += f" ({where}: an earlier preset, {differ})"
+            what += f" ({where}: {differ})"
         lines.append(f"  {r.name:<{width}}  {what}")
     return "\n".join(lines)
 

@@ -15,8 +15,18 @@ from pail_jax.config import run_record
 from pail_jax.presets import locomotion_preset
 
 
+def _shipped_demos(task: str, dataset: str) -> tuple[float, float]:
+    """The shipped card's Demo (avg, best): a run's report of that build (else 0.5, 0.8)."""
+    card = readme_tables.DATA / f"{task}_{dataset}.json"
+    if not card.exists():
+        return 0.5, 0.8
+    c = json.loads(card.read_text())
+    return c["demo_avg_first10"], c["demo_best_first10"]
+
+
 def _summary(path: pathlib.Path, method: str, task: str, dataset: str, result=(0.5, 0.1), **kw):
     path.mkdir(parents=True, exist_ok=True)
+    demo_avg, demo_best = kw.get("demos") or _shipped_demos(task, dataset)
     s = {
         "task": task,
         "dataset": dataset,
@@ -29,8 +39,8 @@ def _summary(path: pathlib.Path, method: str, task: str, dataset: str, result=(0
         "run": {"methods": {method: {"config": {"total_env_steps": 1_000_000}}}},
         "results": {
             method: {"final_normalised_return": list(result)},
-            "demo_avg": 0.5,
-            "demo_best": 0.8,
+            "demo_avg": demo_avg,
+            "demo_best": demo_best,
         },
         **kw.get("extra", {}),
     }
@@ -101,7 +111,7 @@ def test_states_estimates_and_status(tmp_path):
         )
     )
     cells, methods = ["hopper-L", "hopper-M", "hopper-H"], ["pail", "mce_irl"]
-    runs = [table.inspect(r, results) for r in table.planned(cells, methods, out)]
+    runs = [table.inspect(r, results, data=NO_DATA) for r in table.planned(cells, methods, out)]
     states = {r.name: r.state for r in runs}
     assert states == {
         "hopper-L/pail": "missing", "hopper-M/pail": "done", "hopper-H/pail": "missing",
@@ -134,13 +144,22 @@ def test_a_readme_run_under_an_earlier_preset_leaves_its_cell_missing(tmp_path):
     m = _readme_run(results, "hopper", "M")
     _summary(m, "pail", "hopper", "M", config={"disc_grad_penalty": 0.0})
     _summary(_readme_run(results, "hopper", "H"), "pail", "hopper", "H", config={"eval_points": 1})
-    runs = [
-        table.inspect(r, results) for r in table.planned(["hopper-M", "hopper-H"], ["pail"], out)
-    ]
+    planned = table.planned(["hopper-M", "hopper-H"], ["pail"], out)
+    runs = [table.inspect(r, results, data=NO_DATA) for r in planned]
     assert [r.state for r in runs] == ["missing", "done"]
-    assert runs[0].earlier == (m, "disc_grad_penalty 0.0 (today 10.0)")
+    assert runs[0].earlier == (m, "an earlier preset, disc_grad_penalty 0.0 (today 10.0)")
     line = table.status_text(runs).splitlines()[-2]
     assert line.endswith(f"({m}: an earlier preset, disc_grad_penalty 0.0 (today 10.0))")
+    # a run on another build of the dataset than the shipped one is run again too
+    data = tmp_path / "data"
+    data.mkdir()
+    (data / "hopper_H.json").write_text(json.dumps({"demo_avg_first10": 0.6,
+                                                    "demo_best_first10": 0.8}))  # fmt: skip
+    h = table.inspect(planned[1], results, data=data)
+    assert h.state == "missing"
+    assert h.earlier == (_readme_run(results, "hopper", "H"),
+                         "an earlier build of its dataset (Demo now 0.60 / 0.80)")  # fmt: skip
+    assert table.inspect(planned[1], results).state == "done"  # the shipped card's build
 
 
 def test_it_runs_what_is_left_and_stops_at_the_first_failure(tmp_path, monkeypatch):
@@ -391,7 +410,7 @@ def test_the_readme_table_names_the_cells_run_on_an_earlier_build_of_their_datas
         (data / f"hopper_{d}.json").write_text(json.dumps(card))
         np.savez(data / f"hopper_{d}.npz", **arrays)
     for d in "LMH":
-        _summary(_readme_run(results, "hopper", d), "pail", "hopper", d)
+        _summary(_readme_run(results, "hopper", d), "pail", "hopper", d, demos=(0.5, 0.8))
     assert "earlier build" not in readme_tables.locomotion_table(results, paper, data)
     # L: an older run (no digest) whose report saw another card; M: the digest of another build
     path = _readme_run(results, "hopper", "L") / "summary.json"
