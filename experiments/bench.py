@@ -211,7 +211,9 @@ def phase_split(rows: dict[str, dict], preset: TrainConfig) -> dict:
     The reward-model phase is measured once per chunk and charged once per the preset's
     ``aug_every_env_steps``; the others scale with env steps. A phase needs its variant's row
     and the one before (``full`` needs ``disc``); those it cannot split off are listed under
-    ``not_measured`` and left out of the preset's rates.
+    ``not_measured`` and left out of the preset's rates. A phase whose variant ran faster than
+    the one before it (a negative share: the timing's noise is larger than the phase; the GPU
+    census of 2026-12-24 timed PAIL faster than MCE-IRL) is listed under ``within_noise``.
     """
     steps = rows["env"]["env_steps_per_chunk"]
     t = {v: rows[v]["steady_s_per_chunk"] for v in VARIANTS if v in rows}
@@ -236,6 +238,7 @@ def phase_split(rows: dict[str, dict], preset: TrainConfig) -> dict:
         "preset_env_steps_per_s_total": round(seeds * 1e5 / total, 1),
         # phases the rows could not split off, so left out of the rates above
         "not_measured": [k for k in ("sac", "disc", "reward_model") if k not in split],
+        "within_noise": [k for k in phases if split[k] < 0],
     }
 
 

@@ -45,7 +45,10 @@ def test_phase_split_differences_and_amortised_reward_model():
     assert split["preset_env_steps_per_s_per_seed"] == pytest.approx(1e5 / total, abs=0.1)
     assert split["preset_env_steps_per_s_total"] == pytest.approx(5e5 / total, abs=0.5)
     assert sum(split["fraction"].values()) == pytest.approx(1.0, abs=2e-3)
-    assert split["not_measured"] == []
+    assert split["not_measured"] == [] and split["within_noise"] == []
+    # the full variant timed faster than the discriminator's: the round is not resolved
+    rows["full"]["steady_s_per_chunk"] = 6.9
+    assert phase_split(rows, preset)["within_noise"] == ["reward_model"]
 
 
 def test_phase_split_without_the_disc_row_leaves_the_reward_model_out_and_says_so():
