@@ -188,17 +188,20 @@ def time_trainer(trainer, n_seeds: int, n_chunks: int, demos=None) -> dict:
     for c in range(1, start):
         state, m = chunk(state, jnp.int32(c))
     jax.block_until_ready(m)
-    t1 = time.perf_counter()
+    times = []  # each timed chunk's seconds, waited for one by one: their spread is the noise
     for c in range(start, start + n_chunks):
+        t1 = time.perf_counter()
         state, m = chunk(state, jnp.int32(c))
-    jax.block_until_ready(m)
-    steady = (time.perf_counter() - t1) / n_chunks
+        jax.block_until_ready(m)
+        times.append(time.perf_counter() - t1)
+    steady = sum(times) / n_chunks
     steps = cfg.iterations_per_chunk * cfg.n_envs
     return {
         "seeds": n_seeds,
         "lanes": lanes,
         "compile_plus_first_chunk_s": round(first, 2),
         "steady_s_per_chunk": round(steady, 4),
+        "chunk_s": [round(t, 4) for t in times],
         "env_steps_per_chunk": steps,
         "env_steps_per_s_per_seed": round(steps / steady, 1),
         "env_steps_per_s_total": round(lanes * steps / steady, 1),

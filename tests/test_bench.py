@@ -51,6 +51,34 @@ def test_phase_split_differences_and_amortised_reward_model():
     assert phase_split(rows, preset)["within_noise"] == ["reward_model"]
 
 
+def test_time_trainer_reports_each_timed_chunk(monkeypatch):
+    """``time_trainer`` times the chunks after the warm-up one by one (``chunk_s``, whose spread
+    is the timing's noise) and reports their mean; nothing compiles here."""
+    import types
+
+    import jax.numpy as jnp
+
+    from experiments import bench
+    from tests.conftest import tiny_config
+
+    cfg = tiny_config()
+    calls = []
+
+    def fake_fns(trainer, demos_per_seed=False):
+        def chunk(state, c):
+            calls.append(int(c))
+            return state, jnp.float32(c)
+
+        return (lambda keys, hp: jnp.zeros(len(keys))), chunk
+
+    monkeypatch.setattr(bench, "compile_fns", fake_fns)
+    row = bench.time_trainer(types.SimpleNamespace(config=cfg, default_hparams=None), 2, 3)
+    start = warm_chunks(cfg)
+    assert calls[-3:] == [start, start + 1, start + 2]  # the timed chunks follow the warm-up
+    assert len(row["chunk_s"]) == 3 and row["seeds"] == row["lanes"] == 2
+    assert row["steady_s_per_chunk"] == pytest.approx(sum(row["chunk_s"]) / 3, abs=1e-3)
+
+
 def test_phase_split_without_the_disc_row_leaves_the_reward_model_out_and_says_so():
     # the census's env,sac,full: full - disc is the reward model's round, disc is not there
     preset, _ = locomotion_preset("hopper", "pail", "M")
