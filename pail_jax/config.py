@@ -46,6 +46,10 @@ class TrainConfig:
     # parameters, the actor's loss on the critic before the update (brax's order; BPref's actor
     # sees the updated critic); a speed lever (``updates.sac_update``'s ``fused``).
     sac_fused: bool = False
+    # The twin critics as one MLP vmapped over the pair (params stacked [2, ...]): each layer of
+    # both one batched matrix product; the same function, another draw at init (a speed lever,
+    # ``networks.make_critic``'s ``vmapped``).
+    critic_vmap: bool = False
     # Envs (of n_envs, the first ones) that act by tanh of the mean after warmup, so that the
     # replay also holds states where the evaluation policy stalls (ours; the paper samples).
     mean_action_envs: int = 0

@@ -163,15 +163,34 @@ def policy_action(
 
 
 def make_critic(
-    obs_size: int, action_size: int, hidden: Sequence[int], obs_norm: bool = False
+    obs_size: int,
+    action_size: int,
+    hidden: Sequence[int],
+    obs_norm: bool = False,
+    vmapped: bool = False,
 ) -> Network:
     """Twin Q-network: ``apply(params, obs [B, O], action [B, A]) -> (q1, q2)`` each ``[B]``
-    (with ``obs_norm``, the observation normalised as in ``make_actor``)."""
+    (with ``obs_norm``, the observation normalised as in ``make_actor``).
+
+    Two MLPs (``MLP_0``, ``MLP_1``), as SAC codebases and brax write them; with ``vmapped`` one
+    MLP vmapped over the pair, its params stacked on a leading axis of 2 (``twin_params``
+    converts), so that each layer of both is one batched matrix product (a speed lever,
+    ``TrainConfig.critic_vmap``): the same function of the params, another draw at init."""
 
     class Twin(nn.Module):
         @nn.compact
         def __call__(self, obs, action):
             x = jnp.concatenate([obs, action], axis=-1)
+            if vmapped:
+                pair = nn.vmap(
+                    MLP,
+                    variable_axes={"params": 0},
+                    split_rngs={"params": True},
+                    in_axes=None,
+                    axis_size=2,
+                )(tuple(hidden), 1)
+                q = pair(x)[..., 0]  # [2, B]
+                return q[0], q[1]
             q1 = MLP(tuple(hidden), 1)(x)[..., 0]
             q2 = MLP(tuple(hidden), 1)(x)[..., 0]
             return q1, q2
@@ -182,6 +201,18 @@ def make_critic(
         return twin.init(key, jnp.zeros((1, obs_size)), jnp.zeros((1, action_size)))
 
     return _normalising(init, twin.apply, obs_size, obs_norm)
+
+
+def twin_params(params: Params) -> Params:
+    """Two-MLP critic params (``make_critic``'s ``{"params": {"MLP_0": ..., "MLP_1": ...}}``)
+    as the vmapped critic's (``vmapped=True``: one ``VmapMLP_0`` whose leaves are stacked
+    ``[2, ...]``), so that both compute the same Q-values; with ``obs_norm``'s statistics
+    beside them, those are kept."""
+    if "net" in params:
+        return {**params, "net": twin_params(params["net"])}
+    inner = params["params"]
+    stacked = jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b]), inner["MLP_0"], inner["MLP_1"])
+    return {"params": {"VmapMLP_0": stacked}}
 
 
 DISC_OUTPUTS = ("tanh", "sigmoid", "linear", "clip")

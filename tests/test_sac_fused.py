@@ -1,16 +1,18 @@
 """The fused SAC update (``TrainConfig.sac_fused``, ``updates.sac_update(fused=True)``): one
 backward pass, the actor's loss on the critic before the step (brax's order), against
-separately computed gradients; the critic's half of the step equals the default update's."""
+separately computed gradients; the critic's half of the step equals the default update's. And
+the vmapped twin critic (``TrainConfig.critic_vmap``): the same update of the same critics."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
+import pytest
 
 from pail_jax import losses
 from pail_jax.algorithms.updates import Networks, SACParams, adam, sac_update
 from pail_jax.buffers.replay import Transition
-from pail_jax.networks import make_actor, make_critic, sample_tanh_gaussian
+from pail_jax.networks import make_actor, make_critic, sample_tanh_gaussian, twin_params
 
 O, A, B = 5, 2, 64
 
@@ -118,3 +120,25 @@ def test_fused_step_keeps_the_observation_statistics_out_of_the_gradients():
         np.testing.assert_array_equal, new.critic["obs_stats"], sac.critic["obs_stats"]
     )
     assert all(np.isfinite(float(v)) for v in m.values())
+
+
+@pytest.mark.parametrize("obs_norm", [False, True])
+def test_the_vmapped_twin_critic_takes_the_same_update(obs_norm):
+    """``make_critic(vmapped=True)`` with the two MLPs' params stacked (``twin_params``): the
+    same Q-values, and one SAC update gives the same actor, critics (stacked) and metrics."""
+    nets, sac, batch, reward = _setup(obs_norm)
+    pair = nets._replace(critic=make_critic(O, A, (32, 32), obs_norm, vmapped=True))
+    critic, target = twin_params(sac.critic), twin_params(sac.target_critic)
+    for a, b in zip(nets.critic.apply(sac.critic, batch.obs, batch.action),
+                    pair.critic.apply(critic, batch.obs, batch.action), strict=True):  # fmt: skip
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+    stacked = sac._replace(
+        critic=critic, critic_opt=adam(jnp.float32(1e-3)).init(critic), target_critic=target
+    )
+    two, m2 = _update(nets, sac, batch, reward, fused=False)
+    one, m1 = _update(pair, stacked, batch, reward, fused=False)
+    _close(one.actor, two.actor)
+    _close(one.critic, twin_params(two.critic))
+    _close(one.target_critic, twin_params(two.target_critic))
+    for k in m2:
+        np.testing.assert_allclose(m1[k], m2[k], rtol=1e-5, atol=1e-6, err_msg=k)

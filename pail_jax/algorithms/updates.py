@@ -40,7 +40,9 @@ def make_networks(cfg, obs_size: int, action_size: int) -> Networks:
     """All networks of a run, from the static config."""
     return Networks(
         actor=make_actor(obs_size, action_size, cfg.actor_hidden, cfg.obs_norm),
-        critic=make_critic(obs_size, action_size, cfg.critic_hidden, cfg.obs_norm),
+        critic=make_critic(
+            obs_size, action_size, cfg.critic_hidden, cfg.obs_norm, vmapped=cfg.critic_vmap
+        ),
         disc=make_airl_discriminator(obs_size, cfg.disc_hidden)
         if cfg.disc_objective == "airl"
         else make_discriminator(
