@@ -47,7 +47,7 @@ import numpy as np
 
 import envs
 from experiments.demos import dataset_path, load_env_demos
-from pail_jax.config import TrainConfig
+from pail_jax.config import TrainConfig, apply_overrides
 from pail_jax.metrics import command_line, hardware
 from pail_jax.presets import PRESETS, check_dataset
 from pail_jax.runner import compile_fns, seed_keys
@@ -153,6 +153,7 @@ def row_meta(
         "disc_grad_penalty": preset.disc_grad_penalty,
         "evaluation": "none" if args.no_eval else "one per chunk (eval_points rows: their own)",
         "xla_flags": os.environ.get("XLA_FLAGS", ""),  # a flag lever: rows of two processes
+        **({"set": list(args.set)} if getattr(args, "set", None) else {}),  # the preset changed
     }
 
 
@@ -360,6 +361,15 @@ def main(argv: list[str] | None = None) -> int:
         f"(before/after rows); or a lever of the code switched off ({', '.join(CODE_LEVERS)}: "
         "name=false)",
     )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="change the preset for every variant and brax's reference, as experiments.run's "
+        "--set (e.g. critic_vmap=true, to time the SAC-only variant with it against brax's); "
+        "the rows name it",
+    )
     p.add_argument("--out", default=None, help="JSON lines file (default bench/<task>.jsonl)")
     args = p.parse_args(argv)
     try:
@@ -375,7 +385,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.brax and args.task not in envs.MUJOCO_TASKS:
             print(f"note: {args.task} is not a brax env; no brax SAC reference", flush=True)
             args.brax = False
-        preset, hp = PRESETS[args.task]("pail", args.dataset)
+        preset, hp = apply_overrides(*PRESETS[args.task]("pail", args.dataset), args.set)
         iterations = args.iterations or preset.iterations_per_chunk
         big = preset.iterations_per_chunk * preset.n_envs > CPU_CHUNK_ENV_STEPS
         if args.iterations is None and jax.default_backend() == "cpu" and big:

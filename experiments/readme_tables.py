@@ -496,8 +496,11 @@ def speed_table(bench: pathlib.Path = BENCH, task: str = "hopper") -> str:
     """``task``'s train step by phase, steady env steps/s per seed, from the newest full
     ``experiments.bench`` run (all four variants) on each device in ``bench/<task>*.jsonl``,
     with brax's SAC where that run timed it."""
-    # a variant's row at XLA's default flags (not a lever's, eval points', datasets' or flags')
-    plain = lambda r: not {"lever", "eval_points", "datasets"} & r.keys() and not r.get("xla_flags")
+    # a variant's row of the preset at XLA's default flags (not a lever's, eval points',
+    # datasets', a --set's or flags')
+    plain = lambda r: (
+        not {"lever", "eval_points", "datasets", "set"} & r.keys() and not r.get("xla_flags")
+    )
     runs: dict[tuple, list[dict]] = {}
     for path in sorted(bench.glob(f"{task}*.jsonl")):
         for r in _read_rows(path):

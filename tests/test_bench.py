@@ -92,6 +92,13 @@ def test_phase_split_without_the_disc_row_leaves_the_reward_model_out_and_says_s
     assert split["preset_env_steps_per_s_per_seed"] == pytest.approx(3200 / 3.0, abs=0.1)
 
 
+def test_bench_refuses_a_bad_set_before_compiling(capsys):
+    from experiments import bench
+
+    assert bench.main(["--task", "gridworld", "--set", "colour=red"]) == 2
+    assert "unknown field 'colour'" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [
@@ -315,3 +322,6 @@ def test_each_bench_row_names_the_penalty_its_programs_carry(dataset, weight):
     assert meta["disc_grad_penalty"] == weight
     assert meta["evaluation"] == "none" and meta["iterations_per_chunk"] == 100
     assert meta["updates_per_iteration"] == {"disc": 16, "sac": 16}
+    assert "set" not in meta  # the preset as it is: the README's speed table may take the row
+    args.set = ["critic_vmap=true"]
+    assert row_meta(args, preset, 100, None)["set"] == ["critic_vmap=true"]
