@@ -258,10 +258,6 @@ def rows_of_call(bench_rows: list[dict], xla_flags: str | None = None) -> list[d
     return [r for r in bench_rows if r.get("xla_flags") == flags]
 
 
-def _read_rows(path) -> list[dict]:
-    return [json.loads(x) for x in pathlib.Path(path).read_text().splitlines() if x.strip()]
-
-
 def _run_bench(args, updates):
     """Runs experiments.bench with XLA's dump on: (rows, bench rows, dump dir), rows None where
     the bench failed."""
@@ -280,7 +276,9 @@ def _run_bench(args, updates):
         if rc != 0:
             print(f"error: experiments.bench exited with {rc}", file=sys.stderr)
             return None, [], dump
-        bench_rows = rows_of_call(_read_rows(bench_out), flags)
+        from pail_jax.metrics import read_jsonl
+
+        bench_rows = rows_of_call(read_jsonl(bench_out), flags)
         rows = label_variants(census_dir(dump, args.iterations, updates), bench_rows)
         if args.keep_hlo:
             keep = pathlib.Path(args.keep_hlo)
@@ -335,7 +333,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    from pail_jax.metrics import command_line
+    from pail_jax.metrics import command_line, read_jsonl
     from pail_jax.presets import PRESETS
 
     if args.task not in PRESETS:
@@ -357,7 +355,7 @@ def main(argv: list[str] | None = None) -> int:
             if not pathlib.Path(args.bench_out).is_file():
                 print(f"error: --bench-out {args.bench_out}: no such file", file=sys.stderr)
                 return 2
-            called = rows_of_call(_read_rows(args.bench_out))
+            called = rows_of_call(read_jsonl(args.bench_out))
             rows = label_variants(rows, called)
             hardware = {r.get("hardware") for r in called}
             if hardware != {args.hardware}:

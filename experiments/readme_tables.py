@@ -363,19 +363,16 @@ def dataset_drift(run_dir: pathlib.Path, summary: dict, data: pathlib.Path = DAT
     if build is None or not card_path.exists():
         return None
     card = json.loads(card_path.read_text())
+    avg, best = card["demo_avg_first10"], card["demo_best_first10"]
     if build[0] == "sha256":
-        npz = data / f"{task}_{ds}.npz"
-        if npz.exists():
-            from experiments.demos import dataset_sha256
+        from experiments.demos import dataset_sha256
 
-            shipped = ("sha256", dataset_sha256(npz))
-        else:
-            shipped = ("sha256", card.get("arrays_sha256", build[1]))
+        npz = data / f"{task}_{ds}.npz"
+        shipped = dataset_sha256(npz) if npz.exists() else card.get("arrays_sha256")
+        same = shipped in (None, build[1])  # no digest to compare: not known to differ
     else:
-        shipped = ("demo", round(card["demo_avg_first10"], 6), round(card["demo_best_first10"], 6))
-    if shipped == build:
-        return None
-    return f"{card['demo_avg_first10']:.2f} / {card['demo_best_first10']:.2f}"
+        same = build[1:] == (round(avg, 6), round(best, 6))
+    return None if same else f"{avg:.2f} / {best:.2f}"
 
 
 def locomotion_table(results: pathlib.Path, paper: dict, data: pathlib.Path = DATA) -> str:
