@@ -15,9 +15,16 @@ process (the cache holds compiled executables, keyed by the lowered program), so
 still pays them. ``program_chars`` is the size of the lowered StableHLO text: a measure of how
 much code the step traces (a phase traced twice shows up there). Appends one JSON line per
 mode to ``bench/compile.jsonl`` (``started`` names the invocation).
+
+``--levers`` (``experiments.bench``'s: a ``TrainConfig`` switch, or a lever of the code set
+``=false``, e.g. ``carried_metrics=false``) traces the programs with those changes; the rows
+carry ``levers``, and the README's compile table leaves them out. The trace time with and
+without a lever, in the same invocation's processes, says what it costs the trace.
 """
 
 import argparse
+import contextlib
+import dataclasses
 import datetime
 import json
 import os
@@ -30,17 +37,16 @@ import time
 MODES = ("none", "cold", "warm")
 
 
-def child(task: str, method: str, dataset: str, seeds: int) -> dict:
-    """One process's trace / lower / compile times of ``init`` and ``chunk`` (seconds)."""
-    import jax
-    import jax.numpy as jnp
+def child(task: str, method: str, dataset: str, seeds: int, levers: list[str]) -> dict:
+    """One process's trace / lower / compile times of ``init`` and ``chunk`` (seconds), with
+    ``levers`` (``--levers`` entries, already checked) applied."""
     from jax import monitoring
 
     import envs
+    from experiments.bench import code_lever_off, parse_code_lever, parse_lever
     from experiments.demos import dataset_path, load_env_demos
-    from pail_jax.metrics import hardware
     from pail_jax.presets import PRESETS
-    from pail_jax.runner import compile_fns, seed_keys
+    from pail_jax.runner import compile_fns
     from pail_jax.train import make_train
 
     events = {"hits": 0, "misses": 0}
@@ -53,6 +59,9 @@ def child(task: str, method: str, dataset: str, seeds: int) -> dict:
     monitoring.register_event_listener(on_event)
     t0 = time.perf_counter()
     cfg, hp = PRESETS[task](method, dataset)
+    codes = [parse_code_lever(lever) for lever in levers]
+    for lever, code in zip(levers, codes, strict=True):
+        cfg = cfg if code else dataclasses.replace(cfg, **parse_lever(lever, cfg))
     env = envs.make(task)
     demos = (
         None if method == "sac" else load_env_demos(env, dataset_path(task, dataset), cfg.n_demos)
@@ -60,10 +69,28 @@ def child(task: str, method: str, dataset: str, seeds: int) -> dict:
     trainer = make_train(cfg, env, demos, hp)
     build_s = time.perf_counter() - t0
     init, chunk = compile_fns(trainer)
+    with contextlib.ExitStack() as off:  # the code levers stay off while the programs trace
+        for code in codes:
+            off.enter_context(code_lever_off(code))
+        row = _timed(init, chunk, trainer, seeds)
+    row["build_s"] = round(build_s, 2)
+    row["total_s"] = round(time.perf_counter() - t0, 2)
+    row["cache_hits"], row["cache_misses"] = events["hits"], events["misses"]
+    return row
+
+
+def _timed(init, chunk, trainer, seeds: int) -> dict:
+    """Trace, lower and compile ``init`` and ``chunk`` ahead of time: their seconds."""
+    import jax
+    import jax.numpy as jnp
+
+    from pail_jax.metrics import hardware
+    from pail_jax.runner import seed_keys
+
     device = jax.local_devices()[0]
     sharding = jax.sharding.SingleDeviceSharding(device)
     keys = jax.device_put(seed_keys(list(range(seeds))), device)
-    row = {"hardware": hardware(), "build_s": round(build_s, 2)}
+    row = {"hardware": hardware()}
     for name, fn, args in (
         ("init", init, (keys, trainer.default_hparams)),
         ("chunk", chunk, None),
@@ -87,9 +114,18 @@ def child(task: str, method: str, dataset: str, seeds: int) -> dict:
             "compile_s": round(t_compile - t_lower, 2),
             "program_chars": len(lowered.as_text()),
         }
-    row["total_s"] = round(time.perf_counter() - t0, 2)
-    row["cache_hits"], row["cache_misses"] = events["hits"], events["misses"]
     return row
+
+
+def check_levers(task: str, method: str, dataset: str, levers: list[str]) -> None:
+    """Raises ValueError for a ``--levers`` entry that ``experiments.bench`` would refuse."""
+    from experiments.bench import parse_code_lever, parse_lever
+    from pail_jax.presets import PRESETS
+
+    cfg, _ = PRESETS[task](method, dataset)
+    for lever in levers:
+        if not parse_code_lever(lever):
+            parse_lever(lever, cfg)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -100,11 +136,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--modes", default=",".join(MODES), help="of none, cold, warm (in order)")
     p.add_argument("--cache-dir", default=None, help="default: a new temporary folder")
+    p.add_argument(
+        "--levers",
+        default="",
+        help="comma-separated, as experiments.bench's: e.g. carried_metrics=false",
+    )
     p.add_argument("--out", default="bench/compile.jsonl")
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.child:
-        print(json.dumps(child(args.task, args.method, args.dataset, args.seeds)), flush=True)
+        levers = args.levers.split(",") if args.levers else []
+        row = child(args.task, args.method, args.dataset, args.seeds, levers)
+        print(json.dumps(row), flush=True)
         return 0
     from pail_jax.metrics import command_line
     from pail_jax.presets import PRESETS, check_dataset
@@ -118,6 +161,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"unknown modes {bad}; valid: {', '.join(MODES)}")
         if args.seeds < 1:
             raise ValueError("--seeds must be >= 1")
+        levers = args.levers.split(",") if args.levers else []
+        check_levers(args.task, args.method, args.dataset, levers)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -126,6 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     cmd = [sys.executable, "-m", "experiments.bench_compile", "--child", "--task", args.task]
     cmd += ["--method", args.method, "--dataset", args.dataset, "--seeds", str(args.seeds)]
+    cmd += ["--levers", args.levers] if levers else []
     print(f"| {args.task} {args.method}, {args.seeds} seeds | init trace / lower / compile (s) "
           "| chunk trace / lower / compile (s) | process total (s) | cache hits |")  # fmt: skip
     print("| --- | --- | --- | --- | --- |")
@@ -145,6 +191,7 @@ def main(argv: list[str] | None = None) -> int:
             "seeds": args.seeds,
             "mode": mode,
             **row,
+            **({"levers": levers} if levers else {}),
             "xla_flags": os.environ.get("XLA_FLAGS", ""),
             "date": datetime.date.today().isoformat(),
             "started": started,  # one invocation's rows (README's table: the newest)

@@ -173,6 +173,9 @@ CONTROLLED_RUNS = [
     ("DAC's gradient penalty on the discriminator, weight 10 (not hopper H's preset)",
      ("disc_grad_penalty",),
      "hopper-H", "hopper-H-gp10", {"bt_epoch_steps": ONE_BT_STEP}),
+    ("DAC's gradient penalty on the discriminator, weight 10 (not hopper H's preset), seeds 5-9",
+     ("disc_grad_penalty",),
+     "hopper-H-s5", "hopper-H-s5-gp10"),
     ("BPref's reward model: LeakyReLU hidden layers, tanh output",
      ("reward_hidden_activation", "reward_output_activation"),
      "walker2d-M", "walker2d-M-bprefreward", {"bt_epoch_steps": ONE_BT_STEP}),
@@ -540,6 +543,8 @@ def compile_table(bench: pathlib.Path = BENCH) -> str:
     path = bench / "compile.jsonl"
     runs: dict[tuple, dict[str, dict]] = {}
     for r in _read_rows(path) if path.exists() else []:  # in order: the newest run wins
+        if r.get("levers"):  # a lever's trace against the preset's, not the preset's own
+            continue
         key = (r["hardware"], r["task"], r["method"], r["seeds"])
         started = r.get("started", (r["date"], r.get("command")))
         if runs.get(key, {}).get("started") != started:

@@ -105,6 +105,8 @@ def test_bench_refuses_a_bad_set_before_compiling(capsys):
         (["--task", "chess"], "unknown task 'chess'"),
         (["--modes", "cold,hot"], "unknown modes ['hot']"),
         (["--seeds", "0"], "--seeds must be >= 1"),
+        (["--levers", "beta"], "'beta' is not a switch of TrainConfig"),
+        (["--levers", "carried_metrics=true"], "is on in the code"),
     ],
 )
 def test_compile_bench_refuses_bad_arguments_before_compiling(argv, message, capsys):

@@ -112,7 +112,11 @@ def test_speed_tables_take_each_devices_newest_run(tmp_path):
            "init": stage, "chunk": stage, "total_s": 30.0}  # fmt: skip
     old = [row | {"mode": m, "started": "t0"} for m in ("none", "cold", "warm")]
     new = [row | {"mode": m, "started": "t1", "total_s": 20.0} for m in ("cold", "warm")]
-    (tmp_path / "compile.jsonl").write_text("".join(json.dumps(r) + "\n" for r in old + new))
+    # a newer invocation with a lever traced (``--levers``) is not the preset's compile time
+    lever = [r | {"started": "t2", "total_s": 99.0, "levers": ["carried_metrics=false"]}
+             for r in new]  # fmt: skip
+    rows = old + new + lever
+    (tmp_path / "compile.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
     lines = readme_tables.compile_table(tmp_path).splitlines()
     assert lines[2:] == [
         f"| 2-core CPU (d) | hopper pail, 5 seeds | {m} | 3.0 | 20.0 | 20.0 |"
