@@ -51,6 +51,28 @@ def test_jobs_run_in_parallel_and_save_is_packed(tmp_path, monkeypatch):
     assert not (out / "save.tmp").exists()
 
 
+def test_only_what_the_call_wrote_comes_back(tmp_path, monkeypatch):
+    """A file under --save that no job touched (it came with the carry) stays out of the tar, so
+    a later call's tar cannot put an older copy back over an earlier call's; --all-files packs
+    it too."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bench").mkdir()
+    (tmp_path / "bench" / "old.jsonl").write_text("carried\n")
+    (tmp_path / "bench" / "rows.jsonl").write_text("carried\n")
+    append = (
+        f"{sys.executable} -c \"import pathlib; p = pathlib.Path('bench/rows.jsonl'); "
+        "p.write_text(p.read_text() + 'new'); pathlib.Path('bench/made.jsonl').write_text('x')\""
+    )
+    for flags, names in [
+        ([], ["bench", "bench/made.jsonl", "bench/rows.jsonl"]),
+        (["--all-files"], ["bench", "bench/made.jsonl", "bench/old.jsonl", "bench/rows.jsonl"]),
+    ]:
+        out = tmp_path / f"out{len(flags)}"
+        assert main(["--cmd", append, "--save", "bench", "--out", str(out), *flags]) == 0
+        with tarfile.open(out / "save.tar") as tar:
+            assert sorted(tar.getnames()) == names
+
+
 def test_pack_skips_what_is_removed_while_it_runs(tmp_path, monkeypatch):
     """A folder listed and then removed before it is added (an orbax tmp folder renamed on
     commit) is left out; the rest is packed and the tar is complete."""

@@ -20,6 +20,13 @@ with 1024-unit networks lost its whole record on 2026-12-16: its policy snapshot
 over the limit; cheetah_run M's actor snapshots of 2026-12-24 did not fit one tar.) Extract
 every part: ``for t in save*.tar; do tar xf $t; done``. Exits with the largest job exit
 status, or 128 + the signal number.
+
+Only what the call wrote comes back: a file under ``--save`` whose size and modification time
+are those it had when the call started (it came with the carry, and no job touched it) stays
+out of the tars (``--all-files``: everything, as before 2026-12-24). Two calls of one session
+had both saved ``bench/``; the second's carry was made before the first's tar was extracted, so
+its tar held the carry's older copies of the first call's files and, extracted after it, put
+them back. The tars are smaller too.
 """
 
 import argparse
@@ -93,12 +100,16 @@ def pack(
     exclude: tuple[str, ...] = (),
     max_bytes: int | None = None,
     parts: int = 1,
+    unchanged: dict[str, tuple[int, int]] | None = None,
 ) -> list[str]:
     """Tar the existing ``paths`` into ``dest`` atomically (a partial tar never replaces one);
     return the files left out because the tar would be over ``max_bytes`` (smallest files are
     kept first; ``None``: no limit). With ``parts`` > 1, what does not fit ``dest`` goes into
     ``save.1.tar`` ... (``part_name``), each under ``max_bytes`` too, and a part an earlier
     pack wrote that this one does not need is removed.
+
+    ``unchanged``: ``path -> (size, mtime_ns)`` as ``signature`` listed them at the call's
+    start; a file still at those values is not packed (nor named as left out).
 
     Folders and files named in ``exclude`` are left out (e.g. ``checkpoints``). A file or
     folder that a job removes while the tar is written (orbax renames its
@@ -108,9 +119,13 @@ def pack(
     entries = []
     for path in walk(paths, exclude):
         try:
-            entries.append((path, -1 if os.path.isdir(path) else os.path.getsize(path)))
+            st = os.stat(path)
         except FileNotFoundError:
             continue
+        if os.path.isdir(path):
+            entries.append((path, -1))
+        elif unchanged is None or unchanged.get(path) != (st.st_size, st.st_mtime_ns):
+            entries.append((path, st.st_size))
     files = {p for p, size in entries if size >= 0}
     taken = [files] if max_bytes is None else fitting(entries, max_bytes, parts)
     for i, mine in enumerate(taken):
@@ -164,6 +179,11 @@ def main(argv: list[str] | None = None) -> int:
         "all, the job logs included",
     )
     p.add_argument(
+        "--all-files",
+        action="store_true",
+        help="pack every file under --save, also those the call did not change",
+    )
+    p.add_argument(
         "--grace",
         type=float,
         default=20.0,
@@ -177,6 +197,9 @@ def main(argv: list[str] | None = None) -> int:
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
+    exclude = tuple(args.exclude)
+    start = signature(args.save, exclude)  # before any job writes
+    unchanged = None if args.all_files else {path: (size, t) for path, size, t in start}
     jobs = []
     for i, cmd in enumerate(args.cmd):
         with (out / f"job{i}.log").open("w") as log:  # the child keeps its own descriptor
@@ -185,11 +208,11 @@ def main(argv: list[str] | None = None) -> int:
     caught: list[int] = []
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda signum, _frame: caught.append(signum))
-    exclude = tuple(args.exclude)
     reported: list[str] = []
 
     def save() -> None:
-        left = pack(args.save, out / "save.tar", exclude, int(args.max_mib * MIB), args.parts)
+        limit = int(args.max_mib * MIB)
+        left = pack(args.save, out / "save.tar", exclude, limit, args.parts, unchanged)
         if left and left != reported:  # each new set once, not at every pack
             print(
                 f"{args.parts} tars of {args.max_mib:g} MiB: left out {len(left)} files: "
@@ -198,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         reported[:] = left
 
-    last, seen = 0.0, signature(args.save, exclude)
+    last, seen = 0.0, start
     while any(j.poll() is None for j in jobs) and not caught:
         time.sleep(1.0)
         if not args.save or time.time() - last < args.every:
