@@ -12,7 +12,7 @@ import dataclasses
 import sys
 
 from pail_jax.cli import ConfigArgs, module_main
-from pail_jax.config import apply_overrides, apply_section_overrides
+from pail_jax.config import apply_overrides, apply_section_overrides, check_grad_penalty_scale
 from pail_jax.presets import preset
 from pail_jax.ssrr import SSRRConfig
 
@@ -39,6 +39,7 @@ def execute(args: ConfigArgs, argv: list[str]) -> int:
         cfg, hp = apply_overrides(*base, overrides)
         cfg.validate()
         hp.validate()
+        check_grad_penalty_scale(cfg, [hp.disc_grad_penalty_scale])
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

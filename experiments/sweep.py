@@ -46,7 +46,7 @@ from pail_jax.algorithms.methods import method_spec
 from pail_jax.buffers import TrajectoryBatch
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.cli import SweepArgs, module_main
-from pail_jax.config import Hyperparams, apply_overrides, run_record
+from pail_jax.config import Hyperparams, apply_overrides, check_grad_penalty_scale, run_record
 from pail_jax.metrics import (
     JsonlWriter,
     TensorBoardWriter,
@@ -159,6 +159,8 @@ def build(args: SweepArgs) -> Sweep:
     for v in values:
         for _, hp_d in presets.values():
             hp_d.replace(**{args.field: v}).validate()
+    if args.field == "disc_grad_penalty_scale":
+        check_grad_penalty_scale(cfg, values)
     loaded = {}
     if spec.needs_demos:
         loaded = {d: load_env_demos(env, dataset_path(args.task, d), cfg.n_demos) for d in datasets}

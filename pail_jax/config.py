@@ -348,6 +348,10 @@ class Hyperparams:
     sail_alpha: jnp.ndarray | float = 2.718281828459045  # soft weights 1 / (1 + alpha^(k - r))
     # AILP's lambda_p: the weight of the preference term in the discriminator's loss.
     pref_weight: jnp.ndarray | float = 1.0
+    # A traced factor on the static ``TrainConfig.disc_grad_penalty`` (DAC's weight): lanes of one
+    # program may weigh the penalty differently, 0 to switch it off in a lane. Where the static
+    # weight is 0 the penalty is not computed, and the factor must stay 1.
+    disc_grad_penalty_scale: jnp.ndarray | float = 1.0
     teacher: TeacherParams = dataclasses.field(default_factory=TeacherParams)
 
     def validate(self) -> None:
@@ -359,6 +363,10 @@ class Hyperparams:
         for name in ("lr_actor", "lr_critic", "lr_alpha", "lr_disc", "lr_reward", "alpha"):
             if not float(getattr(self, name)) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not float(self.disc_grad_penalty_scale) >= 0:
+            raise ValueError(
+                f"disc_grad_penalty_scale must be >= 0, got {self.disc_grad_penalty_scale}"
+            )
         t = self.teacher
         if not 0 <= float(t.mistake_prob) <= 1:
             raise ValueError(f"teacher.mistake_prob must be in [0, 1], got {t.mistake_prob}")
@@ -477,3 +485,13 @@ def apply_overrides(
             valid = ", ".join(override_fields(cfg, hp))
             raise ValueError(f"--set: unknown field {name!r}; valid fields: {valid}")
     return cfg, hp
+
+
+def check_grad_penalty_scale(config: TrainConfig, scales) -> None:
+    """Raise ``ValueError`` where ``scales`` (values of ``Hyperparams.disc_grad_penalty_scale``)
+    would scale a penalty that ``config`` does not compute (``disc_grad_penalty`` 0)."""
+    if config.disc_grad_penalty == 0 and any(float(v) != 1.0 for v in scales):
+        raise ValueError(
+            "disc_grad_penalty_scale multiplies disc_grad_penalty, which is 0 here, so the "
+            "penalty is not computed: set disc_grad_penalty to the weight it scales"
+        )

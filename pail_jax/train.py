@@ -44,7 +44,7 @@ from pail_jax.buffers import (
     make_replay_buffer,
     make_trajectory_store,
 )
-from pail_jax.config import Hyperparams, TrainConfig
+from pail_jax.config import Hyperparams, TrainConfig, check_grad_penalty_scale
 from pail_jax.losses import RunningMoments
 from pail_jax.reweighting import softmax_weights
 from pail_jax.rollout import start_keys
@@ -684,6 +684,7 @@ def make_train(
     parts = make_parts(config, env)
     hp_default = parts.method.hyperparams(hparams or Hyperparams())
     hp_default.validate()
+    check_grad_penalty_scale(config, [hp_default.disc_grad_penalty_scale])
     hp_default = hp_default.as_arrays()
     demo_batch = _as_batch(demos, pose_size(env)) if parts.method.needs_demos else None
     if parts.method.demos_in_replay:

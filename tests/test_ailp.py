@@ -170,3 +170,25 @@ def test_tiny_run_queries_the_ring_and_trains_the_discriminator_on_them(
     logit = parts.nets.disc.apply(state.disc.params, batch.obs, batch.action)
     got = phases.policy_reward(parts, state.disc.params, None, batch)
     np.testing.assert_allclose(got, logit, rtol=1e-6)
+
+
+def test_the_penalty_scale_multiplies_the_static_weight(batches):
+    """``grad_penalty_scale`` (traced, a lane's own) times the static ``grad_penalty``: scale 0
+    with weight 10 is the update without the penalty, bit for bit; scale 0.5 with 10 is weight
+    5; the default 1 is the weight alone."""
+
+    def update(weight, **kw):
+        params, _, _, agent, demo = batches
+        return disc_update(linear_disc, params, adam(1e-2).init(params), *agent, *demo,
+                           jax.random.PRNGKey(1), weight_decay=1e-3, grad_penalty=weight,
+                           **kw)[0]  # fmt: skip
+
+    leaves = lambda p: jax.tree_util.tree_leaves(p)
+    for a, b in zip(leaves(update(0.0)), leaves(update(10.0, grad_penalty_scale=0.0)), strict=True):
+        np.testing.assert_array_equal(a, b)
+    for a, b in zip(leaves(update(5.0)), leaves(update(10.0, grad_penalty_scale=0.5)), strict=True):
+        np.testing.assert_array_equal(a, b)
+    with_it, without = update(10.0), update(0.0)
+    for a, b in zip(leaves(with_it), leaves(update(10.0, grad_penalty_scale=1.0)), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert not np.allclose(with_it["w"], without["w"])  # the penalty moves w (b: not through x)

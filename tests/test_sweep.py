@@ -31,6 +31,18 @@ def test_sweep_refuses_a_value_the_field_cannot_take(capsys):
     assert "beta must be > 0" in capsys.readouterr().err
 
 
+def test_sweep_refuses_a_penalty_scale_where_no_penalty_is_computed(capsys):
+    """GridWorld's preset has no gradient penalty (weight 0: not computed), so a traced factor
+    on it would change nothing: refused, before anything compiles. With a static weight the
+    scale is a lane's own (hopper M's preset: 10)."""
+    assert main(["--field", "disc_grad_penalty_scale", "--values", "0,1"]) == 2
+    assert "set disc_grad_penalty to the weight it scales" in capsys.readouterr().err
+    sweep = _build("--task", "hopper", "--field", "disc_grad_penalty_scale", "--values", "0,1",
+                   "--seeds", "0,0")  # fmt: skip
+    assert sweep.trainer.config.disc_grad_penalty == 10.0
+    np.testing.assert_array_equal(sweep.hparams.disc_grad_penalty_scale, [0.0, 1.0])
+
+
 def test_sweep_refuses_ssrr(capsys):
     assert main(["--field", "beta", "--values", "1", "--method", "ssrr"]) == 2
     assert "sweep airl instead" in capsys.readouterr().err

@@ -164,6 +164,18 @@ def test_config_errors(tiny_env, tiny_demos, overrides, match):
         make_train(tiny_config(**overrides), tiny_env, tiny_demos)
 
 
+def test_a_penalty_scale_without_a_penalty_is_refused(tiny_env, tiny_demos):
+    """``disc_grad_penalty_scale`` scales the static weight; where that is 0 the penalty is not
+    computed, so any other scale is an error, and so is a negative one."""
+    from pail_jax.train import make_train
+
+    with pytest.raises(ValueError, match="set disc_grad_penalty to the weight it scales"):
+        make_train(tiny_config(), tiny_env, tiny_demos, Hyperparams(disc_grad_penalty_scale=0.5))
+    with pytest.raises(ValueError, match="disc_grad_penalty_scale must be >= 0"):
+        make_train(tiny_config(disc_grad_penalty=10.0), tiny_env, tiny_demos,
+                   Hyperparams(disc_grad_penalty_scale=-1.0))  # fmt: skip
+
+
 def test_demo_shape_mismatch_is_reported(tiny_env, tiny_demos):
     from pail_jax.train import make_train
 

@@ -507,6 +507,7 @@ def discriminator_updates(
             k_gp,
             weight_decay=hp.disc_weight_decay,
             grad_penalty=cfg.disc_grad_penalty,
+            grad_penalty_scale=hp.disc_grad_penalty_scale,
             demo_weight=w,
             objective=cfg.disc_objective,
             **pref_args,

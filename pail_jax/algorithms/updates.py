@@ -185,6 +185,7 @@ def disc_update(
     *,
     weight_decay: jax.Array,
     grad_penalty: float,
+    grad_penalty_scale: jax.Array | float = 1.0,
     demo_weight: jax.Array | None = None,
     objective: str = "mce_irl",
     pref_pairs: SegmentPair | None = None,
@@ -194,7 +195,8 @@ def disc_update(
     """One step of the discriminator objective: Eq. 7 (``objective="mce_irl"``,
     ``losses.mce_irl_discriminator_loss``) or the logistic loss of adversarial imitation
     (``"logistic"``, ``losses.gail_discriminator_loss`` on the logits, plus the same weight
-    decay), plus ``grad_penalty`` times the gradient penalty on agent/demo interpolates (DAC);
+    decay), plus ``grad_penalty`` (static: 0 skips it) times ``grad_penalty_scale`` (traced)
+    times the gradient penalty on agent/demo interpolates (DAC);
     ``demo_weight [B_e]`` weighs the demonstration term (SAIL). With ``pref_pairs`` (``[B_p, H,
     ...]`` segment pairs, ``pref_valid [B_p]``) AILP's preference term
     ``pref_weight * losses.discriminator_preference_loss`` on the discriminator's outputs is
@@ -234,7 +236,7 @@ def disc_update(
                 jnp.concatenate([demo_obs, demo_action], -1),
                 key,
             )
-        total = loss + pref_weight * pref + grad_penalty * gp
+        total = loss + pref_weight * pref + grad_penalty * grad_penalty_scale * gp
         return total, (loss, gp, pref, jnp.mean(r_agent), jnp.mean(r_demo))
 
     (_, (loss, gp, pref, ra, rd)), grads = jax.value_and_grad(loss_fn, has_aux=True)(params)
