@@ -22,6 +22,7 @@ import sys
 import numpy as np
 
 from pail_jax.algorithms.methods import method_spec
+from pail_jax.config import LEGACY_VALUES
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAPER = ROOT / "experiments" / "data" / "paper_tables.json"
@@ -186,9 +187,8 @@ CONTROLLED_RUNS = [
 
 
 # Config fields that a run made before they existed lacks, with the value that reproduces the
-# code it ran, where that is not today's default (every other field was added with its old
-# behaviour as its default).
-LEGACY = {"bt_epoch_steps": "capacity"}
+# code it ran, where that is not today's default (``pail_jax.config.LEGACY_VALUES``).
+LEGACY = LEGACY_VALUES
 _UNKNOWN = object()  # a field no config dataclass has: not compared
 
 

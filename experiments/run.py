@@ -53,7 +53,12 @@ from pail_jax import ssrr
 from pail_jax.algorithms.methods import method_spec
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.cli import RunArgs, module_main
-from pail_jax.config import apply_overrides, apply_section_overrides, run_record
+from pail_jax.config import (
+    apply_overrides,
+    apply_section_overrides,
+    run_record,
+    with_legacy_fields,
+)
 from pail_jax.labelling import FileLabeller, HumanLabeller, LabelServer, LabelStore
 from pail_jax.labelling.labellers import (
     LabelsMissing,
@@ -344,7 +349,7 @@ def execute(args: RunArgs, argv: list[str]) -> int:
             resume=args.control.resume,
             overwrite=args.control.overwrite,
             cli="experiments.run",
-            stored_as=lambda stored: legacy_demos(stored, run),
+            stored_as=lambda stored: legacy_demos(with_legacy_fields(stored, run), run),
         )
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -46,7 +46,13 @@ from pail_jax.algorithms.methods import method_spec
 from pail_jax.buffers import TrajectoryBatch
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.cli import SweepArgs, module_main
-from pail_jax.config import Hyperparams, apply_overrides, check_grad_penalty_scale, run_record
+from pail_jax.config import (
+    Hyperparams,
+    apply_overrides,
+    check_grad_penalty_scale,
+    run_record,
+    with_legacy_fields,
+)
 from pail_jax.metrics import (
     JsonlWriter,
     TensorBoardWriter,
@@ -350,7 +356,7 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
             overwrite=args.control.overwrite,
             cli="experiments.sweep",
             what="sweep",
-            stored_as=lambda stored: legacy_demos(stored, run),
+            stored_as=lambda stored: legacy_demos(with_legacy_fields(stored, run), run),
         )
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -6,6 +6,7 @@ values (the paper's Tables 6-9, and ours where it gives none) are in ``pail_jax.
 """
 
 import dataclasses
+import functools
 import json
 from collections.abc import Callable
 from typing import Any
@@ -495,3 +496,51 @@ def check_grad_penalty_scale(config: TrainConfig, scales) -> None:
             "disc_grad_penalty_scale multiplies disc_grad_penalty, which is 0 here, so the "
             "penalty is not computed: set disc_grad_penalty to the weight it scales"
         )
+
+
+# Fields that a record written before they existed lacks, with the value that reproduces the
+# code it ran, where that is not today's default (every other field was added with its old
+# behaviour as its default).
+LEGACY_VALUES = {"bt_epoch_steps": "capacity"}
+_NO_FIELD = object()
+
+
+def legacy_value(part: str, field: str):
+    """The value a run recorded before ``field`` of ``part`` (``"config"`` or ``"hparams"``)
+    existed ran with; a sentinel that equals nothing for a field no dataclass has."""
+    if field in LEGACY_VALUES:
+        return LEGACY_VALUES[field]
+    return _default_record()[part].get(field, _NO_FIELD)
+
+
+@functools.cache
+def _default_record() -> dict[str, dict]:
+    return run_record(TrainConfig(), Hyperparams())
+
+
+def with_legacy_fields(stored: Any, given: Any) -> Any:
+    """``stored`` (a run record, as ``run_config.json`` holds it), with each ``config`` or
+    ``hparams`` field that it lacks and ``given`` holds at the value the older code ran with
+    (``legacy_value``) taken from ``given``, at any depth: ``--resume`` of a run begun before a
+    field was added compares equal where the field keeps the old behaviour (a sweep's per-lane
+    list counts where every lane has that value)."""
+    if not (isinstance(stored, dict) and isinstance(given, dict)):
+        return stored
+    out = dict(stored)
+    for key, value in given.items():
+        if key not in out:
+            continue
+        if key in ("config", "hparams") and isinstance(out[key], dict) and isinstance(value, dict):
+            old = dict(out[key])
+            for field, now in value.items():
+                then = legacy_value(key, field)
+                if field not in old and (now == then or _all_equal(now, then)):
+                    old[field] = now
+            out[key] = old
+        else:
+            out[key] = with_legacy_fields(out[key], value)
+    return out
+
+
+def _all_equal(values: Any, value: Any) -> bool:
+    return isinstance(values, list) and bool(values) and all(v == value for v in values)

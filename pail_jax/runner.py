@@ -123,16 +123,42 @@ def restore_latest(
     hp = hparams.as_arrays() if per_seed else trainer.default_hparams
     lanes = () if demos is None else (demos,)
     like = jax.eval_shape(init, seed_keys(seeds), hp, *lanes)
+    # Earlier layouts: a checkpoint from before 2026-12-22 lacks ``eval_start``, one from before
+    # 2026-12-24 the hyperparameter ``disc_grad_penalty_scale`` (then always 1); each alone or
+    # both.
     older = []
-    if like.eval_start is not None:  # a checkpoint from before 2026-12-22 lacks eval_start
-        fields = [f.name for f in dataclasses.fields(TrainState) if f.name != "eval_start"]
-
-        def upgrade(old: dict) -> TrainState:
-            starts = jax.jit(jax.vmap(lambda k: eval_starts(trainer, k)))(old["eval_key"])
-            return TrainState(**old, eval_start=starts)
-
-        older.append(({f: getattr(like, f) for f in fields}, upgrade))
+    for no_start in (False, True) if like.eval_start is not None else (False,):
+        for no_scale in (False, True):
+            if no_start or no_scale:
+                older.append(_older_layout(trainer, like, no_start, no_scale))
     return ckpt.restore_latest(like, older)
+
+
+def _older_layout(trainer: Trainer, like: TrainState, no_start: bool, no_scale: bool):
+    """``(like_then, upgrade)`` of the checkpoint layout without ``eval_start`` (``no_start``)
+    and / or without ``Hyperparams.disc_grad_penalty_scale`` (``no_scale``), for
+    ``Checkpointer.restore_latest``."""
+    scale = "disc_grad_penalty_scale"
+    then = {f.name: getattr(like, f.name) for f in dataclasses.fields(TrainState)}
+    if no_start:
+        del then["eval_start"]
+    if no_scale:
+        hp = like.hparams
+        then["hparams"] = {f.name: getattr(hp, f.name) for f in dataclasses.fields(hp)}
+        del then["hparams"][scale]
+
+    def upgrade(old: dict) -> TrainState:
+        old = dict(old)
+        if no_scale:
+            hp = old["hparams"]
+            old["hparams"] = Hyperparams(**hp, **{scale: jnp.ones_like(hp["beta"])})
+        if no_start:
+            old["eval_start"] = jax.jit(jax.vmap(lambda k: eval_starts(trainer, k)))(
+                old["eval_key"]
+            )
+        return TrainState(**old)
+
+    return then, upgrade
 
 
 def resume_state(

@@ -210,6 +210,52 @@ def test_a_checkpoint_without_eval_start_restores(uninterrupted, tmp_path):
         np.testing.assert_array_equal(a, b)
 
 
+def test_a_checkpoint_and_record_without_the_penalty_scale_resume(uninterrupted, tmp_path):
+    """A checkpoint from before ``Hyperparams.disc_grad_penalty_scale`` (2026-12-24; the
+    hyperparameters without it, as that code declared them) restores as today's state with the
+    scale at 1, bit for bit, and so does one that also lacks ``eval_start``; the run record of
+    that code, without the field, agrees with today's where the field keeps the old value."""
+    import flax.struct
+
+    from pail_jax import runner
+    from pail_jax.config import Hyperparams, with_legacy_fields
+    from pail_jax.metrics import config_diff
+
+    names = [f for f in Hyperparams.__dataclass_fields__ if f != "disc_grad_penalty_scale"]
+    HyperparamsV1 = flax.struct.dataclass(
+        type("HyperparamsV1", (), {"__annotations__": dict.fromkeys(names, object)})
+    )
+    trainers, _ = run.build(parse(RunArgs, TINY, "run"))
+    trainer, seeds = trainers["pail"], [0, 1]
+    step, state = runner.restore_latest(
+        trainer, seeds, Checkpointer(uninterrupted / "checkpoints" / "pail")
+    )
+    hp_v1 = HyperparamsV1(**{f: getattr(state.hparams, f) for f in names})
+    leaves = jax.tree_util.tree_leaves
+    no_start = {f: getattr(state, f) for f in state.__dataclass_fields__ if f != "eval_start"}
+    for i, old_state in enumerate([state.replace(hparams=hp_v1), {**no_start, "hparams": hp_v1}]):
+        old = Checkpointer(tmp_path / f"old{i}")
+        old.save(step, old_state)
+        got = runner.restore_latest(trainer, seeds, old)
+        assert got is not None and got[0] == step
+        np.testing.assert_array_equal(got[1].hparams.disc_grad_penalty_scale, [1.0, 1.0])
+        assert len(leaves(got[1])) == len(leaves(state))
+        for a, b in zip(leaves(got[1]), leaves(state), strict=True):
+            np.testing.assert_array_equal(a, b)
+    record = json.loads((uninterrupted / "run_config.json").read_text())
+    stored = json.loads(json.dumps(record))
+    for part in ("config", "hparams"):  # fields added later, missing from an older record
+        field = {"config": "critic_vmap", "hparams": "disc_grad_penalty_scale"}[part]
+        del stored["methods"]["pail"][part][field]
+    assert config_diff(stored, record) and not config_diff(
+        with_legacy_fields(stored, record), record
+    )
+    record["methods"]["pail"]["config"]["critic_vmap"] = True  # not the older code's value
+    assert config_diff(with_legacy_fields(stored, record), record) == [
+        "methods.pail.config.critic_vmap (stored None, given True)"
+    ]
+
+
 def test_reward_correlation_scores_a_runs_preference_reward(uninterrupted, tmp_path, capsys):
     """Table 4's tool on the run's checkpoint (a copy without what the run saved at its end):
     Pearson r of the preference ensemble's mean reward against the oracle reward, on the run's
