@@ -48,7 +48,7 @@ import orbax.checkpoint as ocp
 import envs
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.cli import ExpertsArgs, module_main
-from pail_jax.config import apply_overrides
+from pail_jax.config import apply_overrides, with_legacy_fields
 from pail_jax.metrics import (
     JsonlWriter,
     TensorBoardWriter,
@@ -179,7 +179,7 @@ def execute(args: ExpertsArgs, argv: list[str]) -> int:
             overwrite=args.control.overwrite,
             cli="experiments.experts",
             what="expert run",
-            stored_as=lambda stored: extended(stored, record),
+            stored_as=lambda stored: extended(with_legacy_fields(stored, record), record),
         )
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
