@@ -142,6 +142,7 @@ def build(args: SweepArgs) -> Sweep:
         d: apply_overrides(*preset(args.task, args.method, d, args.queries), list(args.set))
         for d in datasets
     }
+    presets = shared_penalty(presets)
     cfg, hp = presets[datasets[0]]
     check_queries(cfg, args.queries, "the sweep")
     for d in datasets[1:]:
@@ -225,6 +226,29 @@ def build(args: SweepArgs) -> Sweep:
     if loaded:  # which build of each dataset (its card's arrays_sha256)
         run["demos_sha256"] = {d: dataset_sha256(dataset_path(args.task, d)) for d in datasets}
     return Sweep(trainer, stacked, lane_seeds, demos, lanes, run)
+
+
+def shared_penalty(presets: dict[str, tuple]) -> dict[str, tuple]:
+    """``{dataset: (config, hparams)}`` where the datasets' configurations differ in
+    ``disc_grad_penalty`` alone as one weight W or none (hopper's L and M take 10, its H none,
+    ``NO_GRAD_PENALTY``): every dataset at W, and the lanes of those without it at
+    ``disc_grad_penalty_scale`` 0, the update without the penalty bit for bit (tested), so that
+    they share one program (every lane pays for computing it). Otherwise ``presets`` as given,
+    for the static check to refuse what differs."""
+    weights = {cfg.disc_grad_penalty for cfg, _ in presets.values()}
+    nonzero = weights - {0.0}
+    if len(nonzero) != 1 or 0.0 not in weights:
+        return presets
+    (weight,) = nonzero
+    out = {}
+    for d, (cfg, hp) in presets.items():
+        if cfg.disc_grad_penalty == 0.0:
+            if float(hp.disc_grad_penalty_scale) != 1.0:
+                return presets  # a scale given by hand: make_train's check names it
+            cfg = dataclasses.replace(cfg, disc_grad_penalty=weight)
+            hp = hp.replace(disc_grad_penalty_scale=0.0)
+        out[d] = (cfg, hp)
+    return out
 
 
 def _check_cells(

@@ -21,8 +21,9 @@ per env step (the same method's on the same task if there is one, else the same 
 PAIL's, else ``DEFAULT_RUN_S`` per run).
 
 With ``--datasets-as-lanes`` a task's missing runs of one method whose presets share one
-configuration (walker2d's L, M and H; hopper's L and M, its H has no gradient penalty;
-halfcheetah's M and H, its L preset has other updates) run
+configuration (walker2d's L, M and H; hopper's L, M and H, its H at a penalty scale of 0
+since 2026-12-24, as it has no gradient penalty; halfcheetah's M and H, its L preset has other
+updates) run
 as lanes of one program: ``experiments.sweep --datasets ... --cell-dirs``, checkpointed and
 resumed in ``results/table2/<task>-<datasets>/<method>/``, which at its end writes each cell's
 run into the cell's own folder, as ``experiments.run`` would have (its ``summary.json`` says
@@ -35,6 +36,7 @@ the grouped runs' rate where one has finished, else a run alone's times that fra
 """
 
 import dataclasses
+import itertools
 import json
 import pathlib
 import sys
@@ -174,21 +176,42 @@ def group_runs(runs: list[Run], out: pathlib.Path, queries: int | None = None) -
         if alone or r.state == "partial":  # a run begun alone goes on alone
             units.append([r])
             continue
-        key = (r.task, r.method, PRESETS[r.task](r.method, r.dataset, queries)[0])
+        cfg = PRESETS[r.task](r.method, r.dataset, queries)[0]
+        # one task's penalty weight is one W or none, and the sweep runs the datasets without it
+        # at W with a scale of 0 (``experiments.sweep.shared_penalty``): one program
+        key = (r.task, r.method, dataclasses.replace(cfg, disc_grad_penalty=0.0))
         if key not in by_key:
             by_key[key] = []
             units.append(by_key[key])
         by_key[key].append(r)
     grouped = []
-    for unit in units:
+    for unit in (part for u in units for part in _as_begun(u, out)):
         if len(unit) > 1:
-            folder = out / f"{unit[0].task}-{''.join(r.dataset for r in unit)}" / unit[0].method
+            folder = _group_folder(unit, out)
             unit = [
                 _started(dataclasses.replace(r, group=folder), folder, lambda c: c["config"])
                 for r in unit
             ]
         grouped.append(unit)
     return grouped
+
+
+def _group_folder(unit: list[Run], out: pathlib.Path) -> pathlib.Path:
+    return out / f"{unit[0].task}-{''.join(r.dataset for r in unit)}" / unit[0].method
+
+
+def _as_begun(unit: list[Run], out: pathlib.Path) -> list[list[Run]]:
+    """``unit`` split so that a sweep of some of its datasets begun earlier (its folder holds
+    a ``run_config.json``: e.g. hopper's L and M, from before its H joined them) goes on as it
+    began, the rest as a unit of their own; ``[unit]`` where none was begun."""
+    if len(unit) < 3:
+        return [unit]
+    for size in range(len(unit) - 1, 1, -1):
+        for part in itertools.combinations(unit, size):
+            if (_group_folder(list(part), out) / "run_config.json").exists():
+                rest = [r for r in unit if r not in part]
+                return [list(part), *_as_begun(rest, out)]
+    return [unit]
 
 
 def _summary(path: pathlib.Path, method: str) -> dict | None:

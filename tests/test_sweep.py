@@ -43,6 +43,15 @@ def test_sweep_refuses_a_penalty_scale_where_no_penalty_is_computed(capsys):
     np.testing.assert_array_equal(sweep.hparams.disc_grad_penalty_scale, [0.0, 1.0])
 
 
+def test_datasets_with_and_without_the_penalty_share_one_program():
+    """hopper's L takes the gradient penalty (10) and its H none: as lanes of one program both
+    run at weight 10, H's lanes at a scale of 0 (the update without it, bit for bit)."""
+    sweep = _build("--task", "hopper", "--datasets", "L,H", "--seeds", "0")
+    assert sweep.trainer.config.disc_grad_penalty == 10.0
+    assert [r["dataset"] for r in sweep.lanes] == ["L", "H"]
+    np.testing.assert_array_equal(sweep.hparams.disc_grad_penalty_scale, [1.0, 0.0])
+
+
 def test_sweep_refuses_ssrr(capsys):
     assert main(["--field", "beta", "--values", "1", "--method", "ssrr"]) == 2
     assert "sweep airl instead" in capsys.readouterr().err
@@ -74,7 +83,8 @@ def test_datasets_are_lanes_with_their_own_hyperparameters():
         ("L", 3.0), ("L", 30.0), ("M", 3.0), ("M", 30.0)
     ]  # fmt: skip
     np.testing.assert_allclose(both.hparams.beta, [3, 30, 3, 30])
-    # hopper H runs without the gradient penalty (NO_GRAD_PENALTY): one --set makes them one
+    # hopper H runs without the gradient penalty (NO_GRAD_PENALTY): one --set gives every lane
+    # the penalty (without it, H's lanes run at a scale of 0: the test below)
     penalty = _build("--task", "hopper", "--datasets", "M,H", "--seeds", "0",
                      "--set", "disc_grad_penalty=10")  # fmt: skip
     assert penalty.trainer.config.disc_grad_penalty == 10.0 and len(penalty.lanes) == 2
@@ -89,7 +99,11 @@ def test_datasets_are_lanes_with_their_own_hyperparameters():
         (["--datasets", "M,M", "--method", "sac"], "takes no demonstrations per lane"),
         (["--datasets", "M,M", "--method", "bc_pebble"], "takes no demonstrations per lane"),
         (["--task", "halfcheetah", "--datasets", "L,M"], "another configuration"),
-        (["--task", "hopper", "--datasets", "M,H"], "disc_grad_penalty 0.0 against 10.0"),
+        # hopper's H (no penalty) joins M at a scale of 0, unless a scale is given by hand
+        (
+            ["--task", "hopper", "--datasets", "M,H", "--set", "disc_grad_penalty_scale=0.5"],
+            "disc_grad_penalty 0.0 against 10.0",
+        ),
         (["--datasets", "L,M"], "unknown dataset 'L' for gridworld"),
         (["--teachers", "oracle,oracle"], "each teacher once"),
         (["--teachers", "stoc", "--method", "mce_irl"], "asks no queries"),

@@ -315,6 +315,23 @@ def test_datasets_as_lanes_runs_a_tasks_cells_of_one_method_as_one_sweep(
     assert "18 of 18 runs done" in capsys.readouterr().out
 
 
+def test_hoppers_three_datasets_are_one_unit_unless_a_sweep_of_two_was_begun(tmp_path):
+    """hopper's H has no gradient penalty and its L and M one of 10: one unit all the same (the
+    sweep runs H at a penalty scale of 0); a sweep of L and M begun earlier goes on as it began,
+    with H apart."""
+    runs = table.planned(["hopper-L", "hopper-M", "hopper-H"], ["mce_irl"], tmp_path)
+    (unit,) = table.group_runs(runs, tmp_path)
+    assert [r.dataset for r in unit] == ["L", "M", "H"]
+    assert {r.group for r in unit} == {tmp_path / "hopper-LMH" / "mce_irl"}
+    begun = tmp_path / "hopper-LM" / "mce_irl"
+    begun.mkdir(parents=True)
+    (begun / "run_config.json").write_text(json.dumps({"config": {
+        "total_env_steps": 1_000_000, "n_envs": 32, "iterations_per_chunk": 3125}}))  # fmt: skip
+    pair, alone = table.group_runs(runs, tmp_path)
+    assert [r.dataset for r in pair] == ["L", "M"] and {r.group for r in pair} == {begun}
+    assert [r.dataset for r in alone] == ["H"] and alone[0].group is None
+
+
 def test_the_estimates_take_a_grouped_runs_rate_from_grouped_runs(tmp_path):
     """A run alone is estimated from the runs alone (compile 100 s + 5e6 steps at 12 500/s),
     lanes of a sweep from the lanes' share of their sweep's time."""
