@@ -118,6 +118,14 @@ def parse_code_lever(lever: str) -> str | None:
     return name
 
 
+def lever_change(lever: str, preset: TrainConfig) -> tuple[dict[str, bool], str | None]:
+    """``--levers`` entry -> ``(the change to TrainConfig, the code lever it switches off)``:
+    ``({}, name)`` for a lever of the code, ``(change, None)`` for a switch of the config.
+    Raises ValueError as ``parse_lever`` and ``parse_code_lever`` do."""
+    code = parse_code_lever(lever)
+    return ({} if code else parse_lever(lever, preset)), code
+
+
 @contextlib.contextmanager
 def code_lever_off(name: str | None):
     """Inside: the code lever ``name`` off (its attribute at the off value); None: nothing."""
@@ -408,8 +416,7 @@ def main(argv: list[str] | None = None) -> int:
         # the full variant with one change each: a lever switched on, or K evaluations
         extras = []
         for lever in args.levers.split(",") if args.levers else []:
-            code = parse_code_lever(lever)
-            change = {} if code else parse_lever(lever, preset)
+            change, code = lever_change(lever, preset)
             extras.append(({"lever": lever}, {**change, "eval_points": evals}, code))
         for k in [int(x) for x in args.eval_points.split(",")] if args.eval_points else []:
             extras.append(({"eval_points": k}, {"eval_points": k}, None))

@@ -43,7 +43,7 @@ def child(task: str, method: str, dataset: str, seeds: int, levers: list[str]) -
     from jax import monitoring
 
     import envs
-    from experiments.bench import code_lever_off, parse_code_lever, parse_lever
+    from experiments.bench import code_lever_off, lever_change
     from experiments.demos import dataset_path, load_env_demos
     from pail_jax.presets import PRESETS
     from pail_jax.runner import compile_fns
@@ -59,9 +59,11 @@ def child(task: str, method: str, dataset: str, seeds: int, levers: list[str]) -
     monitoring.register_event_listener(on_event)
     t0 = time.perf_counter()
     cfg, hp = PRESETS[task](method, dataset)
-    codes = [parse_code_lever(lever) for lever in levers]
-    for lever, code in zip(levers, codes, strict=True):
-        cfg = cfg if code else dataclasses.replace(cfg, **parse_lever(lever, cfg))
+    codes = []
+    for lever in levers:
+        change, code = lever_change(lever, cfg)
+        cfg = dataclasses.replace(cfg, **change)
+        codes.append(code)
     env = envs.make(task)
     demos = (
         None if method == "sac" else load_env_demos(env, dataset_path(task, dataset), cfg.n_demos)
@@ -119,13 +121,12 @@ def _timed(init, chunk, trainer, seeds: int) -> dict:
 
 def check_levers(task: str, method: str, dataset: str, levers: list[str]) -> None:
     """Raises ValueError for a ``--levers`` entry that ``experiments.bench`` would refuse."""
-    from experiments.bench import parse_code_lever, parse_lever
+    from experiments.bench import lever_change
     from pail_jax.presets import PRESETS
 
     cfg, _ = PRESETS[task](method, dataset)
     for lever in levers:
-        if not parse_code_lever(lever):
-            parse_lever(lever, cfg)
+        cfg = dataclasses.replace(cfg, **lever_change(lever, cfg)[0])
 
 
 def main(argv: list[str] | None = None) -> int:

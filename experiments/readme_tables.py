@@ -22,7 +22,7 @@ import sys
 import numpy as np
 
 from pail_jax.algorithms.methods import method_spec
-from pail_jax.config import LEGACY_VALUES
+from pail_jax.config import LEGACY_VALUES, default_record
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAPER = ROOT / "experiments" / "data" / "paper_tables.json"
@@ -186,23 +186,18 @@ CONTROLLED_RUNS = [
 ]  # fmt: skip
 
 
-# Config fields that a run made before they existed lacks, with the value that reproduces the
-# code it ran, where that is not today's default (``pail_jax.config.LEGACY_VALUES``).
-LEGACY = LEGACY_VALUES
 _UNKNOWN = object()  # a field no config dataclass has: not compared
 
 
 @functools.cache
 def _defaults() -> dict:
     """Today's default config and hyperparameters, flat as ``_fields`` gives a run's."""
-    from pail_jax.config import Hyperparams, TrainConfig, run_record
-
-    return _flat(run_record(TrainConfig(), Hyperparams()))
+    return _flat(default_record())
 
 
 def _legacy(field: str):
     """The value an older run that lacks ``field`` ran with, or ``_UNKNOWN``."""
-    return LEGACY.get(field, _defaults().get(field, _UNKNOWN))
+    return LEGACY_VALUES.get(field, _defaults().get(field, _UNKNOWN))
 
 
 def _same(a, b) -> bool:

@@ -510,37 +510,38 @@ def legacy_value(part: str, field: str):
     existed ran with; a sentinel that equals nothing for a field no dataclass has."""
     if field in LEGACY_VALUES:
         return LEGACY_VALUES[field]
-    return _default_record()[part].get(field, _NO_FIELD)
+    return default_record()[part].get(field, _NO_FIELD)
 
 
 @functools.cache
-def _default_record() -> dict[str, dict]:
+def default_record() -> dict[str, dict]:
+    """``run_record`` of today's default config and hyperparameters."""
     return run_record(TrainConfig(), Hyperparams())
 
 
 def with_legacy_fields(stored: Any, given: Any) -> Any:
     """``stored`` (a run record, as ``run_config.json`` holds it), with each ``config`` or
-    ``hparams`` field that it lacks and ``given`` holds at the value the older code ran with
-    (``legacy_value``) taken from ``given``, at any depth: ``--resume`` of a run begun before a
-    field was added compares equal where the field keeps the old behaviour (a sweep's per-lane
-    list counts where every lane has that value)."""
+    ``hparams`` field (also of a sweep's ``hparams_per_dataset``) that it lacks and ``given``
+    holds at the value the older code ran with (``legacy_value``) taken from ``given``, at any
+    depth: ``--resume`` of a run begun before a field was added compares equal where the field
+    keeps the old behaviour."""
     if not (isinstance(stored, dict) and isinstance(given, dict)):
         return stored
     out = dict(stored)
     for key, value in given.items():
-        if key not in out:
+        if key not in out or not isinstance(out[key], dict) or not isinstance(value, dict):
             continue
-        if key in ("config", "hparams") and isinstance(out[key], dict) and isinstance(value, dict):
-            old = dict(out[key])
-            for field, now in value.items():
-                then = legacy_value(key, field)
-                if field not in old and (now == then or _all_equal(now, then)):
-                    old[field] = now
-            out[key] = old
+        if key in ("config", "hparams"):
+            out[key] = _filled(key, out[key], value)
+        elif key == "hparams_per_dataset":
+            out[key] = {d: _filled("hparams", h, value.get(d, {})) for d, h in out[key].items()}
         else:
             out[key] = with_legacy_fields(out[key], value)
     return out
 
 
-def _all_equal(values: Any, value: Any) -> bool:
-    return isinstance(values, list) and bool(values) and all(v == value for v in values)
+def _filled(part: str, stored: dict, given: dict) -> dict:
+    """``stored`` with each field of ``given`` that it lacks, where ``given`` has the value the
+    older code ran with."""
+    missing = {k: v for k, v in given.items() if k not in stored and v == legacy_value(part, k)}
+    return {**stored, **missing}

@@ -254,6 +254,14 @@ def test_a_checkpoint_and_record_without_the_penalty_scale_resume(uninterrupted,
     assert config_diff(with_legacy_fields(stored, record), record) == [
         "methods.pail.config.critic_vmap (stored None, given True)"
     ]
+    # a sweep's record of datasets as lanes: each dataset's hyperparameters too
+    given = {**record["methods"]["pail"], "hparams_per_dataset": {
+        "M": record["methods"]["pail"]["hparams"]}}  # fmt: skip
+    old_sweep = {**stored["methods"]["pail"], "hparams_per_dataset": {
+        "M": stored["methods"]["pail"]["hparams"]}}  # fmt: skip
+    assert config_diff(with_legacy_fields(old_sweep, given), given) == [
+        "config.critic_vmap (stored None, given True)"
+    ]
 
 
 def test_reward_correlation_scores_a_runs_preference_reward(uninterrupted, tmp_path, capsys):

@@ -227,6 +227,7 @@ def disc_update(
                 pref_pairs.label,
                 pref_valid,
             )
+        total = loss + pref_weight * pref
         gp = jnp.zeros(())
         if grad_penalty:  # static: the penalty's vmapped gradients cost as much as the step
             point = lambda x: disc_fn(p, x[None, :obs_size], x[None, obs_size:])[0]
@@ -236,7 +237,7 @@ def disc_update(
                 jnp.concatenate([demo_obs, demo_action], -1),
                 key,
             )
-        total = loss + pref_weight * pref + grad_penalty * grad_penalty_scale * gp
+            total = total + grad_penalty * grad_penalty_scale * gp
         return total, (loss, gp, pref, jnp.mean(r_agent), jnp.mean(r_demo))
 
     (_, (loss, gp, pref, ra, rd)), grads = jax.value_and_grad(loss_fn, has_aux=True)(params)
