@@ -373,6 +373,36 @@ def dataset_drift(run_dir: pathlib.Path, summary: dict, data: pathlib.Path = DAT
     return None if same else f"{avg:.2f} / {best:.2f}"
 
 
+def unfinished_on_shipped(
+    results: pathlib.Path, task: str, ds: str, data: pathlib.Path = DATA, method: str = "pail"
+) -> list[str]:
+    """The runs of ``task``/``ds`` under ``results`` that trained on the shipped build of the
+    dataset but stopped before their last chunk (a ``progress.json`` of
+    ``experiments.locomotion_report`` that says not ``complete``, no ``summary.json``), each as
+    "`run` A ± B at N of M steps" (the mean of its last 3 evaluations so far)."""
+    found = []
+    for path in sorted(results.glob("*/progress.json")):
+        run_dir = path.parent
+        config = run_dir / "run_config.json"
+        if (run_dir / "summary.json").exists() or not config.exists():
+            continue
+        record = json.loads(config.read_text())
+        progress = json.loads(path.read_text()).get(method)
+        if (record.get("task"), record.get("dataset")) != (task, ds) or not progress:
+            continue
+        if progress["complete"] or "demos_sha256" not in record:
+            continue  # an older run's build is not known without its summary
+        if dataset_drift(run_dir, {"task": task, "dataset": ds}, data) is not None:
+            continue
+        done, total = (f"{n:,}".replace(",", " ") for n in
+                       (progress["env_steps"][-1], progress["total_env_steps"]))  # fmt: skip
+        found.append(
+            f"[`{run_dir.name}`](results/{run_dir.name}/) "
+            f"{_pm(*progress['final_normalised_return'])} at {done} of {total} env steps"
+        )
+    return found
+
+
 def locomotion_table(results: pathlib.Path, paper: dict, data: pathlib.Path = DATA) -> str:
     """Table 2's cells run so far: normalised return, mean of the last 3 evaluations, mean ±
     std over seeds, beside the paper's. PAIL from ``results/table2/`` where the table ran it,
@@ -409,7 +439,12 @@ def locomotion_table(results: pathlib.Path, paper: dict, data: pathlib.Path = DA
             drift.setdefault(drift_text(changed, "`"), []).append(f"{task} {ds}")
         r = s["results"]
         if now := dataset_drift(results / run, s, data):
-            rebuilt.append(f"{task} {ds} ({r['demo_avg']:.2f} / {r['demo_best']:.2f}, now {now})")
+            since = "".join(
+                f", unfinished on it: {u}" for u in unfinished_on_shipped(results, task, ds, data)
+            )
+            rebuilt.append(
+                f"{task} {ds} ({r['demo_avg']:.2f} / {r['demo_best']:.2f}, now {now}{since})"
+            )
         p = paper["table2"][f"{task}/{ds}"]
         ours = _pm(*r["pail"]["final_normalised_return"])
         device = s["hardware"].split(",")[0].split(":")[-1]

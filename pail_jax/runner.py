@@ -330,19 +330,49 @@ def take_seed(tree: Any, i: int) -> Any:
     return jax.tree_util.tree_map(lambda x: x[i], tree)
 
 
+# jax's monitoring events of the work a program's first call does once: lowering to MLIR and
+# the backend compile (a persistent-cache read included). Tracing is left out: its event also
+# fires for the jits nested in a trace, so summing it could count a second twice.
+COMPILE_EVENTS = (
+    "/jax/core/compile/jaxpr_to_mlir_module_duration",
+    "/jax/core/compile/backend_compile_duration",
+)
+_compile_seconds = [0.0]  # summed by one listener over the process, from its first WallBudget
+
+
+def _on_duration(event: str, seconds: float, **_kw) -> None:
+    if event in COMPILE_EVENTS:
+        _compile_seconds[0] += seconds
+
+
+def compile_seconds() -> float:
+    """Seconds this process has spent lowering and compiling (``COMPILE_EVENTS``) since the
+    listener was registered (``WallBudget`` registers it once)."""
+    return _compile_seconds[0]
+
+
 class WallBudget:
-    """The ``--max-wall`` rule of ``experiments.run`` and ``experiments.experts``: ``check(last)``
-    after each chunk; true (and true from then on) once the elapsed time plus
-    that chunk's duration passes ``limit`` seconds, unless it was a method's ``last`` chunk
-    (nothing is left to stop); never with ``limit`` None. So the chunk in flight is never the
-    one a hard time limit cuts off (``t_start`` from ``time.perf_counter()``)."""
+    """The ``--max-wall`` rule of ``experiments.run``, ``sweep`` and ``experts``: ``check(last)``
+    after each chunk; true (and true from then on) once the elapsed time plus that chunk's
+    duration, less what it spent compiling (``compile_seconds``: a process's first chunk
+    compiles its program, and the next chunk will not), passes ``limit`` seconds, unless it was
+    a method's ``last`` chunk (nothing is left to stop); never with ``limit`` None. So the chunk
+    in flight is never the one a hard time limit cuts off (``t_start`` from
+    ``time.perf_counter()``)."""
+
+    _listening = False
 
     def __init__(self, limit: float | None, t_start: float):
         self.limit, self.t_start, self.previous, self.hit = limit, t_start, t_start, False
+        if not WallBudget._listening:
+            jax.monitoring.register_event_duration_secs_listener(_on_duration)
+            WallBudget._listening = True
+        self.compiled = compile_seconds()
 
     def check(self, last: bool) -> None:
-        now = time.perf_counter()
-        duration, self.previous = now - self.previous, now
+        now, compiled = time.perf_counter(), compile_seconds()
+        duration = now - self.previous - (compiled - self.compiled)
+        self.previous, self.compiled = now, compiled
         over = self.limit is not None and now - self.t_start + duration > self.limit
         self.hit = self.hit or (over and not last)
 

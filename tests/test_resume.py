@@ -621,6 +621,29 @@ def test_chunk_stops_checkpoint_where_a_run_stops(capsys):
     assert stops.exit_status() == 128 + signal.SIGINT
 
 
+def test_wall_budget_leaves_the_compile_out_of_a_chunk():
+    """``--max-wall``'s estimate of the next chunk is the last chunk's duration less what it
+    spent compiling (jax's monitoring events, ``runner.COMPILE_EVENTS``). 8 s spent of 10 s
+    allowed: an 8 s first chunk would not fit again, unless 7.9 s of it was its compile; a
+    real compile in the chunk adds to ``compile_seconds``; tracing does not count."""
+    from pail_jax.runner import COMPILE_EVENTS, WallBudget, compile_seconds
+
+    budget = WallBudget(10, time.perf_counter() - 8)
+    jax.monitoring.record_event_duration_secs("/jax/core/compile/jaxpr_trace_duration", 7.9)
+    budget.check(last=False)
+    assert budget
+    budget = WallBudget(10, time.perf_counter() - 8)
+    for event in COMPILE_EVENTS:
+        jax.monitoring.record_event_duration_secs(event, 3.95)
+    budget.check(last=False)
+    assert not budget
+    budget.check(last=True)  # a last chunk never counts as stopped
+    assert not budget
+    before = compile_seconds()
+    jax.jit(lambda x: x * 3 + 1)(np.arange(5.0)).block_until_ready()
+    assert compile_seconds() > before
+
+
 def test_set_parses_layer_sizes_and_flags():
     from pail_jax.config import apply_overrides
     from pail_jax.presets import expert_preset, gridworld_preset

@@ -444,6 +444,28 @@ def test_the_readme_table_names_the_cells_run_on_an_earlier_build_of_their_datas
     assert last.endswith(
         "hopper L (0.40 / 0.80, now 0.50 / 0.80); hopper M (0.50 / 0.80, now 0.50 / 0.80)."
     )  # H has no card here: not compared
+    # a run on the shipped build stopped before its last chunk is named beside the cell's
+    progress = {"final_normalised_return": [0.61, 0.02], "env_steps": [1000, 9000],
+                "total_env_steps": 10000, "complete": False}  # fmt: skip
+    cut = results / "hopper-M-cut"
+    cut.mkdir()
+    shipped = {**record, "task": "hopper", "dataset": "M", "demos_sha256": arrays_sha256(arrays)}
+    for name, config_of, progress_of in (
+        ("another build", {"demos_sha256": "1" * 64}, {}),
+        ("complete", {}, {"complete": True}),
+        ("another task", {"task": "walker2d"}, {}),
+    ):
+        (cut / "run_config.json").write_text(json.dumps({**shipped, **config_of}))
+        (cut / "progress.json").write_text(json.dumps({"pail": {**progress, **progress_of}}))
+        last = readme_tables.locomotion_table(results, paper, data).splitlines()[-1]
+        assert "unfinished" not in last, name
+    (cut / "run_config.json").write_text(json.dumps(shipped))
+    (cut / "progress.json").write_text(json.dumps({"pail": progress}))
+    last = readme_tables.locomotion_table(results, paper, data).splitlines()[-1]
+    assert last.endswith(
+        "hopper M (0.50 / 0.80, now 0.50 / 0.80, unfinished on it: [`hopper-M-cut`]"
+        "(results/hopper-M-cut/) 0.61 ± 0.02 at 9 000 of 10 000 env steps)."
+    )
 
 
 def test_iqm_and_its_stratified_bootstrap_interval():
