@@ -394,11 +394,12 @@ def unfinished_on_shipped(
             continue  # an older run's build is not known without its summary
         if dataset_drift(run_dir, {"task": task, "dataset": ds}, data) is not None:
             continue
-        done, total = (f"{n:,}".replace(",", " ") for n in
-                       (progress["env_steps"][-1], progress["total_env_steps"]))  # fmt: skip
+        spaced = lambda n: f"{n:,}".replace(",", " ")
         found.append(
             f"[`{run_dir.name}`](results/{run_dir.name}/) "
-            f"{_pm(*progress['final_normalised_return'])} at {done} of {total} env steps"
+            f"{_pm(*progress['final_normalised_return'])} at "
+            f"{spaced(progress['env_steps'][-1])} of {spaced(progress['total_env_steps'])} "
+            "env steps"
         )
     return found
 

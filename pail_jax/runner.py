@@ -337,7 +337,7 @@ COMPILE_EVENTS = (
     "/jax/core/compile/jaxpr_to_mlir_module_duration",
     "/jax/core/compile/backend_compile_duration",
 )
-_compile_seconds = [0.0]  # summed by one listener over the process, from its first WallBudget
+_compile_seconds = [0.0]  # summed by one listener over the process, from this module's import
 
 
 def _on_duration(event: str, seconds: float, **_kw) -> None:
@@ -345,9 +345,12 @@ def _on_duration(event: str, seconds: float, **_kw) -> None:
         _compile_seconds[0] += seconds
 
 
+jax.monitoring.register_event_duration_secs_listener(_on_duration)
+
+
 def compile_seconds() -> float:
-    """Seconds this process has spent lowering and compiling (``COMPILE_EVENTS``) since the
-    listener was registered (``WallBudget`` registers it once)."""
+    """Seconds this process has spent lowering and compiling (``COMPILE_EVENTS``) since
+    ``pail_jax.runner`` was imported."""
     return _compile_seconds[0]
 
 
@@ -360,13 +363,8 @@ class WallBudget:
     in flight is never the one a hard time limit cuts off (``t_start`` from
     ``time.perf_counter()``)."""
 
-    _listening = False
-
     def __init__(self, limit: float | None, t_start: float):
         self.limit, self.t_start, self.previous, self.hit = limit, t_start, t_start, False
-        if not WallBudget._listening:
-            jax.monitoring.register_event_duration_secs_listener(_on_duration)
-            WallBudget._listening = True
         self.compiled = compile_seconds()
 
     def check(self, last: bool) -> None:
