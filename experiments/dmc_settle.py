@@ -10,6 +10,14 @@ quadruped_walk, how many of the ``n`` end upright (torso z-axis up, ``zz > 0``) 
 quadruped left alone settles on its back from most orientations, which is what its experts
 have to learn to get out of. Appends one row to ``bench/dmc_settle.jsonl``.
 
+With ``--snapshot`` (an expert actor saved by ``experiments.experts``) both run that policy's
+deterministic action (tanh of the mean) instead, closed loop, each on its own observations, for
+``--steps`` steps (1000: a whole episode). Chaos parts the two trajectories within tens of
+steps, so the numbers to read are the distributions: each side's returns, how many of the
+``n`` episodes walk (return over 500; quadruped's experts are bimodal, each episode near 0 or
+near 1000) and end upright. The same policy getting up in dm_control's physics from starts
+where it never does in ours would point at the port, not the learning.
+
 On a 2-core CPU, n = 64 hung in MJX's batched Cholesky (the deadlock in the README's env
 throughput section); pinned to one core (``taskset -c 0``) it runs.
 """
@@ -18,54 +26,110 @@ import argparse
 import json
 import pathlib
 import time
+from collections.abc import Callable
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 import envs
 from envs.dmc import SPECS, suite_task
 from pail_jax.metrics import command_line, hardware
 
+Policy = Callable[[jax.Array], jax.Array]  # observations [n, O] -> actions [n, A] in [-1, 1]
 
-def ours(name: str, n: int, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Reset ``n`` envs of our task and run them at zero control.
 
-    Returns ``(qpos0 [n, nq], qvel0 [n, nv], qpos [steps, n, nq])``.
+def zero_control(env) -> Policy:
+    """The action whose control is 0 for every actuator (dm_control's zero action)."""
+    lo, hi = env._ctrl_lo, env._ctrl_hi
+    zero = 2.0 * (0.0 - lo) / (hi - lo) - 1.0
+    return lambda obs: jnp.broadcast_to(zero, (obs.shape[0], zero.shape[0]))
+
+
+def ours(
+    name: str, n: int, steps: int, seed: int, policy: Policy | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Reset ``n`` envs of our task and run them under ``policy`` (zero control without one).
+
+    Returns ``(qpos0 [n, nq], qvel0 [n, nv], qpos [steps, n, nq], reward [steps, n])``.
     """
     env = envs.make(name)
-    lo, hi = env._ctrl_lo, env._ctrl_hi
-    zero = 2.0 * (0.0 - lo) / (hi - lo) - 1.0  # the action whose control is 0
+    policy = policy or zero_control(env)
 
     @jax.jit
     def run(key):
         s = jax.vmap(env.reset)(jax.random.split(key, n))
 
         def body(s, _):
-            s = jax.vmap(env.step, (0, None))(s, zero)
-            return s, s.internal.qpos
+            s = jax.vmap(env.step)(s, policy(s.obs))
+            return s, (s.internal.qpos, s.reward)
 
-        _, qpos = jax.lax.scan(body, s, None, length=steps)
-        return s.internal.qpos, s.internal.qvel, qpos
+        _, (qpos, reward) = jax.lax.scan(body, s, None, length=steps)
+        return s.internal.qpos, s.internal.qvel, qpos, reward
 
     return jax.device_get(run(jax.random.PRNGKey(seed)))
 
 
-def dm_control_rollout(name: str, qpos0: np.ndarray, qvel0: np.ndarray, steps: int) -> np.ndarray:
-    """The same starts in dm_control's own task; ``qpos [steps, n, nq]``."""
+def _flat_observation(time_step) -> np.ndarray:
+    """dm_control's observation dict in its own order, flat: our observation's layout."""
+    return np.concatenate([np.asarray(v, np.float32).ravel() for v in time_step.values()])
+
+
+def dm_control_rollout(
+    name: str, qpos0: np.ndarray, qvel0: np.ndarray, steps: int, policy: Policy | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The same starts in dm_control's own task, the ``n`` envs in lockstep under ``policy``
+    (zero control without one); ``(qpos [steps, n, nq], reward [steps, n])``."""
     from dm_control import suite
 
-    env = suite.load(*suite_task(name), task_kwargs={"random": 0})
-    physics = env.physics
-    out = np.zeros((steps, *qpos0.shape))
-    for i in range(len(qpos0)):
+    n = len(qpos0)
+    dmc = [suite.load(*suite_task(name), task_kwargs={"random": 0}) for _ in range(n)]
+    spec = dmc[0].action_spec()
+    lo, hi = spec.minimum, spec.maximum
+    obs = []
+    for env, q, v in zip(dmc, qpos0, qvel0, strict=True):
         env.reset()
-        with physics.reset_context():
-            physics.data.qpos[:], physics.data.qvel[:] = qpos0[i], qvel0[i]
-            physics.data.act[:] = 0.0
-        for t in range(steps):
-            env.step(np.zeros(env.action_spec().shape))
-            out[t, i] = physics.data.qpos
-    return out
+        with env.physics.reset_context():
+            env.physics.data.qpos[:], env.physics.data.qvel[:] = q, v
+            env.physics.data.act[:] = 0.0
+        obs.append(_flat_observation(env.task.get_observation(env.physics)))
+    act = jax.jit(policy) if policy is not None else None
+    out, rewards = np.zeros((steps, *qpos0.shape)), np.zeros((steps, n))
+    for t in range(steps):
+        a = np.asarray(act(jnp.asarray(np.stack(obs)))) if act else None
+        for i, env in enumerate(dmc):
+            ctrl = np.zeros(spec.shape) if a is None else lo + (a[i] + 1.0) * 0.5 * (hi - lo)
+            ts = env.step(ctrl)
+            out[t, i], rewards[t, i] = env.physics.data.qpos, ts.reward
+            obs[i] = _flat_observation(ts.observation)
+    return out, rewards
+
+
+def snapshot_policy(name: str, snapshot: pathlib.Path) -> Policy:
+    """The deterministic policy of an ``experiments.experts`` actor snapshot, its sizes and
+    ``obs_norm`` read from the expert's record above it (``expert_config.json``, or the
+    ``summary.json`` a shipped expert keeps beside its ``snapshots/``)."""
+    from experiments.experts import load_actor
+    from pail_jax.networks import make_actor, policy_action
+
+    snapshot = pathlib.Path(snapshot)
+    for folder in snapshot.parents:
+        for record in ("expert_config.json", "summary.json"):
+            path = folder / record
+            if path.exists() and "config" in (found := json.loads(path.read_text())):
+                cfg = found["config"]
+                break
+        else:
+            continue
+        break
+    else:
+        raise ValueError(f"no expert_config.json or summary.json with a config above {snapshot}")
+    env = envs.make(name)
+    actor = make_actor(
+        env.obs_size, env.action_size, tuple(cfg["actor_hidden"]), cfg.get("obs_norm", False)
+    )
+    params = load_actor(snapshot, actor.init(jax.random.PRNGKey(0)))
+    return lambda obs: policy_action(actor, params, obs, jax.random.PRNGKey(0), stochastic=False)
 
 
 def upright(qpos: np.ndarray) -> np.ndarray:
@@ -80,14 +144,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--n", type=int, default=32, help="reset states")
     p.add_argument("--steps", type=int, default=150, help="control steps")
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--snapshot", default=None, help="an expert actor snapshot's policy, not zero")
     p.add_argument("--out", default="bench/dmc_settle.jsonl")
     args = p.parse_args(argv)
     if args.n < 1 or args.steps < 1:
         p.error("--n and --steps must be at least 1")
+    try:
+        policy = snapshot_policy(args.task, args.snapshot) if args.snapshot else None
+    except (ValueError, FileNotFoundError) as e:
+        p.error(str(e))
     t0 = time.perf_counter()
-    qpos0, qvel0, mjx_q = ours(args.task, args.n, args.steps, args.seed)
+    qpos0, qvel0, mjx_q, mjx_r = ours(args.task, args.n, args.steps, args.seed, policy)
     t_ours = time.perf_counter() - t0
-    ref_q = dm_control_rollout(args.task, qpos0, qvel0, args.steps)
+    ref_q, ref_r = dm_control_rollout(args.task, qpos0, qvel0, args.steps, policy)
     diff = np.abs(mjx_q - ref_q).max(axis=(1, 2))
     marks = sorted({t for t in (1, 10, 50, args.steps) if t <= args.steps})
     row = {
@@ -95,12 +164,21 @@ def main(argv: list[str] | None = None) -> int:
         "n": args.n,
         "steps": args.steps,
         "seed": args.seed,
+        "control": args.snapshot or "zero",
         "max_abs_qpos_diff": {str(t): float(diff[t - 1]) for t in marks},
         "ours_s": t_ours,
         "hardware": hardware(),
         "date": time.strftime("%Y-%m-%d"),
         "command": command_line("experiments.dmc_settle", argv),
     }
+    if policy is not None:
+        ret_ours, ret_ref = mjx_r.sum(0), ref_r.sum(0)
+        row["return_ours"] = [round(float(r), 1) for r in ret_ours]
+        row["return_dm_control"] = [round(float(r), 1) for r in ret_ref]
+        row["mean_return_ours"] = float(ret_ours.mean())
+        row["mean_return_dm_control"] = float(ret_ref.mean())
+        row["walked_ours"] = int((ret_ours > 500).sum())
+        row["walked_dm_control"] = int((ret_ref > 500).sum())
     if args.task == "quadruped_walk":
         zz_ours, zz_ref = upright(mjx_q[-1]), upright(ref_q[-1])
         row["start_upright"] = int((upright(qpos0) > 0).sum())

@@ -37,6 +37,7 @@ def _gridworld(args) -> int:
     card["command"] = f"python -m experiments.make_demos --task {args.task} --seed {args.seed}"
     DATA_DIR.mkdir(parents=True, exist_ok=True)
     stem = DATA_DIR / f"{args.task}_M"
+    card["arrays_sha256"] = arrays_sha256(arrays)
     np.savez_compressed(stem.with_suffix(".npz"), **arrays)
     stem.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
     print(json.dumps({k: v for k, v in card.items() if k != "env_config"}, indent=2))

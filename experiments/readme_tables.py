@@ -14,7 +14,6 @@ and docs/tasks.md).
 """
 
 import argparse
-import functools
 import json
 import pathlib
 import sys
@@ -22,7 +21,7 @@ import sys
 import numpy as np
 
 from pail_jax.algorithms.methods import method_spec
-from pail_jax.config import LEGACY_VALUES, default_record
+from pail_jax.config import NO_FIELD, legacy_value
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAPER = ROOT / "experiments" / "data" / "paper_tables.json"
@@ -186,18 +185,15 @@ CONTROLLED_RUNS = [
 ]  # fmt: skip
 
 
-_UNKNOWN = object()  # a field no config dataclass has: not compared
-
-
-@functools.cache
-def _defaults() -> dict:
-    """Today's default config and hyperparameters, flat as ``_fields`` gives a run's."""
-    return _flat(default_record())
-
-
 def _legacy(field: str):
-    """The value an older run that lacks ``field`` ran with, or ``_UNKNOWN``."""
-    return LEGACY_VALUES.get(field, _defaults().get(field, _UNKNOWN))
+    """The value an older run that lacks ``field`` (a ``_flat`` name, ``teacher.`` nested) ran
+    with, by ``config.legacy_value``; ``NO_FIELD`` for a field no config dataclass has."""
+    top, _, sub = field.partition(".")
+    for part in ("config", "hparams"):
+        value = legacy_value(part, top)
+        if value is not NO_FIELD:
+            return value.get(sub, NO_FIELD) if sub and isinstance(value, dict) else value
+    return NO_FIELD
 
 
 def _same(a, b) -> bool:
@@ -223,7 +219,7 @@ def _compare(fa: dict, fb: dict) -> tuple[dict, dict, set]:
     keys = fa.keys() | fb.keys()
     va = {k: fa[k] if k in fa else _legacy(k) for k in keys}
     vb = {k: fb[k] if k in fb else _legacy(k) for k in keys}
-    differ = {k for k in keys if _UNKNOWN not in (va[k], vb[k]) and not _same(va[k], vb[k])}
+    differ = {k for k in keys if NO_FIELD not in (va[k], vb[k]) and not _same(va[k], vb[k])}
     return va, vb, differ
 
 

@@ -502,7 +502,7 @@ def check_grad_penalty_scale(config: TrainConfig, scales) -> None:
 # code it ran, where that is not today's default (every other field was added with its old
 # behaviour as its default).
 LEGACY_VALUES = {"bt_epoch_steps": "capacity"}
-_NO_FIELD = object()
+NO_FIELD = object()  # a field no config dataclass has: equals nothing
 
 
 def legacy_value(part: str, field: str):
@@ -510,7 +510,7 @@ def legacy_value(part: str, field: str):
     existed ran with; a sentinel that equals nothing for a field no dataclass has."""
     if field in LEGACY_VALUES:
         return LEGACY_VALUES[field]
-    return default_record()[part].get(field, _NO_FIELD)
+    return default_record()[part].get(field, NO_FIELD)
 
 
 @functools.cache
