@@ -106,3 +106,18 @@ def test_settle_upright_is_mujocos_torso_zz():
         mat = np.zeros(9)
         mujoco.mju_quat2Mat(mat, row[3:7])
         assert abs(upright(row) - mat[8]) < 1e-12
+
+
+def test_settle_policy_reads_dm_control_observations_in_our_layout(tmp_path):
+    """``dmc_settle``'s policy mode feeds dm_control's observation dict flat, in the suite's
+    order (the layout the equivalence test above checks), and a snapshot with no expert record
+    above it is refused with the reason."""
+    import collections
+
+    from experiments.dmc_settle import _flat_observation, snapshot_policy
+
+    obs = collections.OrderedDict(b=np.array([[1.0, 2.0]]), a=np.array(3.0), c=np.arange(2))
+    np.testing.assert_array_equal(_flat_observation(obs), [1.0, 2.0, 3.0, 0.0, 1.0])
+    (tmp_path / "snapshots" / "000100").mkdir(parents=True)
+    with pytest.raises(ValueError, match="no expert_config.json or summary.json"):
+        snapshot_policy("quadruped_walk", tmp_path / "snapshots" / "000100")
