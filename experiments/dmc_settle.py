@@ -182,6 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.task == "quadruped_walk":
         zz_ours, zz_ref = upright(mjx_q[-1]), upright(ref_q[-1])
         row["start_upright"] = int((upright(qpos0) > 0).sum())
+        row["start_zz"] = [round(float(z), 3) for z in upright(qpos0)]  # per start, as returns
         row["end_upright_ours"] = int((zz_ours > 0).sum())
         row["end_upright_dm_control"] = int((zz_ref > 0).sum())
         row["same_end"] = int(((zz_ours > 0) == (zz_ref > 0)).sum())
