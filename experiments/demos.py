@@ -69,12 +69,18 @@ def dataset_sha256(path: str | pathlib.Path) -> str:
         return arrays_sha256({k: z[k] for k in z.files})
 
 
-def legacy_demos(stored: dict, given: dict) -> dict:
-    """A stored run record for ``--resume`` to compare with ``given``: a run recorded before
-    ``demos_sha256`` existed takes the given digest (its dataset is not known to differ)."""
-    if "demos_sha256" in given and "demos_sha256" not in stored:
-        return {**stored, "demos_sha256": given["demos_sha256"]}
-    return stored
+# Top-level keys of a run record (``run_config.json``) added after runs were recorded:
+# ``demos_sha256`` (2026-12-24, which build of the dataset) and ``outputs`` (what the run saves
+# besides its records: ``--save-actors``, ``--save-rewards``, ``--replay-sample``).
+LATER_RUN_KEYS = ("demos_sha256", "outputs")
+
+
+def with_later_keys(stored: dict, given: dict) -> dict:
+    """A stored run record for ``--resume`` to compare with ``given``: each of
+    ``LATER_RUN_KEYS`` that ``stored`` lacks and ``given`` holds is taken from ``given`` (a run
+    recorded before the key existed is not known to differ there)."""
+    later = {k: given[k] for k in LATER_RUN_KEYS if k in given and k not in stored}
+    return {**stored, **later}
 
 
 def load_env_demos(env, path: str | pathlib.Path, n: int | None = None) -> TrajectoryBatch:

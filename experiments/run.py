@@ -44,9 +44,9 @@ from experiments.demos import (
     DemoFileError,
     dataset_path,
     dataset_sha256,
-    legacy_demos,
     load_env_demos,
     missing_dataset_message,
+    with_later_keys,
 )
 from experiments.experts import save_actor
 from pail_jax import ssrr
@@ -191,6 +191,13 @@ def build(args) -> tuple[dict, dict]:
         run["demos_sha256"] = digest
     if hasattr(env, "solver"):
         run["solver"] = dataclasses.asdict(env.solver)
+    # what the run saves besides its records: a --resume without one would leave the later
+    # chunks without it, so it is refused
+    run["outputs"] = {
+        "save_actors": args.save_actors,
+        "save_rewards": args.save_rewards,
+        "replay_sample": args.replay_sample,
+    }
     return trainers, run
 
 
@@ -349,7 +356,7 @@ def execute(args: RunArgs, argv: list[str]) -> int:
             resume=args.control.resume,
             overwrite=args.control.overwrite,
             cli="experiments.run",
-            stored_as=lambda stored: legacy_demos(with_legacy_fields(stored, run), run),
+            stored_as=lambda stored: with_later_keys(with_legacy_fields(stored, run), run),
         )
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)

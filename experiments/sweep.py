@@ -38,8 +38,8 @@ from experiments.demos import (
     DemoFileError,
     dataset_path,
     dataset_sha256,
-    legacy_demos,
     load_env_demos,
+    with_later_keys,
 )
 from experiments.sweep_report import report
 from pail_jax.algorithms.methods import method_spec
@@ -380,7 +380,7 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
             overwrite=args.control.overwrite,
             cli="experiments.sweep",
             what="sweep",
-            stored_as=lambda stored: legacy_demos(with_legacy_fields(stored, run), run),
+            stored_as=lambda stored: with_later_keys(with_legacy_fields(stored, run), run),
         )
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)

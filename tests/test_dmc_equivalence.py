@@ -119,5 +119,5 @@ def test_settle_policy_reads_dm_control_observations_in_our_layout(tmp_path):
     obs = collections.OrderedDict(b=np.array([[1.0, 2.0]]), a=np.array(3.0), c=np.arange(2))
     np.testing.assert_array_equal(_flat_observation(obs), [1.0, 2.0, 3.0, 0.0, 1.0])
     (tmp_path / "snapshots" / "000100").mkdir(parents=True)
-    with pytest.raises(ValueError, match="no expert_config.json or summary.json"):
+    with pytest.raises(ValueError, match=r"no expert_config\.json or summary\.json"):
         snapshot_policy("quadruped_walk", tmp_path / "snapshots" / "000100")

@@ -33,6 +33,7 @@ TINY = [
     "--set", "queries_per_round=5", "--set", "n_eval_envs=20", "--set", "bt_max_epochs=2",
     "--set", "replay_capacity=2000", "--set", "scan_updates=true", "--no-progress",
 ]  # fmt: skip
+SAVES = ["--save-actors", "--save-rewards", "--replay-sample", "50"]  # the uninterrupted run's
 
 
 def _rows(out: pathlib.Path) -> list[dict]:
@@ -72,8 +73,7 @@ def shared_compiles():
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory) -> pathlib.Path:
     out = tmp_path_factory.mktemp("full")
-    saves = ["--save-actors", "--save-rewards", "--replay-sample", "50"]
-    assert main([*TINY, "--out", str(out), *saves]) == 0
+    assert main([*TINY, "--out", str(out), *SAVES]) == 0
     return out
 
 
@@ -490,7 +490,7 @@ def test_planted_nan_stops_with_message(tmp_path, capsys):
 
 
 def test_resume_with_other_config_names_fields(uninterrupted, capsys):
-    code = main([*TINY, "--out", str(uninterrupted), "--resume", "--set", "beta=7"])
+    code = main([*TINY, *SAVES, "--out", str(uninterrupted), "--resume", "--set", "beta=7"])
     err = capsys.readouterr().err
     assert code == 2 and "methods.pail.hparams.beta" in err
 
@@ -499,7 +499,7 @@ def test_a_run_records_its_datasets_digest_and_resumes_only_on_that_build(uninte
     """``run_config.json`` holds ``demos_sha256``, the digest of the dataset's arrays (a card's
     ``arrays_sha256``); ``--resume`` on another build of the dataset is refused, and a run
     recorded before the field existed still resumes."""
-    from experiments.demos import arrays_sha256, dataset_path, legacy_demos
+    from experiments.demos import arrays_sha256, dataset_path, with_later_keys
 
     path = uninterrupted / "run_config.json"
     record = json.loads(path.read_text())
@@ -507,12 +507,29 @@ def test_a_run_records_its_datasets_digest_and_resumes_only_on_that_build(uninte
         assert record["demos_sha256"] == arrays_sha256({k: z[k] for k in z.files})
     try:
         path.write_text(json.dumps({**record, "demos_sha256": "0" * 64}))
-        assert main([*TINY, "--out", str(uninterrupted), "--resume"]) == 2
+        assert main([*TINY, *SAVES, "--out", str(uninterrupted), "--resume"]) == 2
         assert "demos_sha256" in capsys.readouterr().err
     finally:
         path.write_text(json.dumps(record, indent=2) + "\n")
     older = {k: v for k, v in record.items() if k != "demos_sha256"}
-    assert legacy_demos(older, record) == record and legacy_demos(record, older) == record
+    assert with_later_keys(older, record) == record and with_later_keys(record, older) == record
+
+
+def test_a_resume_keeps_what_the_run_saves(uninterrupted, capsys):
+    """``run_config.json`` records ``--save-actors``, ``--save-rewards`` and ``--replay-sample``
+    (``outputs``): a ``--resume`` that drops or adds one is refused, naming it, since the later
+    chunks would save otherwise than the earlier; a run recorded before ``outputs`` existed
+    resumes as given."""
+    from experiments.demos import with_later_keys
+
+    record = json.loads((uninterrupted / "run_config.json").read_text())
+    assert record["outputs"] == {"save_actors": True, "save_rewards": True, "replay_sample": 50}
+    assert main([*TINY, "--out", str(uninterrupted), "--resume", *SAVES[:-3]]) == 2
+    err = capsys.readouterr().err
+    assert "outputs.save_rewards" in err and "outputs.replay_sample" in err
+    assert "outputs.save_actors" not in err and "methods" not in err
+    older = {k: v for k, v in record.items() if k != "outputs"}
+    assert with_later_keys(older, record) == record
 
 
 @pytest.mark.parametrize(
@@ -699,6 +716,6 @@ def test_complete_run_without_its_last_rows_says_so(uninterrupted, tmp_path, cap
     shutil.copytree(uninterrupted, out)
     rows = [r for r in _rows(out) if r["chunk"] < 3]
     (out / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
-    assert main([*TINY, "--out", str(out), "--resume"]) == 4
+    assert main([*TINY, *SAVES, "--out", str(out), "--resume"]) == 4
     err = capsys.readouterr().err
     assert "has no rows of pail's last chunk (3)" in err and "Traceback" not in err
