@@ -105,31 +105,15 @@ def dm_control_rollout(
     return out, rewards
 
 
-def snapshot_policy(name: str, snapshot: pathlib.Path) -> Policy:
-    """The deterministic policy of an ``experiments.experts`` actor snapshot, its sizes and
-    ``obs_norm`` read from the expert's record above it (``expert_config.json``, or the
-    ``summary.json`` a shipped expert keeps beside its ``snapshots/``)."""
-    from experiments.experts import load_actor
-    from pail_jax.networks import make_actor, policy_action
+def snapshot_policy(name: str, path: pathlib.Path) -> tuple[Policy, pathlib.Path]:
+    """The deterministic policy of an ``experiments.experts`` actor snapshot (or of an expert
+    folder's best one, ``experts.best_snapshot``), and the snapshot."""
+    from experiments.experts import load_snapshot_actor
+    from pail_jax.networks import policy_action
 
-    snapshot = pathlib.Path(snapshot)
-    for folder in snapshot.parents:
-        for record in ("expert_config.json", "summary.json"):
-            path = folder / record
-            if path.exists() and "config" in (found := json.loads(path.read_text())):
-                cfg = found["config"]
-                break
-        else:
-            continue
-        break
-    else:
-        raise ValueError(f"no expert_config.json or summary.json with a config above {snapshot}")
-    env = envs.make(name)
-    actor = make_actor(
-        env.obs_size, env.action_size, tuple(cfg["actor_hidden"]), cfg.get("obs_norm", False)
-    )
-    params = load_actor(snapshot, actor.init(jax.random.PRNGKey(0)))
-    return lambda obs: policy_action(actor, params, obs, jax.random.PRNGKey(0), stochastic=False)
+    actor, params, snapshot = load_snapshot_actor(name, path)
+    key = jax.random.PRNGKey(0)  # unused: the deterministic action
+    return lambda obs: policy_action(actor, params, obs, key, stochastic=False), snapshot
 
 
 def upright(qpos: np.ndarray) -> np.ndarray:
@@ -144,15 +128,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--n", type=int, default=32, help="reset states")
     p.add_argument("--steps", type=int, default=150, help="control steps")
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--snapshot", default=None, help="an expert actor snapshot's policy, not zero")
+    p.add_argument(
+        "--snapshot", default=None, help="an expert's actor snapshot (or folder: its best one)"
+    )
     p.add_argument("--out", default="bench/dmc_settle.jsonl")
     args = p.parse_args(argv)
     if args.n < 1 or args.steps < 1:
         p.error("--n and --steps must be at least 1")
-    try:
-        policy = snapshot_policy(args.task, args.snapshot) if args.snapshot else None
-    except (ValueError, FileNotFoundError) as e:
-        p.error(str(e))
+    policy, snapshot = None, None
+    if args.snapshot:
+        try:
+            policy, snapshot = snapshot_policy(args.task, args.snapshot)
+        except ValueError as e:
+            p.error(str(e))
     t0 = time.perf_counter()
     qpos0, qvel0, mjx_q, mjx_r = ours(args.task, args.n, args.steps, args.seed, policy)
     t_ours = time.perf_counter() - t0
@@ -164,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         "n": args.n,
         "steps": args.steps,
         "seed": args.seed,
-        "control": args.snapshot or "zero",
+        "control": str(snapshot) if snapshot else "zero",
         "max_abs_qpos_diff": {str(t): float(diff[t - 1]) for t in marks},
         "ours_s": t_ours,
         "hardware": hardware(),

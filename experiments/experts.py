@@ -88,6 +88,54 @@ def load_actor(path: pathlib.Path, like):
         return ckptr.restore(pathlib.Path(path).absolute(), like)
 
 
+def expert_config_of(snapshot: pathlib.Path) -> dict:
+    """The config an actor snapshot's expert trained with (its ``actor_hidden``, ``obs_norm``):
+    from the first folder above it that holds an ``expert_config.json``, or the ``summary.json``
+    a shipped expert keeps beside its ``snapshots/``, with a ``config`` in it."""
+    for folder in pathlib.Path(snapshot).parents:
+        for name in ("expert_config.json", "summary.json"):
+            path = folder / name
+            if path.exists() and "config" in (record := json.loads(path.read_text())):
+                return record["config"]
+    raise ValueError(f"no expert_config.json or summary.json with a config above {snapshot}")
+
+
+def best_snapshot(path: pathlib.Path) -> pathlib.Path:
+    """``path`` itself where it is a snapshot, else (an expert's folder, one seed or several
+    vmapped) the snapshot of its best evaluation, by its ``summary.json``."""
+    path = pathlib.Path(path)
+    if (path / "_CHECKPOINT_METADATA").exists():
+        return path
+    summary_path = path / "summary.json"
+    if not summary_path.exists():
+        raise ValueError(f"{path} is neither an actor snapshot nor an expert folder")
+    summary = json.loads(summary_path.read_text())
+    if "best_dir" in summary:  # several seeds: the best one's folder, as a sibling here
+        seed_dir = path / pathlib.Path(summary["best_dir"]).name
+        (best,) = [s for s in summary["seeds"] if pathlib.Path(s["dir"]).name == seed_dir.name]
+        steps = best["best_eval_env_steps"]
+    else:
+        seed_dir, steps = path, summary["best_eval_env_steps"]
+    snapshot = seed_dir / SNAPSHOTS / f"{steps:09d}"
+    if not snapshot.exists():
+        raise ValueError(f"{path}: its best evaluation's snapshot {snapshot} is not here")
+    return snapshot
+
+
+def load_snapshot_actor(task: str, path: pathlib.Path):
+    """``(actor, params, snapshot)``: the actor network of ``task`` with the sizes and
+    ``obs_norm`` its expert trained with, restored from ``best_snapshot(path)``."""
+    from pail_jax.networks import make_actor
+
+    snapshot = best_snapshot(path)
+    cfg = expert_config_of(snapshot)
+    env = envs.make(task)
+    actor = make_actor(
+        env.obs_size, env.action_size, tuple(cfg["actor_hidden"]), cfg.get("obs_norm", False)
+    )
+    return actor, load_actor(snapshot, actor.init(jax.random.PRNGKey(0))), snapshot
+
+
 def list_snapshots(directory: pathlib.Path) -> list[tuple[int, pathlib.Path]]:
     """``(env_steps, path)`` of every snapshot, in training order."""
     if not directory.exists():

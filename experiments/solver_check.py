@@ -57,19 +57,21 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=32)
     p.add_argument("--bc-steps", type=int, default=20_000)
     p.add_argument("--solvers", default="default,1:4", help="default or ITER:LS, comma-separated")
-    p.add_argument("--snapshot", default=None, help="an expert actor snapshot instead of BC")
+    p.add_argument(
+        "--snapshot", default=None, help="an expert's actor snapshot (or folder: its best one)"
+    )
     p.add_argument("--out", default="bench/solver_check.jsonl")
     args = p.parse_args(argv)
     t0 = time.time()
     ref_env = envs.make(args.task, "model")
     if args.snapshot:
-        from experiments.experts import load_actor
-        from pail_jax.presets import expert_preset
+        from experiments.experts import load_snapshot_actor
 
-        cfg, _ = expert_preset(args.task)
-        actor = make_actor(ref_env.obs_size, ref_env.action_size, cfg.actor_hidden, cfg.obs_norm)
-        params = load_actor(args.snapshot, actor.init(jax.random.PRNGKey(0)))
-        source = f"expert snapshot {args.snapshot}"
+        try:
+            actor, params, snapshot = load_snapshot_actor(args.task, args.snapshot)
+        except ValueError as e:
+            p.error(str(e))
+        source = f"expert snapshot {snapshot}"
     else:
         demos = load_env_demos(ref_env, dataset_path(args.task, args.dataset))
         actor, params, loss = fit_bc(

@@ -108,16 +108,53 @@ def test_settle_upright_is_mujocos_torso_zz():
         assert abs(upright(row) - mat[8]) < 1e-12
 
 
-def test_settle_policy_reads_dm_control_observations_in_our_layout(tmp_path):
+def test_settle_policy_reads_dm_control_observations_in_our_layout():
     """``dmc_settle``'s policy mode feeds dm_control's observation dict flat, in the suite's
-    order (the layout the equivalence test above checks), and a snapshot with no expert record
-    above it is refused with the reason."""
+    order (the layout the equivalence test above checks)."""
     import collections
 
-    from experiments.dmc_settle import _flat_observation, snapshot_policy
+    from experiments.dmc_settle import _flat_observation
 
     obs = collections.OrderedDict(b=np.array([[1.0, 2.0]]), a=np.array(3.0), c=np.arange(2))
     np.testing.assert_array_equal(_flat_observation(obs), [1.0, 2.0, 3.0, 0.0, 1.0])
-    (tmp_path / "snapshots" / "000100").mkdir(parents=True)
+
+
+def test_an_expert_folder_gives_its_best_snapshot_and_its_config(tmp_path):
+    """``experts.best_snapshot``: a snapshot as given, else an expert folder's best evaluation
+    (one seed, or the best of several vmapped); ``expert_config_of`` reads the record above it;
+    anything else is refused with the reason."""
+    import json
+
+    from experiments.experts import best_snapshot, expert_config_of
+
+    def snap(folder, steps):
+        path = folder / "snapshots" / f"{steps:09d}"
+        path.mkdir(parents=True)
+        (path / "_CHECKPOINT_METADATA").write_text("{}")
+        return path
+
+    one = tmp_path / "one"
+    best = snap(one, 200)
+    snap(one, 400)
+    (one / "summary.json").write_text(
+        json.dumps({"best_eval_env_steps": 200, "config": {"actor_hidden": [8]}})
+    )
+    assert best_snapshot(one) == best and best_snapshot(best) == best
+    assert expert_config_of(best) == {"actor_hidden": [8]}
+
+    four = tmp_path / "four"
+    seeds = [{"dir": f"experts/x/seed{i}", "best_eval_env_steps": 100 * (i + 1)} for i in (0, 1)]
+    summary = {"best_dir": "experts/x/seed1", "seeds": seeds}  # as written, from the repo root
+    four.mkdir()
+    (four / "summary.json").write_text(json.dumps(summary))
+    (four / "expert_config.json").write_text(json.dumps({"config": {"obs_norm": True}}))
+    best = snap(four / "seed1", 200)
+    assert best_snapshot(four) == best and expert_config_of(best) == {"obs_norm": True}
+
+    with pytest.raises(ValueError, match="neither an actor snapshot nor an expert folder"):
+        best_snapshot(tmp_path / "none")
+    (one / "summary.json").write_text(json.dumps({"best_eval_env_steps": 600}))
+    with pytest.raises(ValueError, match=r"snapshot .*000000600 is not here"):
+        best_snapshot(one)
     with pytest.raises(ValueError, match=r"no expert_config\.json or summary\.json"):
-        snapshot_policy("quadruped_walk", tmp_path / "snapshots" / "000100")
+        expert_config_of(one / "snapshots" / "000000400")
