@@ -1,7 +1,8 @@
 """``python -m experiments.run --task gridworld``: PAIL and its baselines, seeds vmapped.
 
 For each method, all seeds train in one compiled program (``pail_jax.runner``). Writes
-``results/<task>/``: ``run_config.json`` (what was asked), ``metrics.jsonl`` (every chunk and
+``results/<task>/``: ``run_config.json`` (what was asked, ``outputs`` among it: what the run
+saves beside its records, which ``--resume`` must repeat), ``metrics.jsonl`` (every chunk and
 seed), ``tensorboard/<method>/seed<s>/`` (the same scalars as TensorBoard event files; with
 ``--wandb PROJECT`` also a Weights & Biases run per method), ``checkpoints/<method>/`` (orbax,
 the whole train state), ``summary.json`` (final table, timing, hardware, command) and, for
