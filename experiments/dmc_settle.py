@@ -135,6 +135,9 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.n < 1 or args.steps < 1:
         p.error("--n and --steps must be at least 1")
+    if args.steps > (limit := envs.make(args.task).episode_length):
+        # dm_control's episode ends there and its next step resets the task
+        p.error(f"--steps {args.steps} is longer than an episode of {args.task} ({limit})")
     policy, snapshot = None, None
     if args.snapshot:
         try:
