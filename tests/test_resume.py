@@ -524,7 +524,7 @@ def test_a_resume_keeps_what_the_run_saves(uninterrupted, capsys):
 
     record = json.loads((uninterrupted / "run_config.json").read_text())
     assert record["outputs"] == {"save_actors": True, "save_rewards": True, "replay_sample": 50}
-    assert main([*TINY, "--out", str(uninterrupted), "--resume", *SAVES[:-3]]) == 2
+    assert main([*TINY, "--out", str(uninterrupted), "--resume", "--save-actors"]) == 2
     err = capsys.readouterr().err
     assert "outputs.save_rewards" in err and "outputs.replay_sample" in err
     assert "outputs.save_actors" not in err and "methods" not in err
