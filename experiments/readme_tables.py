@@ -36,7 +36,7 @@ BENCH_VARIANTS = {"env": "env only", "sac": "+ SAC", "disc": "+ discriminator", 
 # The run that stands for a cell where a cell was run more than once (the others are in
 # docs/locomotion.md); every other cell is results/<task>-<dataset>/.
 CANONICAL = {
-    ("cheetah_run", "M"): "cheetah_run-M-gp10",
+    ("cheetah_run", "M"): "cheetah_run-M-expert2c",
     ("halfcheetah", "M"): "halfcheetah-M-gp10",
     ("hopper", "L"): "hopper-L-gp10",
     ("hopper", "M"): "hopper-M-gp10",
