@@ -563,6 +563,56 @@ def speed_table(bench: pathlib.Path = BENCH, task: str = "hopper") -> str:
     return "\n".join(lines)
 
 
+def _dump_only(flags: str | None) -> bool:
+    """Whether ``XLA_FLAGS`` only dump the HLO (``experiments.hlo_census``), which changes what
+    a compile writes, not what the program runs."""
+    return all(f.startswith("--xla_dump") for f in (flags or "").split())
+
+
+def brax_table(bench: pathlib.Path = BENCH, task: str = "hopper") -> str:
+    """Issue 29's goal 2: our SAC-only variant (and PAIL where the same run timed it) against
+    brax's SAC, training alone (``--no-eval``) in one process, steady env steps/s of one seed.
+    Per device and our settings (the preset, or what ``--set`` changed), the newest
+    ``experiments.bench --brax`` run in ``bench/<task>*.jsonl`` that timed both."""
+    runs: dict[tuple, dict[str, dict]] = {}
+    for path in sorted(bench.glob(f"{task}*.jsonl")):
+        for r in _read_rows(path):
+            usable = (
+                r.get("task") == task
+                and "command" in r
+                and r.get("evaluation") == "none"
+                and r.get("seeds") == 1
+                and not {"lever", "eval_points", "datasets"} & r.keys()
+                and _dump_only(r.get("xla_flags"))
+            )
+            if usable:
+                key = (r["hardware"], r["date"], r["command"])
+                runs.setdefault(key, {})[r["variant"]] = r
+    newest: dict[tuple, tuple] = {}  # (hardware, settings) -> the run's key
+    for key, at in runs.items():
+        if {"sac", "brax_sac"} <= at.keys():
+            settings = ", ".join(at["sac"].get("set", ())) or "preset"
+            if key[1] >= newest.get((key[0], settings), ("", ""))[1]:
+                newest[(key[0], settings)] = key
+    lines = [
+        f"| {task} M, training alone, device (date) | ours | our SAC | PAIL | brax's SAC | "
+        "our SAC / brax's | PAIL / brax's |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    order = sorted(newest.items(), key=lambda kv: (kv[0][0].startswith("cpu"), kv[1][1]))
+    for (hardware, settings), key in order:
+        at = runs[key]
+        brax = at["brax_sac"]["env_steps_per_s_per_seed"]
+        ours = [at[v]["env_steps_per_s_per_seed"] if v in at else None for v in ("sac", "full")]
+        cells = " | ".join("-" if x is None else f"{x:,.0f}" for x in ours)
+        ratios = " | ".join("-" if x is None else f"{x / brax:.2f}" for x in ours)
+        shown = settings if settings == "preset" else f"`{settings}`"
+        lines.append(
+            f"| {_device(hardware)} ({key[1]}) | {shown} | {cells} | {brax:,.0f} | {ratios} |"
+        )
+    return "\n".join(lines)
+
+
 def compile_table(bench: pathlib.Path = BENCH) -> str:
     """``bench/compile.jsonl``'s newest ``experiments.bench_compile`` run per (device, task,
     seeds): the seconds a process takes to trace + lower and to compile (or load) a run's two
@@ -593,7 +643,7 @@ def compile_table(bench: pathlib.Path = BENCH) -> str:
 
 
 def bench_tables(bench: pathlib.Path = BENCH) -> str:
-    return speed_table(bench) + "\n\n" + compile_table(bench)
+    return "\n\n".join((speed_table(bench), brax_table(bench), compile_table(bench)))
 
 
 def replace_block(text: str, block: str, begin: str = BEGIN, end: str = END) -> str:

@@ -124,6 +124,34 @@ def test_speed_tables_take_each_devices_newest_run(tmp_path):
     ]
 
 
+def test_brax_table_takes_one_process_runs_that_trained_alone(tmp_path):
+    """Goal 2's block: our SAC (and PAIL) against brax's SAC from one ``--no-eval`` run that
+    timed both, the newest per device and ``--set``; HLO-dump flags are allowed, other flags,
+    evaluation and lever rows are not."""
+    gpu = "gpu:NVIDIA H200, 16 cpus, jax 0.11.2"
+
+    def run(date, command, per_s, variants=("sac", "full", "brax_sac"), **extra):
+        return [{"task": "hopper", "hardware": gpu, "date": date, "command": command,
+                 "variant": v, "seeds": 1, "evaluation": "none", "xla_flags": "",
+                 "env_steps_per_s_per_seed": per_s[i]} | extra
+                for i, v in enumerate(variants)]  # fmt: skip
+
+    rows = run("2026-12-20", "old", (1.0, 1.0, 1.0))
+    rows += run("2026-12-22", "dump", (500.0, 300.0, 1000.0), xla_flags="--xla_dump_to=/tmp/d")
+    vmap = ["critic_vmap=true"]
+    rows += run("2026-12-24", "set", (1100.0, 1000.0), ("sac", "brax_sac"), set=vmap)
+    rows += run("2026-12-25", "flags", (9e9, 9e9, 1.0), xla_flags="--xla_gpu_enable_command=")
+    rows += run("2026-12-25", "eval", (8e9, 8e9, 1.0), evaluation="chunk")
+    rows += [r | {"lever": "x"} for r in run("2026-12-25", "lever", (7e9, 7e9, 1.0))]
+    rows += run("2026-12-25", "no brax", (6e9, 6e9), ("sac", "full"))
+    (tmp_path / "hopper_gpu.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    lines = readme_tables.brax_table(tmp_path).splitlines()
+    assert lines[2:] == [
+        "| NVIDIA H200 (2026-12-22) | preset | 500 | 300 | 1,000 | 0.50 | 0.30 |",
+        "| NVIDIA H200 (2026-12-24) | `critic_vmap=true` | 1,100 | - | 1,000 | 1.10 | - |",
+    ]
+
+
 def test_dataset_table_rows_come_from_the_cards(tmp_path):
     import json
 
