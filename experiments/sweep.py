@@ -23,6 +23,7 @@ by the same command plus ``--resume``. It writes:
 """
 
 import dataclasses
+import itertools
 import json
 import pathlib
 import sys
@@ -42,7 +43,7 @@ from experiments.demos import (
     with_later_keys,
 )
 from experiments.sweep_report import report
-from pail_jax.algorithms.methods import method_spec
+from pail_jax.algorithms.methods import AS_LANE_OF, method_spec
 from pail_jax.buffers import TrajectoryBatch
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.cli import SweepArgs, module_main
@@ -110,9 +111,19 @@ def build(args: SweepArgs) -> Sweep:
     for d in datasets:
         check_dataset(args.task, d)
     teachers = list(args.teachers)
-    if args.field is None and len(datasets) < 2 and not teachers and args.cell_dirs is None:
+    methods = list(args.methods)
+    if methods:
+        args = dataclasses.replace(args, method=_lane_host(methods, args.method))
+        if args.field is not None or teachers or args.cell_dirs is not None:
+            raise ValueError(
+                "--methods takes datasets and seeds as its other lanes: leave --field, "
+                "--teachers and --cell-dirs out"
+            )
+    lanes_of = args.field or len(datasets) > 1 or teachers or methods
+    if not lanes_of and args.cell_dirs is None:
         raise ValueError(
-            "nothing to sweep: give --field and --values, several --datasets or --teachers"
+            "nothing to sweep: give --field and --values, several --datasets, --teachers or "
+            "--methods"
         )
     if teachers and len(set(teachers)) < len(teachers):
         raise ValueError(f"--teachers {','.join(teachers)}: each teacher once")
@@ -173,8 +184,9 @@ def build(args: SweepArgs) -> Sweep:
         loaded = {d: load_env_demos(env, dataset_path(args.task, d), cfg.n_demos) for d in datasets}
     trainer = make_train(cfg, env, loaded.get(datasets[0]), hp)
     lanes, lane_seeds, lane_values, lane_demos, lane_teachers = [], [], [], [], []
+    lane_methods = []
     for d in datasets:
-        for teacher in teachers or [None]:
+        for m, teacher in itertools.product(methods or [None], teachers or [None]):
             pairs = zip(values, seeds, strict=True) if values else ((None, s) for s in seeds)
             for v, seed in pairs:
                 lane = {"lane": len(lanes)}
@@ -182,6 +194,8 @@ def build(args: SweepArgs) -> Sweep:
                     lane[args.field] = v
                 if len(datasets) > 1:
                     lane["dataset"] = d
+                if m is not None:
+                    lane["method"] = m
                 if teacher is not None:
                     lane["teacher"] = teacher
                 lanes.append(lane)
@@ -189,9 +203,15 @@ def build(args: SweepArgs) -> Sweep:
                 lane_values.append(v)
                 lane_demos.append(d)
                 lane_teachers.append(teacher)
+                lane_methods.append(m)
     # each dataset's own preset hyperparameters, as make_train applies them, then the value
     base = {d: spec.hyperparams(hp_d).as_arrays() for d, (_, hp_d) in presets.items()}
     per_lane = [base[d] for d in lane_demos]
+    if methods:  # a guest method's lane: the host's at the guest's hyperparameters
+        per_lane = [
+            hp_l.replace(**AS_LANE_OF.get(m, (args.method, {}))[1]).as_arrays()
+            for hp_l, m in zip(per_lane, lane_methods, strict=True)
+        ]
     margins = {}
     if teachers:  # B-Pref's thresholds relative to each dataset's demonstrations
         for d in datasets:
@@ -223,9 +243,29 @@ def build(args: SweepArgs) -> Sweep:
     if teachers:
         run["teachers"] = teachers
         run["teacher_margin"] = margins
+    if methods:
+        run["methods"] = methods
     if loaded:  # which build of each dataset (its card's arrays_sha256)
         run["demos_sha256"] = {d: dataset_sha256(dataset_path(args.task, d)) for d in datasets}
     return Sweep(trainer, stacked, lane_seeds, demos, lanes, run)
+
+
+def _lane_host(methods: list[str], method: str) -> str:
+    """The method whose program runs ``--methods`` as lanes: each is that method or a guest of
+    it (``methods.AS_LANE_OF``); raises ``ValueError`` where none hosts them all."""
+    if len(set(methods)) < len(methods):
+        raise ValueError(f"--methods {','.join(methods)}: each method once")
+    hosts = {AS_LANE_OF.get(m, (m, {}))[0] for m in methods}
+    guests = ", ".join(f"{g} in {h}'s" for g, (h, _) in AS_LANE_OF.items())
+    if len(hosts) > 1:
+        raise ValueError(
+            f"--methods {','.join(methods)}: no one program runs them all (lanes of another's "
+            f"program: {guests})"
+        )
+    (host,) = hosts
+    if method != host:
+        raise ValueError(f"--methods {','.join(methods)} run in {host}'s program: --method {host}")
+    return host
 
 
 def shared_penalty(presets: dict[str, tuple]) -> dict[str, tuple]:
@@ -358,7 +398,10 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     trainer, stacked, seeds, demos, lanes, run = sweep
-    name = args.field or ("teachers" if args.teachers else "datasets")
+    name = args.field or next(
+        (n for n, given in (("teachers", args.teachers), ("methods", args.methods)) if given),
+        "datasets",
+    )
     out = pathlib.Path(args.out or f"results/sweeps/{args.task}-{args.method}-{name}")
     metrics_path, timing_path = out / "metrics.jsonl", out / "timing.jsonl"
     if args.cell_dirs is not None and not args.control.resume:
@@ -451,6 +494,7 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
         "field": args.field,
         "values": list(args.values),
         "datasets": run.get("datasets", [run["dataset"]]),
+        "methods": list(args.methods) or [args.method],
         "seeds": seeds,
         "command": stamp["command"],
         "hardware": stamp["hardware"],
@@ -492,10 +536,9 @@ def final_rows(rows: list[dict], lanes: list[dict], n_chunks: int) -> list[dict]
 
 
 def _lane_name(lane: dict, field: str | None, seed: int) -> str:
-    """``[<dataset>-][<teacher>-][<field>=<value>-]seed<s>``: the lane's TensorBoard run and
-    log label."""
-    parts = [lane["dataset"]] if "dataset" in lane else []
-    parts += [lane["teacher"]] if "teacher" in lane else []
+    """``[<dataset>-][<method>-][<teacher>-][<field>=<value>-]seed<s>``: the lane's TensorBoard
+    run and log label."""
+    parts = [lane[k] for k in ("dataset", "method", "teacher") if k in lane]
     parts += [f"{field}={lane[field]:g}"] if field is not None else []
     return "-".join([*parts, f"seed{seed}"])
 

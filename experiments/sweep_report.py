@@ -1,10 +1,11 @@
 """``python -m experiments.sweep_report --run results/sweeps/<name>``: a sweep's table.
 
 Groups a finished sweep's lanes (``summary.json``'s ``final`` rows) by everything but the seed
-(dataset, teacher, the swept field's value) and gives each group's mean ± std over its seeds of
-the paper's number, the mean of the last 3 evaluations: the normalised return on MuJoCo and DMC
-tasks (``normalisation.json``), arrival and out rates (%) on GridWorld. Writes ``table.md`` and
-``report.json`` beside the summary; ``experiments.sweep`` calls it at the end of a sweep.
+(dataset, method, teacher, the swept field's value) and gives each group's mean ± std over its
+seeds of the paper's number, the mean of the last 3 evaluations: the normalised return on
+MuJoCo and DMC tasks (``normalisation.json``), arrival and out rates (%) on GridWorld. Writes
+``table.md`` and ``report.json`` beside the summary; ``experiments.sweep`` calls it at the end of
+a sweep.
 """
 
 import argparse
@@ -16,7 +17,7 @@ import numpy as np
 
 from pail_jax.metrics import mean_std
 
-GROUP_KEYS = ("dataset", "teacher")  # with the swept field's name, when there is one
+GROUP_KEYS = ("dataset", "method", "teacher")  # with the swept field's name, when there is one
 
 
 def groups(summary: dict) -> list[tuple[dict, list[dict]]]:
@@ -55,7 +56,8 @@ def report(run_dir: str | pathlib.Path) -> dict:
         rows.append(row)
     head = [k for k in rows[0] if k not in columns and "per seed" not in k] if rows else []
     lines = [
-        f"{summary['task']}, {summary['method']}: mean ± std over seeds of the mean of the last "
+        f"{summary['task']}, {', '.join(summary.get('methods', [summary['method']]))}: "
+        "mean ± std over seeds of the mean of the last "
         f"3 evaluations ({summary['command']}; {summary['hardware']}; {summary['date']})",
         "",
         "| " + " | ".join([*head, *columns]) + " |",

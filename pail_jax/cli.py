@@ -173,9 +173,9 @@ class ExpertsArgs:
 
 @dataclasses.dataclass
 class SweepArgs:
-    """Sweep one traced hyperparameter, the dataset and/or B-Pref's teachers, every value,
-    dataset, teacher and seed vmapped in one program; writes
-    results/sweeps/<task>-<method>-<field, teachers or datasets>/
+    """Sweep one traced hyperparameter, the dataset, B-Pref's teachers and/or the methods that
+    share a program, every value, dataset, teacher, method and seed vmapped in one program;
+    writes results/sweeps/<task>-<method>-<field, teachers, methods or datasets>/
     (checkpointed like run: --resume, --max-wall).
     Exit 0 done, 2 bad input, 75 stopped by --max-wall, 128+N after signal N."""
 
@@ -192,6 +192,10 @@ class SweepArgs:
     teachers: Annotated[tuple[str, ...], comma_list(str, TEACHERS, "teacher")] = ()
     """B-Pref's scripted teachers as lanes, e.g. oracle,stoc,mistake,skip,equal,myopic (each
     with every dataset, value and seed; empty: the preset's teacher)"""
+    methods: Annotated[tuple[str, ...], comma_list(str, METHODS, "method")] = ()
+    """methods as lanes of one program, e.g. pail,mce_irl (MCE-IRL is a lane of PAIL's program
+    at beta = inf without augmentation, its own run bit for bit; each with every dataset and
+    seed; empty: --method alone)"""
     seeds: Annotated[tuple[int, ...], comma_list(int)] = ()
     """one seed per value, or without --field the seeds (empty: 0 for each value, or 0)"""
     queries: int | None = None

@@ -353,6 +353,10 @@ class Hyperparams:
     # program may weigh the penalty differently, 0 to switch it off in a lane. Where the static
     # weight is 0 the penalty is not computed, and the factor must stay 1.
     disc_grad_penalty_scale: jnp.ndarray | float = 1.0
+    # 1: each round adds Eq. 10's trajectories to D^d; 0: the round leaves D^d and the ring as
+    # they are and draws its key outside the run's stream, so that a lane of PAIL's program at
+    # beta = inf and augment = 0 is MCE-IRL's run, bit for bit on the CPU (``methods.AS_LANE_OF``).
+    augment: jnp.ndarray | float = 1.0
     teacher: TeacherParams = dataclasses.field(default_factory=TeacherParams)
 
     def validate(self) -> None:
@@ -368,6 +372,8 @@ class Hyperparams:
             raise ValueError(
                 f"disc_grad_penalty_scale must be >= 0, got {self.disc_grad_penalty_scale}"
             )
+        if float(self.augment) not in (0.0, 1.0):
+            raise ValueError(f"augment must be 0 or 1, got {self.augment}")
         t = self.teacher
         if not 0 <= float(t.mistake_prob) <= 1:
             raise ValueError(f"teacher.mistake_prob must be in [0, 1], got {t.mistake_prob}")

@@ -385,6 +385,9 @@ def propose_augmentation(
     demos, ring = phases.augment(
         parts, state.pref.params, state.demos, state.collect.ring, state.hparams, k_draw
     )
+    on = state.hparams.augment > 0  # 0: D^d and the ring stay (an MCE-IRL lane)
+    keep = lambda new, old: jax.tree_util.tree_map(lambda a, b: jnp.where(on, a, b), new, old)
+    demos, ring = keep(demos, state.demos), keep(ring, state.collect.ring)
     # Slots from n_demos on hold augmented trajectories (the store never wraps:
     # demo_capacity = n_demos + rounds x m).
     augmented = jnp.arange(cfg.demo_capacity) >= cfg.n_demos
@@ -604,6 +607,8 @@ def chunk_steps(
     round_key = jnp.zeros_like(state.key)
     if parts.method.augmentation or parts.method.ring_sessions:
         key, round_key = jax.random.split(state.key)
+        if parts.method.augmentation:  # a lane without augmentation keeps MCE-IRL's stream
+            key = jnp.where(state.hparams.augment > 0, key, state.key)
         state = state.replace(key=key)
     return state, ChunkSteps(metrics, learning, ep_ret, ep_done, round_key, snapshots)
 

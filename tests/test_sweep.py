@@ -90,6 +90,23 @@ def test_datasets_are_lanes_with_their_own_hyperparameters():
     assert penalty.trainer.config.disc_grad_penalty == 10.0 and len(penalty.lanes) == 2
 
 
+def test_methods_of_one_program_are_lanes():
+    """``--methods pail,mce_irl``: MCE-IRL's lanes in PAIL's program at beta = inf without
+    augmentation (``methods.AS_LANE_OF``; the program's equality with MCE-IRL's run:
+    tests/test_train.py), with every dataset and seed."""
+    sweep = _build("--task", "hopper", "--methods", "pail,mce_irl", "--datasets", "L,M",
+                   "--seeds", "0,1")  # fmt: skip
+    assert sweep.trainer.config.method == "pail"
+    assert [(r["dataset"], r["method"]) for r in sweep.lanes] == [
+        ("L", "pail"), ("L", "pail"), ("L", "mce_irl"), ("L", "mce_irl"),
+        ("M", "pail"), ("M", "pail"), ("M", "mce_irl"), ("M", "mce_irl"),
+    ]  # fmt: skip
+    beta = float(PRESETS["hopper"]("pail", "L")[1].beta)
+    np.testing.assert_allclose(sweep.hparams.beta[:4], [beta, beta, np.inf, np.inf])
+    np.testing.assert_array_equal(sweep.hparams.augment, [1, 1, 0, 0] * 2)
+    assert sweep.run["methods"] == ["pail", "mce_irl"] and sweep.seeds == [0, 1] * 4
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [
@@ -108,6 +125,10 @@ def test_datasets_are_lanes_with_their_own_hyperparameters():
         (["--teachers", "oracle,oracle"], "each teacher once"),
         (["--teachers", "stoc", "--method", "mce_irl"], "asks no queries"),
         (["--teachers", "stoc", "--set", "teacher.mistake_prob=0.2"], "leave --set teacher"),
+        (["--methods", "pail,sail_sac"], "no one program runs them all"),
+        (["--methods", "mce_irl,mce_irl"], "each method once"),
+        (["--methods", "pail,mce_irl", "--method", "mce_irl"], "--method pail"),
+        (["--methods", "pail,mce_irl", "--field", "beta", "--values", "1"], "leave --field"),
     ],
 )
 def test_sweep_lanes_refuse_bad_input(argv, message, capsys):
@@ -204,6 +225,15 @@ def test_sweep_report_groups_lanes_and_normalises(tmp_path, capsys):
     np.testing.assert_allclose(rows[1]["normalised return"], [0.5, 0.0], atol=1e-9)
     assert "| oracle | 0, 1 | 0.70 ± 0.10 |" in capsys.readouterr().out
     assert report_main(["--run", str(tmp_path / "none")]) == 2
+    # --methods: grouped by method too, the title naming them
+    for row, m in zip(final, ["pail", "pail", "mce_irl", "mce_irl"], strict=True):
+        row.pop("teacher")
+        row["method"] = m
+    summary |= {"final": final, "methods": ["pail", "mce_irl"]}
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    assert report_main(["--run", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("hopper, pail, mce_irl: ") and "| mce_irl | 0, 1 | 0.50 ± 0.00 |" in out
 
 
 def test_run_takes_one_named_teacher(capsys):

@@ -144,6 +144,44 @@ def test_mce_irl_and_sac_methods_build(tiny_env, tiny_demos, tiny_hparams):
     np.testing.assert_allclose(s.demos.weights, 1.0 / 8, rtol=1e-6)
 
 
+def test_mce_irl_is_a_lane_of_pails_program(
+    tiny_env, tiny_demos, tiny_hparams, tiny_trainer, tiny_vmapped
+):
+    """``methods.AS_LANE_OF``: PAIL's compiled program at beta = inf and augment = 0 is MCE-IRL's
+    run, bit for bit on the CPU (same seeds, as many lanes): every chunk's metrics that MCE-IRL
+    reports and the final networks. D^d never grows and its weights stay uniform, though the
+    lane asks and fits PAIL's queries."""
+    from pail_jax.algorithms.methods import AS_LANE_OF
+    from pail_jax.runner import compile_fns
+
+    host, lane = AS_LANE_OF["mce_irl"]
+    assert host == tiny_trainer.config.method == "pail"
+    mce = make_train(tiny_config(method="mce_irl"), tiny_env, tiny_demos, tiny_hparams)
+    keys = jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)])
+
+    def run(fns, hp, n_chunks):
+        init, chunk = fns
+        state, hist = init(keys, hp), []
+        for c in range(n_chunks):
+            state, m = chunk(state, jnp.int32(c))
+            hist.append(m)
+        return state, jax.tree_util.tree_map(lambda *x: jnp.stack(x), *hist)
+
+    n = tiny_trainer.config.n_chunks
+    hp = tiny_trainer.default_hparams.replace(**{k: jnp.float32(v) for k, v in lane.items()})
+    got, got_m = run(tiny_vmapped, hp, n)
+    want, want_m = run(compile_fns(mce), mce.default_hparams, n)
+    assert want_m.keys() < got_m.keys()  # the lane also reports PAIL's preference metrics
+    for k in want_m:
+        np.testing.assert_array_equal(got_m[k], want_m[k], err_msg=k)
+    assert _leaves_equal(got.sac, want.sac) and _leaves_equal(got.disc, want.disc)
+    np.testing.assert_array_equal(got.demos.store.count, tiny_trainer.config.n_demos)
+    np.testing.assert_array_equal(got.pref.buffer.ptr, tiny_trainer.config.total_queries)
+    np.testing.assert_allclose(got.demos.weights[:, : mce.config.n_demos], 1.0 / 8, rtol=1e-6)
+    with pytest.raises(ValueError, match="augment must be 0 or 1"):
+        tiny_hparams.replace(augment=0.5).validate()
+
+
 @pytest.mark.parametrize(
     "overrides, match",
     [

@@ -250,3 +250,14 @@ def method_spec(name: str) -> MethodSpec:
     if name not in METHOD_SPECS:
         raise ValueError(f"unknown method {name!r}; valid methods: {', '.join(METHOD_SPECS)}")
     return METHOD_SPECS[name]
+
+
+# Methods that run as lanes of another method's program: the host and the hyperparameters that
+# make its lane this method's run. MCE-IRL is PAIL at uniform weights (beta = inf) without
+# augmentation: the lane still asks and fits PAIL's queries, which then change nothing (the
+# weights ignore r^p and D^d never grows), and it keeps MCE-IRL's key stream, so it is the
+# standalone run bit for bit on the CPU (tests/test_train.py). Its lanes cost what a lane of
+# PAIL's program costs, and its records carry PAIL's preference metrics beside its own.
+AS_LANE_OF: dict[str, tuple[str, dict[str, float]]] = {
+    "mce_irl": ("pail", {"beta": math.inf, "augment": 0.0}),
+}
