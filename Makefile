@@ -58,8 +58,8 @@ demos: $(STAMP)
 	$(CLI) demos --task $(TASK)
 
 # Table 2: every cell and method (experiments.table); STATUS=1 only says what is done and left;
-# LANES=1 runs a task's datasets of one method as lanes of one program; QUERIES=1400 the
-# paper's Table 3 (the methods that ask queries, into results/table2-queries1400/).
+# LANES=1 runs a task's datasets of one method (MCE-IRL's beside PAIL's) as lanes of one program;
+# QUERIES=1400 the paper's Table 3 (the methods that ask queries, into results/table2-queries1400/).
 CELLS   ?=
 STATUS  ?=
 LANES   ?=

@@ -114,10 +114,10 @@ def build(args: SweepArgs) -> Sweep:
     methods = list(args.methods)
     if methods:
         args = dataclasses.replace(args, method=_lane_host(methods, args.method))
-        if args.field is not None or teachers or args.cell_dirs is not None:
+        if args.field is not None or teachers:
             raise ValueError(
-                "--methods takes datasets and seeds as its other lanes: leave --field, "
-                "--teachers and --cell-dirs out"
+                "--methods takes datasets and seeds as its other lanes: leave --field and "
+                "--teachers out"
             )
     lanes_of = args.field or len(datasets) > 1 or teachers or methods
     if not lanes_of and args.cell_dirs is None:
@@ -131,7 +131,7 @@ def build(args: SweepArgs) -> Sweep:
     if values and len(seeds) != len(values):
         raise ValueError(f"--seeds needs one seed per value ({len(values)})")
     if args.cell_dirs is not None:
-        _check_cells(args.cell_dirs, datasets, seeds, args.field, teachers)
+        _check_cells(args.cell_dirs, datasets, seeds, args.field, teachers, methods)
     args.control.validate(args.keep)
     spec = method_spec(args.method)
     if teachers and not spec.preferences:
@@ -292,9 +292,15 @@ def shared_penalty(presets: dict[str, tuple]) -> dict[str, tuple]:
 
 
 def _check_cells(
-    pattern: str, datasets: list[str], seeds: list[int], field: str | None, teachers: list[str]
+    pattern: str,
+    datasets: list[str],
+    seeds: list[int],
+    field: str | None,
+    teachers: list[str],
+    methods: list[str] = (),
 ) -> None:
-    """``--cell-dirs``: lanes that are datasets and distinct seeds alone, a folder each."""
+    """``--cell-dirs``: lanes that are datasets, methods and distinct seeds alone, a folder for
+    each dataset and method."""
     if field is not None or teachers:
         raise ValueError(
             "--cell-dirs writes a run per dataset, over the seeds: leave --field and --teachers out"
@@ -305,19 +311,32 @@ def _check_cells(
         raise ValueError(f"--cell-dirs {pattern}: put {{dataset}} in it, a folder per dataset")
     if len(set(seeds)) < len(seeds):
         raise ValueError(f"--cell-dirs: a run's seeds are distinct, got {seeds}")
+    if len(methods) > 1 and "{method}" not in pattern:
+        raise ValueError(f"--cell-dirs {pattern}: put {{method}} in it, a folder per method")
 
 
-def cell_paths(pattern: str, datasets: list[str]) -> dict[str, pathlib.Path]:
-    """``--cell-dirs``'s folder of each dataset."""
-    return {d: pathlib.Path(pattern.replace("{dataset}", d)) for d in datasets}
+def cell_paths(
+    pattern: str, datasets: list[str], methods: list[str] = (None,)
+) -> dict[tuple[str, str | None], pathlib.Path]:
+    """``--cell-dirs``'s folder of each dataset and method (``None``: the sweep's method)."""
+    return {
+        (d, m): pathlib.Path(pattern.replace("{dataset}", d).replace("{method}", m or ""))
+        for d in datasets
+        for m in methods
+    }
 
 
 def dataset_rows(
     rows: list[dict], lanes: list[dict], dataset: str, method: str
 ) -> tuple[list[int], list[dict]]:
-    """The lanes of ``dataset`` (every lane where the sweep has one dataset) and their rows of
-    ``metrics.jsonl`` as ``experiments.run`` writes them: ``method`` for ``lane``/``dataset``."""
-    mine = [lane["lane"] for lane in lanes if lane.get("dataset", dataset) == dataset]
+    """The lanes of ``dataset`` and ``method`` (every lane where the sweep has one dataset, or
+    one method) and their rows of ``metrics.jsonl`` as ``experiments.run`` writes them:
+    ``method`` for ``lane``/``dataset``."""
+    mine = [
+        lane["lane"]
+        for lane in lanes
+        if lane.get("dataset", dataset) == dataset and lane.get("method", method) == method
+    ]
     drop = ("chunk", "lane", "dataset", "seed")
     return mine, [
         {"chunk": r["chunk"], "seed": r["seed"], "method": method}
@@ -351,13 +370,18 @@ def write_cells(
     run = sweep.run
     datasets = run.get("datasets", [run["dataset"]])
     written = []
-    for d, cell in cell_paths(pattern, datasets).items():
-        mine, cell_rows = dataset_rows(rows, sweep.lanes, d, method)
+    for (d, guest), cell in cell_paths(pattern, datasets, run.get("methods", [None])).items():
+        name = guest or method
+        mine, cell_rows = dataset_rows(rows, sweep.lanes, d, name)
         seeds = [sweep.seeds[i] for i in mine]
         hparams = run.get("hparams_per_dataset", {}).get(d, run["hparams"])
-        record = {"config": run["config"], "hparams": hparams}
+        config = run["config"]
+        if name != method:  # a guest's run: its own method, the lane's hyperparameters
+            config = {**config, "method": name}
+            hparams = {**hparams, **AS_LANE_OF[name][1]}
+        record = {"config": config, "hparams": hparams}
         cell_run = {"task": run["task"], "dataset": d, "seeds": len(seeds),
-                    "methods": {method: record}}  # fmt: skip
+                    "methods": {name: record}}  # fmt: skip
         if "demos_sha256" in run:
             cell_run["demos_sha256"] = run["demos_sha256"][d]
         if hasattr(sweep.trainer.env, "solver"):  # as experiments.run records it
@@ -371,6 +395,7 @@ def write_cells(
             "of": len(sweep.lanes),
             "wall_s": total,
             "share_s": total * len(mine) / len(sweep.lanes),
+            "program": method,  # the method whose program ran the lanes
         }
         extra = {"hardware": summary["hardware"], "invocations": summary["invocations"],
                  "sweep": where}  # fmt: skip
@@ -380,9 +405,9 @@ def write_cells(
             cell_run,
             seeds,
             summary["command"],
-            {method: sweep.trainer},
-            {method: first},
-            {method: summary["timing"]},  # the sweep's program: every lane's steps
+            {name: sweep.trainer},
+            {name: first},
+            {name: summary["timing"]},  # the sweep's program: every lane's steps
             where["share_s"],
             extra,
         )
@@ -407,7 +432,8 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
     if args.cell_dirs is not None and not args.control.resume:
         from experiments.run import RUN_FILES
 
-        for cell in cell_paths(args.cell_dirs, run.get("datasets", [run["dataset"]])).values():
+        datasets = run.get("datasets", [run["dataset"]])
+        for cell in cell_paths(args.cell_dirs, datasets, run.get("methods", [None])).values():
             if any((cell / f).exists() for f in RUN_FILES):
                 print(f"error: --cell-dirs: {cell} holds another run; move it away first",
                       file=sys.stderr)  # fmt: skip

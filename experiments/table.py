@@ -32,7 +32,9 @@ which sweep, and its share of the sweep's time). On one GPU a chunk of hopper's 
 x 5 seeds as 15 lanes 1.39 times as long as M x 5 in steady state (one H200, 2026-12-23,
 ``bench/hopper_datasets_gpu.jsonl``): 0.46 of the three runs one by one. The estimates take
 the grouped runs' rate where one has finished, else a run alone's times that fraction
-(``lanes_factor``).
+(``lanes_factor``). MCE-IRL's runs join PAIL's there (``methods.AS_LANE_OF``: lanes of PAIL's
+program, ``experiments.sweep --methods pail,mce_irl``) for the datasets where both are missing,
+in ``<task>-<datasets>/pail+mce_irl/``; the rest run as each method's own.
 """
 
 import dataclasses
@@ -163,7 +165,7 @@ def group_runs(runs: list[Run], out: pathlib.Path, queries: int | None = None) -
     if there are two or more; a method without demonstrations per lane (PEBBLE, BC-PEBBLE)
     runs alone, and so does a run begun alone (partial in its own folder). ``queries``: the
     presets' query budget (``--queries``)."""
-    from pail_jax.algorithms.methods import method_spec
+    from pail_jax.algorithms.methods import AS_LANE_OF, method_spec
     from pail_jax.presets import PRESETS
 
     units: list[list[Run]] = []
@@ -176,14 +178,16 @@ def group_runs(runs: list[Run], out: pathlib.Path, queries: int | None = None) -
         if alone or r.state == "partial":  # a run begun alone goes on alone
             units.append([r])
             continue
+        host = AS_LANE_OF.get(r.method, (r.method, {}))[0]  # MCE-IRL: in PAIL's program
         cfg = PRESETS[r.task](r.method, r.dataset, queries)[0]
         # one task's penalty weight is one W or none, and the sweep runs the datasets without it
         # at W with a scale of 0 (``experiments.sweep.shared_penalty``): one program
-        key = (r.task, r.method, dataclasses.replace(cfg, disc_grad_penalty=0.0))
+        key = (r.task, host, dataclasses.replace(cfg, method=host, disc_grad_penalty=0.0))
         if key not in by_key:
             by_key[key] = []
             units.append(by_key[key])
         by_key[key].append(r)
+    units = [part for u in units for part in _by_product(u)]
     grouped = []
     for unit in (part for u in units for part in _as_begun(u, out)):
         if len(unit) > 1:
@@ -196,8 +200,32 @@ def group_runs(runs: list[Run], out: pathlib.Path, queries: int | None = None) -
     return grouped
 
 
+def _by_product(unit: list[Run]) -> list[list[Run]]:
+    """A unit of several methods (a host and its guests, ``methods.AS_LANE_OF``) split so that
+    each part's runs are every dataset with every method, as a sweep's lanes are: the datasets
+    missing for all its methods together, the rest each method's own."""
+    methods = list(dict.fromkeys(r.method for r in unit))
+    if len(methods) < 2:
+        return [unit]
+    per = {m: {r.dataset for r in unit if r.method == m} for m in methods}
+    both = set.intersection(*per.values())
+    parts = [[r for r in unit if r.dataset in both]] if both else []
+    parts += [[r for r in unit if r.method == m and r.dataset not in both] for m in methods]
+    return [p for p in parts if p]
+
+
+def unit_methods(unit: list[Run]) -> list[str]:
+    """A unit's methods, in the table's order."""
+    return list(dict.fromkeys(r.method for r in unit))
+
+
+def unit_datasets(unit: list[Run]) -> list[str]:
+    return list(dict.fromkeys(r.dataset for r in unit))
+
+
 def _group_folder(unit: list[Run], out: pathlib.Path) -> pathlib.Path:
-    return out / f"{unit[0].task}-{''.join(r.dataset for r in unit)}" / unit[0].method
+    datasets, methods = "".join(unit_datasets(unit)), "+".join(unit_methods(unit))
+    return out / f"{unit[0].task}-{datasets}" / methods
 
 
 def _as_begun(unit: list[Run], out: pathlib.Path) -> list[list[Run]]:
@@ -445,10 +473,14 @@ def execute(args: TableArgs, argv: list[str]) -> int:
             where = ["--task", r.task, "--dataset", r.dataset, "--methods", r.method]
             argv_run = [*where, "--out", str(r.path), *common]
         else:
-            name, main = f"{r.group.parent.name}/{r.method}", sweep.main
-            cell_dirs = out / f"{r.task}-{{dataset}}" / r.method
-            datasets = ",".join(x.dataset for x in unit)
-            where = ["--task", r.task, "--method", r.method, "--datasets", datasets]
+            methods = unit_methods(unit)
+            name, main = f"{r.group.parent.name}/{r.group.name}", sweep.main
+            cell_dirs = (
+                out / f"{r.task}-{{dataset}}" / ("{method}" if len(methods) > 1 else r.method)
+            )
+            datasets = ",".join(unit_datasets(unit))
+            which = ["--methods", ",".join(methods)] if len(methods) > 1 else ["--method", r.method]
+            where = ["--task", r.task, *which, "--datasets", datasets]
             argv_run = [*where, "--out", str(r.group), "--cell-dirs", str(cell_dirs), *common]
         if args.queries is not None:
             argv_run += ["--queries", str(args.queries)]

@@ -297,7 +297,8 @@ class TableArgs:
     datasets_as_lanes: bool = False
     """run a task's missing cells of one method whose presets agree (walker2d L, M and H) as
     lanes of one program, an experiments.sweep into <out>/<task>-<datasets>/<method>/ that
-    writes each cell's run in its own folder at the end"""
+    writes each cell's run in its own folder at the end; MCE-IRL's cells join PAIL's where
+    both are missing (<out>/<task>-<datasets>/pail+mce_irl/)"""
 
 
 @dataclasses.dataclass

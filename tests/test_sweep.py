@@ -129,6 +129,7 @@ def test_methods_of_one_program_are_lanes():
         (["--methods", "mce_irl,mce_irl"], "each method once"),
         (["--methods", "pail,mce_irl", "--method", "mce_irl"], "--method pail"),
         (["--methods", "pail,mce_irl", "--field", "beta", "--values", "1"], "leave --field"),
+        (["--methods", "pail,mce_irl", "--cell-dirs", "c"], "put {method} in it"),
     ],
 )
 def test_sweep_lanes_refuse_bad_input(argv, message, capsys):

@@ -315,6 +315,33 @@ def test_datasets_as_lanes_runs_a_tasks_cells_of_one_method_as_one_sweep(
     assert "18 of 18 runs done" in capsys.readouterr().out
 
 
+def test_mce_irl_runs_in_pails_sweep_where_both_are_missing(tmp_path, monkeypatch):
+    """``--datasets-as-lanes`` with PAIL and MCE-IRL (``methods.AS_LANE_OF``): the datasets both
+    lack are one sweep of both methods (``--methods``, a cell folder per dataset and method),
+    the rest each method's own; walker2d M's PAIL is done, so its MCE-IRL runs alone."""
+    out = tmp_path / "table2"
+    _summary(out / "walker2d-M" / "pail", "pail", "walker2d", "M")
+    cells = ["walker2d-L", "walker2d-M", "walker2d-H"]
+    runs = [table.inspect(r, tmp_path, readme_runs=False)
+            for r in table.planned(cells, ["pail", "mce_irl"], out)]  # fmt: skip
+    both, alone = table.group_runs(runs, out)
+    assert [(r.method, r.dataset) for r in both] == [
+        ("pail", "L"), ("pail", "H"), ("mce_irl", "L"), ("mce_irl", "H")
+    ]  # fmt: skip
+    assert {r.group for r in both} == {out / "walker2d-LH" / "pail+mce_irl"}
+    assert [(r.method, r.dataset, r.group) for r in alone] == [("mce_irl", "M", None)]
+    calls = []
+    monkeypatch.setattr(sweep, "main", lambda argv: calls.append(argv) or 2)
+    monkeypatch.setattr(table, "ROOT", tmp_path)
+    argv = ["--cells", ",".join(cells), "--methods", "pail,mce_irl", "--out", str(out),
+            "--datasets-as-lanes"]  # fmt: skip
+    assert table.main(argv) == 2  # the fake sweep's status: the table stops there
+    (first,) = calls
+    at = lambda flag: first[first.index(flag) + 1]
+    assert at("--methods") == "pail,mce_irl" and at("--datasets") == "L,H"
+    assert at("--cell-dirs") == str(out / "walker2d-{dataset}" / "{method}")
+
+
 def test_hoppers_three_datasets_are_one_unit_unless_a_sweep_of_two_was_begun(tmp_path):
     """hopper's H has no gradient penalty and its L and M one of 10: one unit all the same (the
     sweep runs H at a penalty scale of 0); a sweep of L and M begun earlier goes on as it began,
