@@ -689,6 +689,11 @@ def make_train(
     parts = make_parts(config, env)
     hp_default = parts.method.hyperparams(hparams or Hyperparams())
     hp_default.validate()
+    if not parts.method.augmentation and float(hp_default.augment) != 1.0:
+        raise ValueError(
+            f"augment={float(hp_default.augment):g}: method {config.method!r} has no "
+            "augmentation to switch off"
+        )
     check_grad_penalty_scale(config, [hp_default.disc_grad_penalty_scale])
     hp_default = hp_default.as_arrays()
     demo_batch = _as_batch(demos, pose_size(env)) if parts.method.needs_demos else None

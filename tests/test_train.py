@@ -180,6 +180,8 @@ def test_mce_irl_is_a_lane_of_pails_program(
     np.testing.assert_allclose(got.demos.weights[:, : mce.config.n_demos], 1.0 / 8, rtol=1e-6)
     with pytest.raises(ValueError, match="augment must be 0 or 1"):
         tiny_hparams.replace(augment=0.5).validate()
+    with pytest.raises(ValueError, match="method 'mce_irl' has no augmentation to switch off"):
+        make_train(mce.config, tiny_env, tiny_demos, tiny_hparams.replace(augment=0.0))
 
 
 @pytest.mark.parametrize(
