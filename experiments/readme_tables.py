@@ -521,6 +521,17 @@ def _device(hardware: str) -> str:
     return rest.split(", ")[0]
 
 
+def _bench_runs(bench: pathlib.Path, task: str, keep) -> dict[tuple, list[dict]]:
+    """``task``'s ``experiments.bench`` rows in ``bench/<task>*.jsonl`` that ``keep`` takes,
+    grouped by run (hardware, date, command), in file order."""
+    runs: dict[tuple, list[dict]] = {}
+    for path in sorted(bench.glob(f"{task}*.jsonl")):
+        for r in _read_rows(path):
+            if r.get("task") == task and "command" in r and keep(r):
+                runs.setdefault((r["hardware"], r["date"], r["command"]), []).append(r)
+    return runs
+
+
 def speed_table(bench: pathlib.Path = BENCH, task: str = "hopper") -> str:
     """``task``'s train step by phase, steady env steps/s per seed, from the newest full
     ``experiments.bench`` run (all four variants) on each device in ``bench/<task>*.jsonl``,
@@ -530,11 +541,7 @@ def speed_table(bench: pathlib.Path = BENCH, task: str = "hopper") -> str:
     plain = lambda r: (
         not {"lever", "eval_points", "datasets", "set"} & r.keys() and not r.get("xla_flags")
     )
-    runs: dict[tuple, list[dict]] = {}
-    for path in sorted(bench.glob(f"{task}*.jsonl")):
-        for r in _read_rows(path):
-            if r.get("task") == task and "command" in r and plain(r):
-                runs.setdefault((r["hardware"], r["date"], r["command"]), []).append(r)
+    runs = _bench_runs(bench, task, plain)
     newest: dict[str, tuple] = {}
     for key, rows in runs.items():
         full = set(BENCH_VARIANTS) <= {r["variant"] for r in rows}
@@ -574,20 +581,16 @@ def brax_table(bench: pathlib.Path = BENCH, task: str = "hopper") -> str:
     brax's SAC, training alone (``--no-eval``) in one process, steady env steps/s of one seed.
     Per device and our settings (the preset, or what ``--set`` changed), the newest
     ``experiments.bench --brax`` run in ``bench/<task>*.jsonl`` that timed both."""
-    runs: dict[tuple, dict[str, dict]] = {}
-    for path in sorted(bench.glob(f"{task}*.jsonl")):
-        for r in _read_rows(path):
-            usable = (
-                r.get("task") == task
-                and "command" in r
-                and r.get("evaluation") == "none"
-                and r.get("seeds") == 1
-                and not {"lever", "eval_points", "datasets"} & r.keys()
-                and _dump_only(r.get("xla_flags"))
-            )
-            if usable:
-                key = (r["hardware"], r["date"], r["command"])
-                runs.setdefault(key, {})[r["variant"]] = r
+    alone = lambda r: (
+        r.get("evaluation") == "none"
+        and r.get("seeds") == 1
+        and not {"lever", "eval_points", "datasets"} & r.keys()
+        and _dump_only(r.get("xla_flags"))
+    )
+    runs = {
+        key: {r["variant"]: r for r in rows}
+        for key, rows in _bench_runs(bench, task, alone).items()
+    }
     newest: dict[tuple, tuple] = {}  # (hardware, settings) -> the run's key
     for key, at in runs.items():
         if {"sac", "brax_sac"} <= at.keys():

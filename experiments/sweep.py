@@ -423,10 +423,8 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     trainer, stacked, seeds, demos, lanes, run = sweep
-    name = args.field or next(
-        (n for n, given in (("teachers", args.teachers), ("methods", args.methods)) if given),
-        "datasets",
-    )
+    lanes_of = "teachers" if args.teachers else "methods" if args.methods else "datasets"
+    name = args.field or lanes_of
     out = pathlib.Path(args.out or f"results/sweeps/{args.task}-{args.method}-{name}")
     metrics_path, timing_path = out / "metrics.jsonl", out / "timing.jsonl"
     if args.cell_dirs is not None and not args.control.resume:

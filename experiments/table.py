@@ -204,7 +204,7 @@ def _by_product(unit: list[Run]) -> list[list[Run]]:
     """A unit of several methods (a host and its guests, ``methods.AS_LANE_OF``) split so that
     each part's runs are every dataset with every method, as a sweep's lanes are: the datasets
     missing for all its methods together, the rest each method's own."""
-    methods = list(dict.fromkeys(r.method for r in unit))
+    methods = unit_methods(unit)
     if len(methods) < 2:
         return [unit]
     per = {m: {r.dataset for r in unit if r.method == m} for m in methods}
@@ -220,6 +220,7 @@ def unit_methods(unit: list[Run]) -> list[str]:
 
 
 def unit_datasets(unit: list[Run]) -> list[str]:
+    """A unit's datasets, in the table's order."""
     return list(dict.fromkeys(r.dataset for r in unit))
 
 
