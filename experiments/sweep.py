@@ -143,11 +143,8 @@ def build(args: SweepArgs) -> Sweep:
             "SSRR's reward nets come from an AIRL run (experiments.run --methods ssrr); "
             "a sweep would start them untrained: sweep airl instead"
         )
-    if len(datasets) > 1 and (not spec.needs_demos or spec.demos_in_replay):
-        raise ValueError(
-            f"--datasets: method {args.method!r} takes no demonstrations per lane (it has none, "
-            "or writes them into the replay)"
-        )
+    if len(datasets) > 1 and not spec.needs_demos:
+        raise ValueError(f"--datasets: method {args.method!r} takes no demonstrations")
     env = envs.make(args.task)
     presets = {
         d: apply_overrides(*preset(args.task, args.method, d, args.queries), list(args.set))

@@ -162,9 +162,9 @@ def group_runs(runs: list[Run], out: pathlib.Path, queries: int | None = None) -
     at its first run's place. A task's unfinished runs of one method whose presets have one
     configuration (each dataset's traced hyperparameters may differ) form one unit, lanes of
     one program (``Run.group``: its sweep's folder, ``<out>/<task>-<datasets>/<method>``),
-    if there are two or more; a method without demonstrations per lane (PEBBLE, BC-PEBBLE)
-    runs alone, and so does a run begun alone (partial in its own folder). ``queries``: the
-    presets' query budget (``--queries``)."""
+    if there are two or more; a method without demonstrations (PEBBLE) runs alone, and so does
+    a run begun alone (partial in its own folder). ``queries``: the presets' query budget
+    (``--queries``)."""
     from pail_jax.algorithms.methods import AS_LANE_OF, method_spec
     from pail_jax.presets import PRESETS
 
@@ -174,7 +174,7 @@ def group_runs(runs: list[Run], out: pathlib.Path, queries: int | None = None) -
         if r.state == "done":
             continue
         spec = method_spec(r.method)
-        alone = r.method == "pebble" or not spec.needs_demos or spec.demos_in_replay
+        alone = not spec.needs_demos
         if alone or r.state == "partial":  # a run begun alone goes on alone
             units.append([r])
             continue

@@ -290,7 +290,9 @@ def init(
     )
     method = parts.method
     if method.demos_in_replay:
-        replay = parts.replay.add(state.collect.replay, phases.demo_transitions(parts, demos))
+        rows, count = phases.demo_transitions(parts, demos)
+        # rows past ``count`` are zeros and stay unfilled: the pointer goes on from ``count``
+        replay = parts.replay.add(state.collect.replay, rows).replace(ptr=count, size=count)
         state = state.replace(collect=state.collect.replace(replay=replay))
         if cfg.obs_norm:  # the replay (and behaviour cloning) starts with the demonstrations
             steps = jnp.arange(demos.obs.shape[1]) < demos.length[:, None]
@@ -339,7 +341,9 @@ def learn(
         return (sac, explore), m
 
     if parts.method.unsupervised:
-        explore_fn = lambda sac, ex: phases.exploration_updates(parts, sac, ex, replay, hp, key)
+        explore_fn = lambda sac, ex: phases.exploration_updates(
+            parts, sac, ex, replay, state.demos, hp, key
+        )
         (sac, explore), m = jax.lax.cond(exploring, explore_fn, policy, state.sac, state.explore)
     else:
         (sac, explore), m = policy(state.sac, state.explore)
@@ -671,6 +675,17 @@ def chunk(parts: Parts, state: TrainState, chunk_idx: jax.Array) -> tuple[TrainS
     return state, chunk_finish(parts, state, steps)
 
 
+def check_replay_room(config: TrainConfig, n_rows: int, whose: str = "") -> None:
+    """``demos_in_replay``: ``ValueError`` unless the replay holds the ``n_rows``
+    demonstration transitions and the run's env steps, so that none is overwritten."""
+    if n_rows + config.total_env_steps > config.replay_capacity:
+        raise ValueError(
+            f"replay_capacity={config.replay_capacity} would overwrite {whose}{n_rows} "
+            f"demonstration transitions within the run's {config.total_env_steps} env steps; "
+            f"raise it to at least {n_rows + config.total_env_steps}"
+        )
+
+
 def make_train(
     config: TrainConfig,
     env: Env,
@@ -698,14 +713,7 @@ def make_train(
     hp_default = hp_default.as_arrays()
     demo_batch = _as_batch(demos, pose_size(env)) if parts.method.needs_demos else None
     if parts.method.demos_in_replay:
-        rows = phases.demo_transition_rows(np.asarray(demos.length), env.episode_length)
-        parts = parts._replace(demo_rows=rows)
-        if len(rows[0]) + config.total_env_steps > config.replay_capacity:
-            raise ValueError(
-                f"replay_capacity={config.replay_capacity} would overwrite the {len(rows[0])} "
-                f"demonstration transitions within the run's {config.total_env_steps} env "
-                f"steps; raise it to at least {len(rows[0]) + config.total_env_steps}"
-            )
+        check_replay_room(config, int(phases.n_demo_transitions(demos.length, env.episode_length)))
 
     def init_fn(
         key: jax.Array, hp: Hyperparams | None = None, demos: TrajectoryBatch | None = None
@@ -715,11 +723,8 @@ def make_train(
         hp = hp_default if hp is None else hp
         if demos is None:
             return init(parts, demo_batch, key, hp)
-        if demo_batch is None or parts.method.demos_in_replay:
-            raise ValueError(
-                f"method {config.method!r} takes no demonstrations per lane (it has none, or "
-                "writes them into the replay at rows fixed by make_train's)"
-            )
+        if demo_batch is None:
+            raise ValueError(f"method {config.method!r} takes no demonstrations")
         lane = _as_batch(demos, pose_size(env))
         want = jax.tree_util.tree_map(jnp.shape, demo_batch)
         if jax.tree_util.tree_map(jnp.shape, lane) != want:
@@ -727,6 +732,8 @@ def make_train(
                 f"a lane's demonstrations must be shaped as make_train's: obs {want.obs}, got "
                 f"{tuple(lane.obs.shape)}"
             )
+        if parts.method.demos_in_replay:  # a lane's lengths may be traced: room for them all
+            check_replay_room(config, int(np.prod(lane.obs.shape[:2])), "a lane's ")
         return init(parts, lane, key, hp)
 
     chunk_fn = functools.partial(chunk, parts)

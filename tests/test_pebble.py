@@ -10,7 +10,7 @@ import pytest
 
 from pail_jax import losses
 from pail_jax.algorithms import phases
-from pail_jax.buffers import Transition
+from pail_jax.buffers import TrajectoryBatch, Transition
 from pail_jax.presets import PRESETS
 from pail_jax.train import first_session, init, make_parts, make_train, session_index
 from tests.conftest import tiny_config
@@ -132,18 +132,34 @@ def test_tiny_run_explores_then_learns_from_queries(tiny_env, tiny_hparams):
     assert all(bool(np.all(np.isfinite(v))) for v in metrics.values()), metrics.keys()
 
 
-def test_demo_transition_rows_keep_terminations_and_drop_truncated_ends():
-    traj, step, term = phases.demo_transition_rows(np.array([3, 5]), episode_length=5)
-    np.testing.assert_array_equal(traj, [0, 0, 0, 1, 1, 1, 1])
-    np.testing.assert_array_equal(step, [0, 1, 2, 0, 1, 2, 3])
-    np.testing.assert_array_equal(term, [0, 0, 1, 0, 0, 0, 0])
+def test_demo_transitions_keep_terminations_and_drop_truncated_ends(tiny_env):
+    """Lengths 3 and 5 of a 5-step limit: the first ends in a termination at step 2, the second
+    is full-length and loses its last step (no next observation). The kept rows come first,
+    in (trajectory, step) order, then zeros."""
+    kept, term = phases.demo_transition_mask(np.array([3, 5]), 5)
+    np.testing.assert_array_equal(kept, [[1, 1, 1, 0, 0], [1, 1, 1, 1, 0]])
+    np.testing.assert_array_equal(term, [[0, 0, 1, 0, 0], [0, 0, 0, 0, 0]])
+    assert int(phases.n_demo_transitions(np.array([3, 5]), 5)) == 7
+    L = tiny_env.episode_length
+    obs = jnp.arange(2 * L, dtype=jnp.float32).reshape(2, L, 1) + 1
+    obs = obs * (jnp.arange(L)[None, :, None] < jnp.array([3, L])[:, None, None])
+    demos = TrajectoryBatch(obs, obs, obs[..., 0], jnp.array([3, L]))
+    parts = make_parts(pebble_config(method="bc_pebble", replay_capacity=400), tiny_env)
+    rows, count = phases.demo_transitions(parts, demos)
+    n = 3 + L - 1
+    assert int(count) == n and rows.obs.shape == (2 * L, 1)
+    want = np.concatenate([np.arange(1, 4), np.arange(L + 1, 2 * L)])
+    np.testing.assert_array_equal(rows.obs[:n, 0], want)
+    np.testing.assert_array_equal(rows.next_obs[:n, 0], [2, 3, 0, *np.arange(L + 2, 2 * L + 1)])
+    np.testing.assert_array_equal(np.flatnonzero(rows.terminated), [2])
+    assert not np.any(rows.obs[n:]) and not np.any(rows.next_obs[n:])
 
 
 def test_bc_pebble_clones_fills_the_replay_and_queries_the_demos(
     tiny_env, tiny_demos, tiny_hparams
 ):
     cfg = pebble_config(method="bc_pebble", replay_capacity=400, bc_steps=200, bc_batch=32)
-    with pytest.raises(ValueError, match="would overwrite the 152 demonstration transitions"):
+    with pytest.raises(ValueError, match="would overwrite 152 demonstration transitions"):
         make_train(dataclasses.replace(cfg, replay_capacity=300), tiny_env, tiny_demos)
     trainer = make_train(cfg, tiny_env, tiny_demos, tiny_hparams)
     st = jax.jit(trainer.init)(jax.random.PRNGKey(0))
@@ -165,6 +181,44 @@ def test_bc_pebble_clones_fills_the_replay_and_queries_the_demos(
     out = first_session(parts._replace(cfg=dataclasses.replace(cfg, reset_updates=0)), st, key)
     assert int(out.pref.buffer.ptr) == cfg.queries_initial
     assert bool(np.all(np.any(out.pref.buffer.pairs.obs0[: cfg.queries_initial] != 0, axis=(1, 2))))
+
+
+def test_bc_pebbles_lanes_write_their_own_demonstrations(tiny_env, tiny_demos, tiny_hparams):
+    """Two dataset lanes of one program (``run_seeds(demos=...)``): each replay holds its own
+    demonstrations from row 0, as many as their lengths give, and the unsupervised phase's k-NN
+    reference starts after them (``phases.replay_demo_rows``). The lane given make_train's
+    demonstrations repeats the run without lanes through the unsupervised phase, the
+    sessions and the critic reset; the other learns its own. A lane's demonstrations that might
+    not fit beside the run's env steps are refused before anything compiles."""
+    from pail_jax.runner import run_seeds
+
+    cfg = pebble_config(method="bc_pebble", replay_capacity=400, bc_steps=20, bc_batch=16)
+    trainer = make_train(cfg, tiny_env, tiny_demos, tiny_hparams)
+    steps = jnp.arange(tiny_demos.obs.shape[1])[None, :, None] < 12
+    short = tiny_demos.replace(  # each episode cut at 12 steps: ends there, a termination
+        obs=tiny_demos.obs * steps, action=tiny_demos.action * steps,
+        oracle_reward=tiny_demos.oracle_reward * steps[..., 0],
+        length=jnp.full_like(tiny_demos.length, 12),
+    )  # fmt: skip
+    both = jax.tree_util.tree_map(lambda *x: jnp.stack(x), tiny_demos, short)
+    _, plain, _ = run_seeds(trainer, [0, 0], progress=False)
+    st, hist, _ = run_seeds(trainer, [0, 0], demos=both, progress=False)
+    for k, v in plain[-1].items():  # demonstrations as inputs, not constants: float precision
+        np.testing.assert_allclose(hist[-1][k][0], v[0], rtol=2e-3, atol=1e-5, err_msg=k)
+    assert not np.isclose(hist[-1]["train/critic_loss"][1], plain[-1]["train/critic_loss"][1])
+    replay, steps = st.collect.replay, cfg.total_env_steps
+    np.testing.assert_array_equal(replay.size, [8 * 19 + steps, 8 * 12 + steps])
+    np.testing.assert_array_equal(replay.data.obs[0, :19], tiny_demos.obs[0, :19])
+    np.testing.assert_array_equal(replay.data.obs[1, :12], tiny_demos.obs[0, :12])
+    np.testing.assert_array_equal(replay.data.obs[1, 12:24], tiny_demos.obs[1, :12])
+    assert float(replay.data.terminated[1, 11]) == 1.0 and float(replay.data.terminated[1, 10]) == 0
+    parts = make_parts(cfg, tiny_env)
+    rows = jax.vmap(lambda d: phases.replay_demo_rows(parts, d))(st.demos)
+    np.testing.assert_array_equal(rows, [8 * 19, 8 * 12])
+    tight = dataclasses.replace(cfg, replay_capacity=8 * 19 + cfg.total_env_steps)
+    lane_trainer = make_train(tight, tiny_env, tiny_demos, tiny_hparams)
+    with pytest.raises(ValueError, match="overwrite a lane's 160 demonstration transitions"):
+        lane_trainer.init(jax.random.PRNGKey(0), None, tiny_demos)
 
 
 def test_knn_state_entropy_matches_the_brute_force_over_blocks():

@@ -90,6 +90,15 @@ def test_datasets_are_lanes_with_their_own_hyperparameters():
     assert penalty.trainer.config.disc_grad_penalty == 10.0 and len(penalty.lanes) == 2
 
 
+def test_bc_pebbles_datasets_are_lanes():
+    """BC-PEBBLE writes each lane's own demonstrations into its replay (their count is traced:
+    tests/test_pebble.py), so its datasets are lanes like PAIL's."""
+    sweep = _build("--task", "hopper", "--method", "bc_pebble", "--datasets", "L,M",
+                   "--seeds", "0")  # fmt: skip
+    assert [r["dataset"] for r in sweep.lanes] == ["L", "M"]
+    assert not np.array_equal(sweep.demos.length[0], sweep.demos.length[1])
+
+
 def test_methods_of_one_program_are_lanes():
     """``--methods pail,mce_irl``: MCE-IRL's lanes in PAIL's program at beta = inf without
     augmentation (``methods.AS_LANE_OF``; the program's equality with MCE-IRL's run:
@@ -113,8 +122,8 @@ def test_methods_of_one_program_are_lanes():
         (["--values", "1,2"], "--values needs --field"),
         (["--field", "beta"], "at least one value"),
         ([], "nothing to sweep"),
-        (["--datasets", "M,M", "--method", "sac"], "takes no demonstrations per lane"),
-        (["--datasets", "M,M", "--method", "bc_pebble"], "takes no demonstrations per lane"),
+        (["--datasets", "M,M", "--method", "sac"], "'sac' takes no demonstrations"),
+        (["--datasets", "M,M", "--method", "pebble"], "'pebble' takes no demonstrations"),
         (["--task", "halfcheetah", "--datasets", "L,M"], "another configuration"),
         # hopper's H (no penalty) joins M at a scale of 0, unless a scale is given by hand
         (

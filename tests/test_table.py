@@ -248,8 +248,8 @@ def test_datasets_as_lanes_runs_a_tasks_cells_of_one_method_as_one_sweep(
     """``--datasets-as-lanes``: hopper's MCE-IRL L and M cells are one sweep (in its folder, the
     seeds as a list, each cell written by ``--cell-dirs``) and its H (no gradient penalty) a run
     alone, halfcheetah's M and H another sweep and its L (another configuration) a run alone,
-    walker2d's L and H one while its M, begun as a run alone, goes on alone, and BC-PEBBLE (its
-    demonstrations go into the replay) runs alone; a sweep that has started makes its cells
+    walker2d's L and H one while its M, begun as a run alone, goes on alone, and BC-PEBBLE's
+    cells group as MCE-IRL's do (each lane writes its own demonstrations into its replay); a sweep that has started makes its cells
     partial and is resumed; the status names each run's sweep."""
     out = tmp_path / "table2"
     group, single = out / "hopper-LM" / "mce_irl", out / "walker2d-M" / "mce_irl"
@@ -293,13 +293,16 @@ def test_datasets_as_lanes_runs_a_tasks_cells_of_one_method_as_one_sweep(
     assert state["hopper-H/mce_irl"] == "missing ~8 min"
     lanes = "(lanes of table2/halfcheetah-MH/mce_irl)"
     assert state["halfcheetah-H/mce_irl"] == f"missing ~8 min {lanes}"
-    assert state["halfcheetah-L/mce_irl"] == state["hopper-L/bc_pebble"] == "missing ~8 min"
+    assert state["halfcheetah-L/mce_irl"] == "missing ~8 min"
+    assert state["hopper-L/bc_pebble"] == "missing ~8 min (lanes of table2/hopper-LMH/bc_pebble)"
     assert state["walker2d-M/mce_irl"] == "partial 2/10 chunks, ~6 min left"
     assert table.main(argv) == 0
     assert [(kind, a[a.index("--task") + 1]) for kind, a in calls] == [
         ("sweep", "hopper"), ("run", "hopper"), ("sweep", "walker2d"), ("run", "walker2d"),
         ("run", "halfcheetah"), ("sweep", "halfcheetah"),
-        *[("run", task) for task in ("hopper",) * 3 + ("walker2d",) * 3 + ("halfcheetah",) * 3],
+        # BC-PEBBLE's lanes each write their own demonstrations into the replay
+        ("sweep", "hopper"), ("sweep", "walker2d"),
+        ("run", "halfcheetah"), ("sweep", "halfcheetah"),
     ]  # fmt: skip
     first, hopper_h, pair, begun, alone, second = (argv for _, argv in calls[:6])
     assert first[first.index("--out") + 1] == str(group) and "--resume" in first

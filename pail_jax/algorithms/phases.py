@@ -29,7 +29,6 @@ from typing import Any, NamedTuple
 import flax.struct
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from envs.base import Env, VecEnv, VecEnvState
 from pail_jax import losses
@@ -80,13 +79,6 @@ class Parts(NamedTuple):
     pref_buf: PreferenceBuffer
     target_entropy: float
     traces: dict[str, int]  # how often each traced function was traced (tests read it)
-    # BC-PEBBLE: (trajectory, step, terminated) of every demonstration transition written into
-    # the replay at init (``demo_transition_rows``), host arrays fixed when the demos are known.
-    demo_rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-
-    @property
-    def n_demo_rows(self) -> int:
-        return 0 if self.demo_rows is None else len(self.demo_rows[0])
 
 
 @flax.struct.dataclass
@@ -618,6 +610,7 @@ def exploration_updates(
     sac: SACParams,
     moments: losses.RunningMoments,
     replay: ReplayState,
+    demos: DemoState,
     hp: Hyperparams,
     key: jax.Array,
 ) -> tuple[tuple[SACParams, losses.RunningMoments], Metrics]:
@@ -629,9 +622,9 @@ def exploration_updates(
     demonstrations, has no such rows; with GridWorld's 60 000 they would make this phase 11x
     dearer)."""
     cfg = parts.cfg
-    start = parts.n_demo_rows
-    n_ref = min(cfg.first_session_env_steps, cfg.replay_capacity - start)
-    reference = replay.data.obs[start : start + n_ref]
+    start = replay_demo_rows(parts, demos)  # traced: a dataset lane's own count
+    n_ref = min(cfg.first_session_env_steps, cfg.replay_capacity)
+    reference = jax.lax.dynamic_slice_in_dim(replay.data.obs, start, n_ref)
     valid = jnp.arange(n_ref) < replay.size - start
 
     def step(carry, _):
@@ -660,34 +653,54 @@ def exploration_updates(
     return (sac, moments), m
 
 
-def demo_transition_rows(length: np.ndarray, episode_length: int):
-    """Host side: ``(trajectory, step, terminated)`` index arrays of the demonstration
-    transitions that go into the replay. Every step but the last of each trajectory has its
-    next observation; the last step of a trajectory that ended before ``episode_length`` is a
-    termination (its next observation is never used); that of a full-length one has no next
-    observation and is left out."""
-    length = np.asarray(length)
-    traj, step, term = [], [], []
-    for i, n in enumerate(length.tolist()):
-        keep = n if n < episode_length else n - 1
-        traj.append(np.full(keep, i))
-        step.append(np.arange(keep))
-        term.append((np.arange(keep) == n - 1) & (n < episode_length))
-    cat = lambda xs, dtype: np.concatenate(xs).astype(dtype) if xs else np.zeros(0, dtype)
-    return cat(traj, np.int32), cat(step, np.int32), cat(term, np.float32)
+def demo_transition_mask(length: jax.Array, episode_length: int) -> tuple[jax.Array, jax.Array]:
+    """``[n_demos, episode_length]`` masks of the demonstration transitions that go into the
+    replay (``kept``) and of their terminations (``terminated``), from ``length [n_demos]``.
+    Every step but the last of each trajectory has its next observation; the last step of a
+    trajectory that ended before ``episode_length`` is a termination (its next observation is
+    never used); that of a full-length one has no next observation and is left out. Works on
+    the host (numpy) and traced alike, so one lane's count may differ from another's."""
+    t = jnp.arange(episode_length)[None, :]
+    n = jnp.asarray(length)[:, None]
+    keep = jnp.where(n < episode_length, n, n - 1)
+    return t < keep, (t == n - 1) & (n < episode_length)
 
 
-def demo_transitions(parts: Parts, demos: TrajectoryBatch) -> Transition:
-    """The ``[n_demo_rows]`` demonstration transitions named by ``parts.demo_rows``."""
-    traj, step, term = parts.demo_rows
-    nxt = np.minimum(step + 1, demos.obs.shape[1] - 1)
-    return Transition(
+def n_demo_transitions(length: jax.Array, episode_length: int) -> jax.Array:
+    """How many demonstration transitions ``demo_transition_mask`` keeps (int32 scalar)."""
+    return jnp.sum(demo_transition_mask(length, episode_length)[0], dtype=jnp.int32)
+
+
+def replay_demo_rows(parts: Parts, demos: DemoState) -> jax.Array:
+    """How many replay rows, from row 0, hold demonstration transitions (``demos_in_replay``,
+    BC-PEBBLE: D^d's first ``n_demos`` slots, which it never changes; 0 for other methods)."""
+    if not parts.method.demos_in_replay:
+        return jnp.zeros((), jnp.int32)
+    length = demos.store.trajs.length[: parts.cfg.n_demos]
+    return n_demo_transitions(length, parts.env.episode_length)
+
+
+def demo_transitions(parts: Parts, demos: TrajectoryBatch) -> tuple[Transition, jax.Array]:
+    """BC-PEBBLE's demonstration transitions for the replay: ``[n_demos * episode_length]``
+    rows, the kept ones first in (trajectory, step) order and zeros after them, and how many
+    are kept. Computed from the traced lengths, so each lane of one program writes its own
+    dataset's (the rows are the same whatever the count: ``n_demos * episode_length``)."""
+    L = parts.env.episode_length
+    kept, term = demo_transition_mask(demos.length, L)
+    kept = kept.reshape(-1)
+    order = jnp.argsort(~kept, stable=True)  # kept rows first, each group in its own order
+    traj, step = order // L, order % L
+    nxt = jnp.minimum(step + 1, L - 1)
+    rows = Transition(
         demos.obs[traj, step],
         demos.action[traj, step],
         demos.oracle_reward[traj, step],
         demos.obs[traj, nxt],
-        jnp.asarray(term),
+        term.reshape(-1)[order].astype(jnp.float32),
     )
+    live = kept[order]
+    zero = lambda x: jnp.where(live.reshape(-1, *(1,) * (x.ndim - 1)), x, jnp.zeros_like(x))
+    return jax.tree_util.tree_map(zero, rows), jnp.sum(kept, dtype=jnp.int32)
 
 
 def behaviour_cloning(
