@@ -249,8 +249,9 @@ def test_datasets_as_lanes_runs_a_tasks_cells_of_one_method_as_one_sweep(
     seeds as a list, each cell written by ``--cell-dirs``) and its H (no gradient penalty) a run
     alone, halfcheetah's M and H another sweep and its L (another configuration) a run alone,
     walker2d's L and H one while its M, begun as a run alone, goes on alone, and BC-PEBBLE's
-    cells group as MCE-IRL's do (each lane writes its own demonstrations into its replay); a sweep that has started makes its cells
-    partial and is resumed; the status names each run's sweep."""
+    cells group as MCE-IRL's do (each lane writes its own demonstrations into its replay); a
+    sweep that has started makes its cells partial and is resumed; the status names each run's
+    sweep."""
     out = tmp_path / "table2"
     group, single = out / "hopper-LM" / "mce_irl", out / "walker2d-M" / "mce_irl"
     (group / "checkpoints" / "3").mkdir(parents=True)
