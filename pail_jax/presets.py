@@ -336,11 +336,13 @@ def locomotion_preset(
     much as one that runs 1000 steps (measured on hopper M, 2026-12-13: weight entropy ln(37),
     i.e. uniform rho, and Pearson(r^p, oracle return) = -0.09 over the 37 demonstrations).
     HalfCheetah M and H keep the paper's 1 : 2 ratio of discriminator to SAC updates
-    (Appendix D.5): 8 discriminator updates per 16 SAC updates (``HALF_DISC``). HalfCheetah's,
+    (Appendix D.5): 8 discriminator updates per 16 SAC updates (``HALF_DISC``; methods without
+    the discriminator keep 16, which they do not use). HalfCheetah's,
     hopper's, walker2d's and cheetah_run's discriminators take DAC's gradient penalty of
     weight 10 (``GRAD_PENALTY``), but hopper H (``NO_GRAD_PENALTY``), the other tasks none.
     """
     dmc = task in DMC_TASKS
+    uses_disc = method_spec(method).discriminator
     cfg = TrainConfig(
         task=task,
         method=method,
@@ -348,8 +350,10 @@ def locomotion_preset(
         n_envs=32,
         iterations_per_chunk=3125,  # 1e5 env steps: one eval per augmentation round
         warmup_env_steps=10_000,
-        # The paper's n_disr = 1, n_policy = 2 for HalfCheetah M and H (Appendix D.5).
-        n_disc_updates=8 if (task, dataset) in HALF_DISC else 16,
+        # The paper's n_disr = 1, n_policy = 2 for HalfCheetah M and H (Appendix D.5); a method
+        # without the discriminator keeps 16, so that its L, M and H share one configuration
+        # (one program: make table LANES=1, BC-PEBBLE)
+        n_disc_updates=8 if (task, dataset) in HALF_DISC and uses_disc else 16,
         n_policy_updates=16,
         scan_updates=True,
         actor_hidden=(1024, 1024) if dmc else (128, 128),

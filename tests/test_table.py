@@ -302,8 +302,8 @@ def test_datasets_as_lanes_runs_a_tasks_cells_of_one_method_as_one_sweep(
         ("sweep", "hopper"), ("run", "hopper"), ("sweep", "walker2d"), ("run", "walker2d"),
         ("run", "halfcheetah"), ("sweep", "halfcheetah"),
         # BC-PEBBLE's lanes each write their own demonstrations into the replay
-        ("sweep", "hopper"), ("sweep", "walker2d"),
-        ("run", "halfcheetah"), ("sweep", "halfcheetah"),
+        # (and its halfcheetah L, M and H share one configuration: no discriminator updates)
+        ("sweep", "hopper"), ("sweep", "walker2d"), ("sweep", "halfcheetah"),
     ]  # fmt: skip
     first, hopper_h, pair, begun, alone, second = (argv for _, argv in calls[:6])
     assert first[first.index("--out") + 1] == str(group) and "--resume" in first
@@ -315,6 +315,7 @@ def test_datasets_as_lanes_runs_a_tasks_cells_of_one_method_as_one_sweep(
     assert begun[begun.index("--out") + 1] == str(single) and "--resume" in begun
     assert second[second.index("--datasets") + 1] == "M,H" and "--resume" not in second
     assert alone[alone.index("--dataset") + 1] == "L"
+    assert calls[-1][1][calls[-1][1].index("--datasets") + 1] == "L,M,H"
     assert table.main([*argv, "--status"]) == 0
     assert "18 of 18 runs done" in capsys.readouterr().out
 
