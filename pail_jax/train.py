@@ -675,9 +675,15 @@ def chunk(parts: Parts, state: TrainState, chunk_idx: jax.Array) -> tuple[TrainS
     return state, chunk_finish(parts, state, steps)
 
 
-def check_replay_room(config: TrainConfig, n_rows: int, whose: str = "") -> None:
+def check_replay_room(config: TrainConfig, n_rows: int, padded: int, whose: str = "") -> None:
     """``demos_in_replay``: ``ValueError`` unless the replay holds the ``n_rows``
-    demonstration transitions and the run's env steps, so that none is overwritten."""
+    demonstration transitions and the run's env steps, so that none is overwritten, and the
+    ``padded`` rows (``n_demos * episode_length``) that ``phases.demo_transitions`` writes."""
+    if padded > config.replay_capacity:
+        raise ValueError(
+            f"replay_capacity={config.replay_capacity} is below the {padded} rows (n_demos x "
+            "episode_length) that the demonstrations are written into; raise it to at least that"
+        )
     if n_rows + config.total_env_steps > config.replay_capacity:
         raise ValueError(
             f"replay_capacity={config.replay_capacity} would overwrite {whose}{n_rows} "
@@ -713,7 +719,8 @@ def make_train(
     hp_default = hp_default.as_arrays()
     demo_batch = _as_batch(demos, pose_size(env)) if parts.method.needs_demos else None
     if parts.method.demos_in_replay:
-        check_replay_room(config, int(phases.n_demo_transitions(demos.length, env.episode_length)))
+        n_rows = int(phases.n_demo_transitions(demos.length, env.episode_length))
+        check_replay_room(config, n_rows, int(np.prod(np.shape(demos.obs)[:2])))
 
     def init_fn(
         key: jax.Array, hp: Hyperparams | None = None, demos: TrajectoryBatch | None = None
@@ -733,7 +740,8 @@ def make_train(
                 f"{tuple(lane.obs.shape)}"
             )
         if parts.method.demos_in_replay:  # a lane's lengths may be traced: room for them all
-            check_replay_room(config, int(np.prod(lane.obs.shape[:2])), "a lane's ")
+            padded = int(np.prod(lane.obs.shape[:2]))
+            check_replay_room(config, padded, padded, "a lane's ")
         return init(parts, lane, key, hp)
 
     chunk_fn = functools.partial(chunk, parts)

@@ -161,6 +161,9 @@ def test_bc_pebble_clones_fills_the_replay_and_queries_the_demos(
     cfg = pebble_config(method="bc_pebble", replay_capacity=400, bc_steps=200, bc_batch=32)
     with pytest.raises(ValueError, match="would overwrite 152 demonstration transitions"):
         make_train(dataclasses.replace(cfg, replay_capacity=300), tiny_env, tiny_demos)
+    long = dataclasses.replace(cfg, replay_capacity=150)  # the padded rows come first
+    with pytest.raises(ValueError, match="below the 160 rows"):
+        make_train(long, tiny_env, tiny_demos)
     trainer = make_train(cfg, tiny_env, tiny_demos, tiny_hparams)
     st = jax.jit(trainer.init)(jax.random.PRNGKey(0))
     n_rows = 8 * 19  # 8 full-length (20-step) episodes, each without its last step
