@@ -3,7 +3,8 @@ runs, to show that a refactor left the step bit for bit as it was.
 
 Runs the tests' tiny config (``tests/conftest.py``: 3 chunks, 2 seeds vmapped) for ``pail``,
 ``mce_irl``, ``sac`` and ``pail`` with ``scan_updates``, ``disc_grad_penalty``, ``auto_alpha``,
-``mean_action_envs`` and ``query_pool=augmented``, and writes every chunk's metrics and a hash
+``mean_action_envs`` and ``query_pool=augmented``, ``pebble`` and ``bc_pebble`` (since
+2026-12-24) on a tiny session schedule, and writes every chunk's metrics and a hash
 of the final state's leaves (as a sorted multiset, so a reordering of the state's fields does
 not change it; a new leaf does). Run it in two checkouts on one install and compare the files:
 ``python -c "import json,sys; a,b=(json.load(open(f)) for f in sys.argv[1:]); print(a==b)" A B``.
@@ -19,6 +20,11 @@ import pathlib
 import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+# tests/test_pebble.py's tiny schedule: warm-up 40 + unsupervised 40 env steps, so the first
+# session ends chunk 0, a later one at 160, a budget of 10
+PEBBLE_SCHEDULE = dict(
+    unsup_env_steps=40, query_every_env_steps=80, query_budget=10, reset_updates=3, knn_k=2
+)
 VARIANTS = [
     ("pail", {}),
     ("mce_irl", {}),
@@ -33,6 +39,8 @@ VARIANTS = [
             query_pool="augmented",
         ),
     ),
+    ("pebble", PEBBLE_SCHEDULE),
+    ("bc_pebble", {**PEBBLE_SCHEDULE, "replay_capacity": 400, "bc_steps": 20, "bc_batch": 16}),
 ]
 
 
