@@ -69,6 +69,19 @@ def demo_returns(trainer, state) -> dict[str, np.ndarray]:
     }
 
 
+def final_return(rows: list[dict], method: str, lo: float, hi: float) -> dict:
+    """One method's final normalised return over the chunks every seed has: per seed the mean
+    of its last ``LAST_EVALS`` chunk-end evals, then mean ± std over seeds, and the first and
+    last chunk's env steps."""
+    steps, norm = curves(rows, method, lo, hi)
+    final = norm[:, -LAST_EVALS:].mean(axis=1)
+    return {
+        "final_normalised_return": list(mean_std(final)),
+        "per_seed": final.tolist(),
+        "env_steps": [int(steps[0]), int(steps[-1])],
+    }
+
+
 def plot_curves(out: pathlib.Path, task: str, dataset: str, card: dict, rows, methods) -> dict:
     """Write ``learning_curve.png``; return, per method, the final normalised return (mean of
     the last ``LAST_EVALS`` evals per seed, then mean ± std over seeds), the per-seed values and
@@ -84,13 +97,7 @@ def plot_curves(out: pathlib.Path, task: str, dataset: str, card: dict, rows, me
     result: dict = {"normalisation": [lo, hi], "demo_avg": demo_avg, "demo_best": demo_best}
     fig, ax = plt.subplots(figsize=(5, 3.5))
     for method in methods:
-        steps, norm = curves(rows, method, lo, hi)
-        final = norm[:, -LAST_EVALS:].mean(axis=1)
-        result[method] = {
-            "final_normalised_return": list(mean_std(final)),
-            "per_seed": final.tolist(),
-            "env_steps": [int(steps[0]), int(steps[-1])],
-        }
+        result[method] = final_return(rows, method, lo, hi)
         steps, norm = curves(rows, method, lo, hi, points=True)  # drawn: every evaluation
         mu, sd = norm.mean(axis=0), norm.std(axis=0)
         ax.plot(steps, mu, label=f"{method_spec(method).label} (mean of {norm.shape[0]} seeds)")
@@ -163,6 +170,13 @@ def report(out: pathlib.Path, task, dataset, card, rows, trainers, final_states)
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description="learning curve and progress of a locomotion run")
     p.add_argument("--run", required=True, help="an experiments.run output directory")
+    p.add_argument(
+        "--up-to",
+        type=int,
+        metavar="STEPS",
+        help="only the evaluations at or before STEPS env steps, e.g. to compare a run with one "
+        "that was cut off there: prints the rows (with each seed's number) and writes nothing",
+    )
     args = p.parse_args(argv)
     out = pathlib.Path(args.run)
     try:
@@ -175,13 +189,19 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     rows = [json.loads(x) for x in lines if x.strip()]
+    if args.up_to is not None:
+        rows = [r for r in rows if r["env_steps"] <= args.up_to]
     methods = [m for m in run["methods"] if any(r["method"] == m for r in rows)]
     if run["task"] == "gridworld" or not methods:
         why = "is a GridWorld run" if run["task"] == "gridworld" else "has no metric rows yet"
         print(f"error: {out} {why}", file=sys.stderr)
         return 2
     card = json.loads(dataset_path(run["task"], run["dataset"]).with_suffix(".json").read_text())
-    result = plot_curves(out, run["task"], run["dataset"], card, rows, methods)
+    if args.up_to is None:
+        result = plot_curves(out, run["task"], run["dataset"], card, rows, methods)
+    else:  # a window of the run: its files stay as they are
+        lo, hi = normalisation(run["task"])
+        result = {m: final_return(rows, m, lo, hi) for m in methods}
     table = [TABLE_HEADER, "|---|---|---|---|---|"]
     for m in methods:
         total = run["methods"][m]["config"]["total_env_steps"]
@@ -191,7 +211,11 @@ def main(argv: list[str] | None = None) -> int:
         note = "" if result[m]["complete"] else f" (up to {end} of {total} steps)"
         final = result[m]["final_normalised_return"]
         table.append(_row(run["task"], run["dataset"], card, m, final, note))
-    (out / "progress.json").write_text(json.dumps(result, indent=2) + "\n")
+    if args.up_to is None:
+        (out / "progress.json").write_text(json.dumps(result, indent=2) + "\n")
+    else:
+        table += [f"{m} per seed: " + ", ".join(f"{x:.3f}" for x in result[m]["per_seed"])
+                  for m in methods]  # fmt: skip
     print("\n".join(table))
     return 0
 

@@ -44,6 +44,22 @@ def test_a_cut_off_run_is_reported_over_the_chunks_all_seeds_have(tmp_path, caps
     assert (tmp_path / "learning_curve.png").stat().st_size > 0
 
 
+def test_up_to_reports_a_window_and_writes_nothing(tmp_path, capsys):
+    """``--up-to``: the evaluations at or before the given env steps alone, each seed's number
+    printed, the run's own files untouched."""
+    returns = {0: [100.0, 500.0, 900.0, 1300.0], 1: [200.0, 600.0, 1000.0, 1400.0]}
+    rows = [_row(s, c, r) for s, rs in returns.items() for c, r in enumerate(rs)]
+    _write_run(tmp_path, rows, 400)
+    assert main(["--run", str(tmp_path), "--up-to", "300"]) == 0
+    lo, hi = normalisation("hopper")
+    per_seed = [(np.mean(returns[s][:3]) - lo) / (hi - lo) for s in (0, 1)]
+    out = capsys.readouterr().out
+    assert "(up to 300 of 400 steps)" in out
+    assert f"pail per seed: {per_seed[0]:.3f}, {per_seed[1]:.3f}" in out
+    assert not (tmp_path / "progress.json").exists()
+    assert not (tmp_path / "learning_curve.png").exists()
+
+
 def test_bad_runs_are_refused(tmp_path, capsys):
     assert main(["--run", str(tmp_path / "none")]) == 2
     assert "must be an experiments.run output" in capsys.readouterr().err
