@@ -82,6 +82,27 @@ def final_return(rows: list[dict], method: str, lo: float, hi: float) -> dict:
     }
 
 
+def falls(rows: list[dict], method: str, below: float, start: int = 0) -> list[tuple[int, int]]:
+    """Per seed ``(n_under, n)``: of one method's evaluations (every evaluation point where the
+    rows have ``evalpoints/*``, else the chunk ends) at or after ``start`` env steps, how many
+    returned under ``below`` (raw return, not normalised), e.g. how often hopper falls."""
+    out = []
+    for seed in sorted({r["seed"] for r in rows if r["method"] == method}):
+        mine = [r for r in rows if r["method"] == method and r["seed"] == seed]
+        pts = [
+            (at, ret)
+            for r in mine
+            for at, ret in (
+                zip(r["evalpoints/env_steps"], r["evalpoints/return"], strict=True)
+                if "evalpoints/return" in r
+                else [(r["env_steps"], r["eval/return"])]
+            )
+            if at >= start
+        ]
+        out.append((sum(ret < below for _, ret in pts), len(pts)))
+    return out
+
+
 def plot_curves(out: pathlib.Path, task: str, dataset: str, card: dict, rows, methods) -> dict:
     """Write ``learning_curve.png``; return, per method, the final normalised return (mean of
     the last ``LAST_EVALS`` evals per seed, then mean ± std over seeds), the per-seed values and
@@ -177,6 +198,14 @@ def main(argv: list[str] | None = None) -> int:
         help="only the evaluations at or before STEPS env steps, e.g. to compare a run with one "
         "that was cut off there: prints the rows (with each seed's number) and writes nothing",
     )
+    p.add_argument(
+        "--falls",
+        type=float,
+        metavar="RETURN",
+        help="also print, per seed, how many evaluations (every evaluation point) returned under "
+        "RETURN (raw return), from --falls-from on; writes nothing",
+    )
+    p.add_argument("--falls-from", type=int, default=0, metavar="STEPS")
     args = p.parse_args(argv)
     out = pathlib.Path(args.run)
     try:
@@ -197,9 +226,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {out} {why}", file=sys.stderr)
         return 2
     card = json.loads(dataset_path(run["task"], run["dataset"]).with_suffix(".json").read_text())
-    if args.up_to is None:
+    write = args.up_to is None and args.falls is None
+    if write:
         result = plot_curves(out, run["task"], run["dataset"], card, rows, methods)
-    else:  # a window of the run: its files stay as they are
+    else:  # a window of the run, or its falls: its files stay as they are
         lo, hi = normalisation(run["task"])
         result = {m: final_return(rows, m, lo, hi) for m in methods}
     table = [TABLE_HEADER, "|---|---|---|---|---|"]
@@ -211,11 +241,18 @@ def main(argv: list[str] | None = None) -> int:
         note = "" if result[m]["complete"] else f" (up to {end} of {total} steps)"
         final = result[m]["final_normalised_return"]
         table.append(_row(run["task"], run["dataset"], card, m, final, note))
-    if args.up_to is None:
+    if write:
         (out / "progress.json").write_text(json.dumps(result, indent=2) + "\n")
     else:
         table += [f"{m} per seed: " + ", ".join(f"{x:.3f}" for x in result[m]["per_seed"])
                   for m in methods]  # fmt: skip
+    for m in methods if args.falls is not None else []:
+        counts = falls(rows, m, args.falls, args.falls_from)
+        table.append(
+            f"{m} evaluations under {args.falls:g} from {args.falls_from} steps, per seed: "
+            + ", ".join(f"{k}/{n}" for k, n in counts)
+            + f"; {sum(k for k, _ in counts)} of {sum(n for _, n in counts)}"
+        )
     print("\n".join(table))
     return 0
 

@@ -149,6 +149,8 @@ CONTROLLED_RUNS = [
      "gridworld-sac_fused-ref", "gridworld-sac_fused"),
     ("`critic_vmap`: the twin critics as one batched MLP (issue 29's speed lever, off)",
      ("critic_vmap",), "gridworld-sac_fused-ref", "gridworld-critic_vmap"),
+    ("`critic_vmap`: the twin critics as one batched MLP (issue 29's speed lever, off)",
+     ("critic_vmap",), "hopper-M-gp10", "hopper-M-gp10-critic_vmap"),
     ("Appendix D.5's 1 : 2 discriminator to SAC updates (now the preset)", ("n_disc_updates",),
      "halfcheetah-M", "halfcheetah-M-1to2"),
     ("`mean_action_envs=8`: 8 of the 32 envs act by tanh of the mean", ("mean_action_envs",),

@@ -89,3 +89,24 @@ def test_curves_draw_every_eval_point_and_the_final_keeps_the_chunk_ends():
     steps, ret = curves(rows, "pail", 0.0, 1.0)
     np.testing.assert_array_equal(steps, [100, 200])
     np.testing.assert_array_equal(ret, [[5.0, 15.0], [6.0, 16.0]])
+
+
+def test_falls_counts_each_seeds_evaluations_under_a_return(tmp_path, capsys):
+    """``--falls RETURN --falls-from STEPS``: per seed, how many evaluation points from STEPS on
+    returned under RETURN (the chunk ends where the rows have no ``evalpoints``); nothing
+    written."""
+    rows = []
+    for seed, rets in {0: [[50.0, 900.0], [10.0, 20.0]], 1: [[900.0, 900.0], [900.0, 5.0]]}.items():
+        for c, pts in enumerate(rets):
+            row = _row(seed, c, pts[-1])
+            row["evalpoints/env_steps"] = [100 * c + 50, 100 * c + 100]
+            row["evalpoints/return"] = pts
+            rows.append(row)
+    _write_run(tmp_path, rows, 200)
+    assert main(["--run", str(tmp_path), "--falls", "100", "--falls-from", "100"]) == 0
+    out = capsys.readouterr().out
+    assert "pail evaluations under 100 from 100 steps, per seed: 2/3, 1/3; 3 of 6" in out
+    assert not (tmp_path / "progress.json").exists()
+    from experiments.locomotion_report import falls
+
+    assert falls([_row(0, 0, 5.0), _row(0, 1, 500.0)], "pail", 100.0) == [(1, 2)]
