@@ -13,6 +13,9 @@ Differences give the time of each phase. ``--eval-points 0,1,5`` also times the 
 with 0 (none), 1 and 5 evaluations per chunk, for the evaluations' share of the time, and
 ``--levers presample_batches`` with each named switch on (a speed lever against the row
 without it; ``compare_all_lookup=false``, a lever of the code, ``CODE_LEVERS``, off).
+``--datasets L,M,H`` times the full variant with those datasets as lanes, and ``--methods
+pail,mce_irl`` with each seed count of every named method as lanes of PAIL's program (what
+``experiments.sweep --methods`` runs), each against PAIL's seeds of ``--dataset`` alone.
 Compile time (init and the first chunk) is reported apart from the steady state
 (``--chunks`` chunks after the warm-up ones). A chunk is ``--iterations`` iterations (default:
 the preset's; 100 on CPU for presets with chunks over 2e4 env steps, where a locomotion chunk
@@ -47,6 +50,7 @@ import numpy as np
 
 import envs
 from experiments.demos import dataset_path, load_env_demos
+from pail_jax.algorithms.methods import AS_LANE_OF, method_spec
 from pail_jax.config import TrainConfig, apply_overrides
 from pail_jax.metrics import command_line, hardware
 from pail_jax.presets import PRESETS, check_dataset
@@ -174,18 +178,37 @@ def warm_chunks(cfg: TrainConfig) -> int:
     return -(-cfg.warmup_env_steps // (cfg.n_envs * cfg.iterations_per_chunk))
 
 
-def time_trainer(trainer, n_seeds: int, n_chunks: int, demos=None) -> dict:
+def lane_hparams(trainer, methods: list[str], n_seeds: int):
+    """The host's hyperparameters for ``n_seeds`` lanes of each of ``methods`` (leaves
+    ``[len(methods) * n_seeds]``, method-major): a guest's lanes at the values that make them
+    its run (``methods.AS_LANE_OF``), as ``experiments.sweep --methods`` gives them."""
+    host = trainer.default_hparams
+    per = [host.replace(**AS_LANE_OF.get(m, (None, {}))[1]).as_arrays() for m in methods]
+    return jax.tree_util.tree_map(lambda *x: jnp.repeat(jnp.stack(x), n_seeds, axis=0), *per)
+
+
+def time_trainer(trainer, n_seeds: int, n_chunks: int, demos=None, methods=None) -> dict:
     """Compile + first chunk, the rest of the warm-up, then ``n_chunks`` timed chunks.
     ``demos`` (leaves ``[D, n_demos, ...]``): D datasets, each with ``n_seeds`` seeds, as
     ``D * n_seeds`` lanes of one program (``runner.run_seeds(demos=...)``), all with the
-    trainer's hyperparameters (a timing: the sweep gives each lane its preset's)."""
+    trainer's hyperparameters (a timing: the sweep gives each lane its preset's). ``methods``
+    (the trainer's method first, then guests of its program): ``n_seeds`` lanes of each, at
+    ``lane_hparams``."""
     cfg = trainer.config
     t0 = time.perf_counter()
     lanes = n_seeds
-    init, chunk = compile_fns(trainer, demos_per_seed=demos is not None)
-    if demos is None:
+    if methods is not None:
+        if demos is not None:
+            raise ValueError("time_trainer takes datasets or methods as lanes, not both")
+        lanes = n_seeds * len(methods)
+        init, chunk = compile_fns(trainer, hparams_per_seed=True)
+        keys = seed_keys(list(range(n_seeds)) * len(methods))
+        state = init(keys, lane_hparams(trainer, methods, n_seeds))
+    elif demos is None:
+        init, chunk = compile_fns(trainer)
         state = init(seed_keys(list(range(n_seeds))), trainer.default_hparams)
     else:
+        init, chunk = compile_fns(trainer, demos_per_seed=True)
         lanes = n_seeds * demos.obs.shape[0]
         per_lane = jax.tree_util.tree_map(lambda x: jnp.repeat(x, n_seeds, axis=0), demos)
         keys = seed_keys(list(range(n_seeds)) * demos.obs.shape[0])
@@ -350,6 +373,13 @@ def main(argv: list[str] | None = None) -> int:
         "lanes of one program, against the same seeds of --dataset alone",
     )
     p.add_argument(
+        "--methods",
+        default=None,
+        help="e.g. pail,mce_irl: also time the full variant with each seed count of every one "
+        "of these methods as lanes of PAIL's program (methods.AS_LANE_OF), against PAIL's "
+        "seeds alone",
+    )
+    p.add_argument(
         "--no-eval",
         action="store_true",
         help="time the variants and levers without their evaluation (eval_points=0): the "
@@ -408,6 +438,21 @@ def main(argv: list[str] | None = None) -> int:
                 check_dataset(args.task, d)
             sets = [load_env_demos(env, dataset_path(args.task, d), preset.n_demos) for d in names]
             lane_demos = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *sets)
+        lane_methods = args.methods.split(",") if args.methods else None
+        if lane_methods:
+            if "full" not in variants:
+                raise ValueError("--methods times the full variant: include it in --variants")
+            if args.datasets:
+                raise ValueError("--methods and --datasets: time one kind of lanes at a time")
+            if lane_methods[0] != "pail" or len(set(lane_methods)) != len(lane_methods):
+                raise ValueError("--methods: pail first, then distinct guests of its program")
+            for m in lane_methods[1:]:
+                method_spec(m)  # an unknown name is refused with the valid ones
+                if AS_LANE_OF.get(m, (None,))[0] != "pail":
+                    guests = [g for g, (h, _) in AS_LANE_OF.items() if h == "pail"]
+                    raise ValueError(
+                        f"{m} is not a lane of PAIL's program; its guests: {', '.join(guests)}"
+                    )
         trainers = {}
         evals = 0 if args.no_eval else 1
         for v in variants:
@@ -474,6 +519,16 @@ def main(argv: list[str] | None = None) -> int:
             table(row)
             print(f"{args.datasets} x {s} seeds: {row['wall_ratio_to_one_dataset']}x the "
                   f"steady time of {args.dataset} x {s}", flush=True)  # fmt: skip
+        if lane_methods:
+            row = time_trainer(trainers["full"], s, args.chunks, methods=lane_methods)
+            row = {"variant": "full", "methods": args.methods, **row}
+            row["wall_ratio_to_one_method"] = round(
+                row["steady_s_per_chunk"] / rows["full"]["steady_s_per_chunk"], 3
+            )
+            emit(row)
+            table(row | {"variant": f"full, {args.methods}"})
+            print(f"{args.methods} x {s} seeds: {row['wall_ratio_to_one_method']}x the "
+                  f"steady time of pail x {s}", flush=True)  # fmt: skip
         if "env" in rows:
             split = phase_split(rows, preset)
             emit({"variant": "split", **split})

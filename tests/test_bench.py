@@ -64,7 +64,7 @@ def test_time_trainer_reports_each_timed_chunk(monkeypatch):
     cfg = tiny_config()
     calls = []
 
-    def fake_fns(trainer, demos_per_seed=False):
+    def fake_fns(trainer, **lanes):
         def chunk(state, c):
             calls.append(int(c))
             return state, jnp.float32(c)
@@ -327,3 +327,37 @@ def test_each_bench_row_names_the_penalty_its_programs_carry(dataset, weight):
     assert "set" not in meta  # the preset as it is: the README's speed table may take the row
     args.set = ["critic_vmap=true"]
     assert row_meta(args, preset, 100, None)["set"] == ["critic_vmap=true"]
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--methods", "pail,mce_irl", "--variants", "env"], "include it in --variants"),
+        (["--methods", "mce_irl,pail"], "pail first"),
+        (["--methods", "pail,sail_sac"], "sail_sac is not a lane of PAIL's program"),
+        (["--methods", "pail,nope"], "unknown method 'nope'"),
+        (["--methods", "pail,mce_irl", "--datasets", "M"], "one kind of lanes at a time"),
+    ],
+)
+def test_bench_refuses_bad_method_lanes_before_compiling(argv, message, capsys):
+    from experiments import bench
+
+    assert bench.main(["--task", "gridworld", *argv]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_method_lanes_take_each_guests_hyperparameters():
+    """``--methods pail,mce_irl``: the first S lanes PAIL's preset, the next S MCE-IRL's run in
+    PAIL's program (beta = inf, no augmentation), as the sweep gives them."""
+    import math
+    import types
+
+    from experiments.bench import lane_hparams
+    from pail_jax.presets import gridworld_preset
+
+    _, hp = gridworld_preset("pail")
+    hp_l = lane_hparams(types.SimpleNamespace(default_hparams=hp), ["pail", "mce_irl"], 2)
+    assert hp_l.beta.tolist()[:2] == [float(hp.beta)] * 2
+    assert all(math.isinf(b) for b in hp_l.beta.tolist()[2:])
+    assert hp_l.augment.tolist() == [float(hp.augment)] * 2 + [0.0, 0.0]
+    assert hp_l.lr_actor.shape == (4,)
