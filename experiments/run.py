@@ -130,6 +130,8 @@ def build(args) -> tuple[dict, dict]:
         methods.insert(methods.index("ssrr"), "airl")
     if args.seeds < 1:
         raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
+    if args.steps is not None and args.steps < 1:
+        raise ValueError(f"--steps must be at least 1, got {args.steps}")
     if args.replay_sample < 0:
         raise ValueError(f"--replay-sample must be >= 0, got {args.replay_sample}")
     args.control.validate(args.keep)

@@ -263,6 +263,8 @@ class TrainConfig:
                 f"unknown query_sampler {self.query_sampler!r}; "
                 f"valid samplers: {', '.join(QUERY_SAMPLERS)}"
             )
+        if self.total_env_steps <= 0:  # the run's --steps
+            raise ValueError(f"total_env_steps must be positive, got {self.total_env_steps}")
         if self.n_envs <= 0 or self.total_env_steps % self.n_envs:
             raise ValueError(
                 f"n_envs={self.n_envs} must be positive and divide "

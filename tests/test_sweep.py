@@ -290,5 +290,7 @@ def test_run_and_sweep_take_a_query_budget(capsys):
     assert "pail would ask 28 " in capsys.readouterr().err  # 28 + 0 rounds of 8
     assert run.main(["--task", "gridworld", "--replay-sample", "-1"]) == 2
     assert "--replay-sample must be >= 0" in capsys.readouterr().err
+    assert run.main(["--task", "gridworld", "--steps", "-5"]) == 2
+    assert "--steps must be at least 1, got -5" in capsys.readouterr().err
     sweep = _build("--task", "hopper", "--field", "beta", "--values", "10,20", "--queries", "1400")
     assert sweep.trainer.config.total_queries == 1400

@@ -193,6 +193,7 @@ def test_mce_irl_is_a_lane_of_pails_program(
         ),
         (dict(query_sampler="random"), "valid samplers"),
         (dict(n_envs=7), "n_envs=7 must be positive and divide"),
+        (dict(total_env_steps=-5), "total_env_steps must be positive, got -5"),
         (dict(segment_length=50), "longer than the episode limit"),
         (dict(queries_initial=100), "exceeds the 64 trajectory pairs"),
     ],
