@@ -171,9 +171,10 @@ def execute(args: ExpertsArgs, argv: list[str]) -> int:
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    if args.seeds < 1:
-        print(f"error: --seeds must be at least 1, got {args.seeds}", file=sys.stderr)
-        return 2
+    for flag, value in (("--seeds", args.seeds), ("--steps", args.steps)):
+        if value is not None and value < 1:
+            print(f"error: {flag} must be at least 1, got {value}", file=sys.stderr)
+            return 2
     seeds = [args.seed + i for i in range(args.seeds)]
     if args.task not in envs.names() or args.task == "gridworld":
         print(f"error: no expert for task {args.task!r}", file=sys.stderr)

@@ -10,6 +10,7 @@ import json
 
 import jax
 import numpy as np
+import pytest
 
 from experiments import experts, make_demos
 from pail_jax.checkpoint import Checkpointer
@@ -120,3 +121,10 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     assert "config.total_env_steps (stored 96, given 64)" in capsys.readouterr().err
     # every run went through one jitted chunk: one program for one seed, one for two
     assert len(jitted) == 1 and next(iter(jitted.values()))[1]._cache_size() == 2
+
+
+@pytest.mark.parametrize("flag", ["--seeds", "--steps"])
+def test_experts_refuse_a_count_below_one_before_compiling(flag, tmp_path, capsys):
+    assert experts.main(["--task", "hopper", flag, "0", "--out", str(tmp_path / "x")]) == 2
+    assert f"{flag} must be at least 1, got 0" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
