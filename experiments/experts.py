@@ -175,6 +175,9 @@ def execute(args: ExpertsArgs, argv: list[str]) -> int:
         if value is not None and value < 1:
             print(f"error: {flag} must be at least 1, got {value}", file=sys.stderr)
             return 2
+    if args.seed < 0:  # PRNGKey(-1) is PRNGKey(2**32 - 1)
+        print(f"error: --seed must be >= 0, got {args.seed}", file=sys.stderr)
+        return 2
     seeds = [args.seed + i for i in range(args.seeds)]
     if args.task not in envs.names() or args.task == "gridworld":
         print(f"error: no expert for task {args.task!r}", file=sys.stderr)

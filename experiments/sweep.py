@@ -128,6 +128,8 @@ def build(args: SweepArgs) -> Sweep:
     if teachers and len(set(teachers)) < len(teachers):
         raise ValueError(f"--teachers {','.join(teachers)}: each teacher once")
     seeds = list(args.seeds) or [0] * max(len(values), 1)
+    if negative := [s for s in seeds if s < 0]:  # PRNGKey(-1) is PRNGKey(2**32 - 1)
+        raise ValueError(f"--seeds takes seeds >= 0, got {','.join(map(str, negative))}")
     if values and len(seeds) != len(values):
         raise ValueError(f"--seeds needs one seed per value ({len(values)})")
     if args.cell_dirs is not None:

@@ -123,8 +123,17 @@ def test_expert_resume_repeats_the_uninterrupted_run(tmp_path, capsys, monkeypat
     assert len(jitted) == 1 and next(iter(jitted.values()))[1]._cache_size() == 2
 
 
-@pytest.mark.parametrize("flag", ["--seeds", "--steps"])
-def test_experts_refuse_a_count_below_one_before_compiling(flag, tmp_path, capsys):
-    assert experts.main(["--task", "hopper", flag, "0", "--out", str(tmp_path / "x")]) == 2
-    assert f"{flag} must be at least 1, got 0" in capsys.readouterr().err
+@pytest.mark.parametrize(
+    "flag, value, message",
+    [
+        ("--seeds", "0", "--seeds must be at least 1, got 0"),
+        ("--steps", "0", "--steps must be at least 1, got 0"),
+        ("--seed", "-1", "--seed must be >= 0, got -1"),
+    ],
+)
+def test_experts_refuse_bad_counts_and_seeds_before_compiling(
+    flag, value, message, tmp_path, capsys
+):
+    assert experts.main(["--task", "hopper", flag, value, "--out", str(tmp_path / "x")]) == 2
+    assert message in capsys.readouterr().err
     assert not (tmp_path / "x").exists()

@@ -132,6 +132,7 @@ def test_methods_of_one_program_are_lanes():
         ),
         (["--datasets", "L,M"], "unknown dataset 'L' for gridworld"),
         (["--teachers", "oracle,oracle"], "each teacher once"),
+        (["--field", "beta", "--values", "1,2", "--seeds", "0,-1"], "seeds >= 0, got -1"),
         (["--teachers", "stoc", "--method", "mce_irl"], "asks no queries"),
         (["--teachers", "stoc", "--set", "teacher.mistake_prob=0.2"], "leave --set teacher"),
         (["--methods", "pail,sail_sac"], "no one program runs them all"),
