@@ -26,6 +26,15 @@ REWARD_ACTIVATIONS = ("tanh", "relu", "leaky_relu", "linear")  # pail_jax.networ
 DISC_OBJECTIVES = ("mce_irl", "logistic", "airl")
 
 
+# Sizes and counts that must be at least 1 (every other integer field is a count that may be 0,
+# and is refused below 0); a nonsense size otherwise fails in the compile or gives NaN metrics.
+POSITIVE_COUNTS = (
+    "total_env_steps", "n_envs", "iterations_per_chunk", "sac_batch", "replay_capacity",
+    "disc_batch", "n_reward_members", "bt_batch", "bt_max_epochs", "segment_length",
+    "query_candidates", "aug_every_env_steps", "knn_k", "bc_batch", "n_eval_envs", "sail_sample",
+)  # fmt: skip
+
+
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     """Static configuration of one training run (shapes, loop counts, switches)."""
@@ -215,6 +224,17 @@ class TrainConfig:
     def validate(self) -> None:
         """Raise ``ValueError`` naming the field and the expected value; called before compiling."""
         method = method_spec(self.method)  # raises for an unknown method
+        for name in POSITIVE_COUNTS:
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name in POSITIVE_COUNTS or isinstance(value, bool):
+                continue
+            if isinstance(value, int) and value < 0:
+                raise ValueError(f"{f.name} must be >= 0, got {value}")
+            if f.name.endswith("_hidden") and any(width < 1 for width in value):
+                raise ValueError(f"{f.name}: every layer needs a width >= 1, got {value}")
         if self.query_pool not in QUERY_POOLS:
             raise ValueError(
                 f"unknown query_pool {self.query_pool!r}; valid pools: {', '.join(QUERY_POOLS)}"
@@ -263,8 +283,6 @@ class TrainConfig:
                 f"unknown query_sampler {self.query_sampler!r}; "
                 f"valid samplers: {', '.join(QUERY_SAMPLERS)}"
             )
-        if self.total_env_steps <= 0:  # the run's --steps
-            raise ValueError(f"total_env_steps must be positive, got {self.total_env_steps}")
         if self.n_envs <= 0 or self.total_env_steps % self.n_envs:
             raise ValueError(
                 f"n_envs={self.n_envs} must be positive and divide "
