@@ -394,6 +394,15 @@ class Hyperparams:
             )
         if float(self.augment) not in (0.0, 1.0):
             raise ValueError(f"augment must be 0 or 1, got {self.augment}")
+        for name in ("pref_discount", "tau"):  # a discount and a Polyak rate
+            if not 0 < float(getattr(self, name)) <= 1:
+                raise ValueError(f"{name} must be in (0, 1], got {getattr(self, name)}")
+        for name in ("disc_weight_decay", "pref_weight", "sail_t0"):
+            if not float(getattr(self, name)) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("sail_horizon", "sail_power", "sail_alpha"):
+            if not float(getattr(self, name)) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         t = self.teacher
         if not 0 <= float(t.mistake_prob) <= 1:
             raise ValueError(f"teacher.mistake_prob must be in [0, 1], got {t.mistake_prob}")
