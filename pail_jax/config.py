@@ -250,6 +250,13 @@ class TrainConfig:
             raise ValueError(
                 f"disc_objective must be one of {DISC_OBJECTIVES}, got {self.disc_objective!r}"
             )
+        if not self.disc_grad_penalty >= 0:
+            raise ValueError(f"disc_grad_penalty must be >= 0, got {self.disc_grad_penalty}")
+        if not 0 < self.bt_target_accuracy <= 1:
+            raise ValueError(
+                f"bt_target_accuracy must be in (0, 1] (1: every epoch up to bt_max_epochs), "
+                f"got {self.bt_target_accuracy}"
+            )
         if self.disc_output != "linear" and not self.reward_bound > 0:
             raise ValueError(
                 f"reward_bound must be > 0 for disc_output={self.disc_output!r}, got "

@@ -198,6 +198,8 @@ def test_mce_irl_is_a_lane_of_pails_program(
         (dict(sac_batch=-3), "sac_batch must be at least 1, got -3"),
         (dict(n_disc_updates=-1), "n_disc_updates must be >= 0, got -1"),
         (dict(disc_hidden=(64, 0)), "disc_hidden: every layer needs a width >= 1"),
+        (dict(disc_grad_penalty=-1.0), "disc_grad_penalty must be >= 0, got -1.0"),
+        (dict(bt_target_accuracy=2.0), r"bt_target_accuracy must be in \(0, 1\]"),
         (dict(segment_length=50), "longer than the episode limit"),
         (dict(queries_initial=100), "exceeds the 64 trajectory pairs"),
     ],
