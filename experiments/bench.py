@@ -50,7 +50,7 @@ import numpy as np
 
 import envs
 from experiments.demos import dataset_path, load_env_demos
-from pail_jax.algorithms.methods import AS_LANE_OF, method_spec
+from pail_jax.algorithms.methods import AS_LANE_OF, as_lane, method_spec
 from pail_jax.config import TrainConfig, apply_overrides
 from pail_jax.metrics import command_line, hardware
 from pail_jax.presets import PRESETS, check_dataset
@@ -183,7 +183,7 @@ def lane_hparams(trainer, methods: list[str], n_seeds: int):
     ``[len(methods) * n_seeds]``, method-major): a guest's lanes at the values that make them
     its run (``methods.AS_LANE_OF``), as ``experiments.sweep --methods`` gives them."""
     host = trainer.default_hparams
-    per = [host.replace(**AS_LANE_OF.get(m, (None, {}))[1]).as_arrays() for m in methods]
+    per = [as_lane(host, m).as_arrays() for m in methods]
     return jax.tree_util.tree_map(lambda *x: jnp.repeat(jnp.stack(x), n_seeds, axis=0), *per)
 
 

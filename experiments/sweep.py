@@ -43,7 +43,7 @@ from experiments.demos import (
     with_later_keys,
 )
 from experiments.sweep_report import report
-from pail_jax.algorithms.methods import AS_LANE_OF, method_spec
+from pail_jax.algorithms.methods import AS_LANE_OF, as_lane, method_spec
 from pail_jax.buffers import TrajectoryBatch
 from pail_jax.checkpoint import Checkpointer
 from pail_jax.cli import SweepArgs, module_main
@@ -208,8 +208,7 @@ def build(args: SweepArgs) -> Sweep:
     per_lane = [base[d] for d in lane_demos]
     if methods:  # a guest method's lane: the host's at the guest's hyperparameters
         per_lane = [
-            hp_l.replace(**AS_LANE_OF.get(m, (args.method, {}))[1]).as_arrays()
-            for hp_l, m in zip(per_lane, lane_methods, strict=True)
+            as_lane(hp_l, m).as_arrays() for hp_l, m in zip(per_lane, lane_methods, strict=True)
         ]
     margins = {}
     if teachers:  # B-Pref's thresholds relative to each dataset's demonstrations

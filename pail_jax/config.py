@@ -290,7 +290,7 @@ class TrainConfig:
                 f"unknown query_sampler {self.query_sampler!r}; "
                 f"valid samplers: {', '.join(QUERY_SAMPLERS)}"
             )
-        if self.n_envs <= 0 or self.total_env_steps % self.n_envs:
+        if self.total_env_steps % self.n_envs:  # both >= 1 (POSITIVE_COUNTS)
             raise ValueError(
                 f"n_envs={self.n_envs} must be positive and divide "
                 f"total_env_steps={self.total_env_steps}"
@@ -347,8 +347,6 @@ class TrainConfig:
                 f"host_queries: method {self.method!r} asks its queries in PEBBLE's sessions, "
                 "which run inside the step only"
             )
-        if self.knn_k < 1:
-            raise ValueError(f"knn_k={self.knn_k} must be >= 1")
         if method.augmentation and self.aug_recent < self.aug_m:
             raise ValueError(f"aug_recent={self.aug_recent} must be >= aug_m={self.aug_m}")
 

@@ -261,3 +261,9 @@ def method_spec(name: str) -> MethodSpec:
 AS_LANE_OF: dict[str, tuple[str, dict[str, float]]] = {
     "mce_irl": ("pail", {"beta": math.inf, "augment": 0.0}),
 }
+
+
+def as_lane(hparams, method: str):
+    """``hparams`` (the host's ``Hyperparams``) at the values that make a lane of the host's
+    program ``method``'s run (``AS_LANE_OF``); unchanged for the host itself."""
+    return hparams.replace(**AS_LANE_OF.get(method, (None, {}))[1])
