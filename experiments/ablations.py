@@ -277,6 +277,8 @@ def execute(args: AblationsArgs, argv: list[str]) -> int:
         if s == "done":
             continue
         argv_run = command(study, args.task, args.dataset, args.seeds, out)
+        if args.deterministic:
+            argv_run.append("--deterministic")
         if s == "partial":
             argv_run.append("--resume")
         if args.max_wall is not None:

@@ -36,6 +36,7 @@ best eval return and names the best seed.
 
 import dataclasses
 import json
+import os
 import pathlib
 import signal
 import sys
@@ -316,6 +317,7 @@ def execute(args: ExpertsArgs, argv: list[str]) -> int:
         "command": command_line("experiments.experts", argv),
         "date": time.strftime("%Y-%m-%d"),
         "hardware": hardware(),
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),  # on a GPU, whether --deterministic was on
         "versions": versions(),
         "chunks": [start, len(evals[0])],
         "wall_s": time.time() - t0,

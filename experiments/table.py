@@ -34,7 +34,10 @@ x 5 seeds as 15 lanes 1.39 times as long as M x 5 in steady state (one H200, 202
 the grouped runs' rate where one has finished, else a run alone's times that fraction
 (``lanes_factor``). MCE-IRL's runs join PAIL's there (``methods.AS_LANE_OF``: lanes of PAIL's
 program, ``experiments.sweep --methods pail,mce_irl``) for the datasets where both are missing,
-in ``<task>-<datasets>/pail+mce_irl/``; the rest run as each method's own.
+in ``<task>-<datasets>/pail+mce_irl/``; the rest run as each method's own. Such lanes are
+estimated from the methods-as-lanes bench (``lanes_factor(kind="methods")``: on one H100,
+2026-12-24, PAIL and MCE-IRL x 5 seeds 1.54 times as long as PAIL's 5 in steady state,
+``bench/hopper_gpu_methods.jsonl``, so 0.77 of a run alone).
 """
 
 import dataclasses
@@ -283,68 +286,96 @@ def run_steps(run: Run) -> int:
 STAGES = {"ssrr": 2}
 
 
-def lanes_factor(bench: pathlib.Path | None = None) -> tuple[float, str | None]:
+LANE_BENCH = {  # the lanes' kind: (its bench rows' ratio field, the field listing the lanes)
+    "datasets": ("wall_ratio_to_one_dataset", "datasets"),  # experiments.bench --datasets
+    "methods": ("wall_ratio_to_one_method", "methods"),  # experiments.bench --methods
+}
+
+
+def lanes_factor(
+    bench: pathlib.Path | None = None, kind: str = "datasets"
+) -> tuple[float, str | None]:
     """A grouped run's device time as a fraction of the same run alone, from the newest GPU row
-    of the datasets-as-lanes bench in ``bench/*.jsonl`` (``experiments.bench --datasets``: the
-    steady time of D datasets x S seeds as lanes over that of S seeds, divided by D), with the
-    row's file; ``(1.0, None)`` without such a row. Steady state only: the sweep's one compile
-    is left out, as it is for a run alone."""
+    of a lanes bench in ``bench/*.jsonl``, with the row's file; ``(1.0, None)`` without such a
+    row. ``kind`` ``datasets``: ``experiments.bench --datasets``, the steady time of D datasets
+    x S seeds as lanes over that of S seeds, divided by D; ``methods``: ``--methods``, M methods
+    (MCE-IRL's lanes in PAIL's program) x S seeds over S seeds of the first, divided by M.
+    Steady state only: the sweep's one compile is left out, as it is for a run alone."""
     bench = ROOT / "bench" if bench is None else bench
+    ratio, listing = LANE_BENCH[kind]
     found: tuple[str, float, str] | None = None
     for path in sorted(bench.glob("*.jsonl")):
         for line in path.read_text().splitlines():
             r = json.loads(line) if line.strip() else {}
-            if "wall_ratio_to_one_dataset" in r and r.get("hardware", "").startswith("gpu:"):
-                n = len(r["datasets"].split(","))
+            if ratio in r and r.get("hardware", "").startswith("gpu:"):
+                n = len(r[listing].split(","))
                 if found is None or r["date"] >= found[0]:
-                    found = (r["date"], r["wall_ratio_to_one_dataset"] / n, path.name)
+                    found = (r["date"], r[ratio] / n, path.name)
     return (1.0, None) if found is None else (found[1], found[2])
 
 
+def run_kind(run: Run) -> str:
+    """How ``run`` ran or will run: ``alone``, or as lanes of a sweep of a task's ``datasets``
+    (one method) or of several ``methods`` (their folder ``<task>-<datasets>/pail+mce_irl``)."""
+    if run.state == "done":
+        if "sweep" not in run.summary:
+            return "alone"
+        out = pathlib.Path(run.summary["sweep"].get("out", ""))
+        return "methods" if "+" in out.name else "datasets"
+    if run.group is None:
+        return "alone"
+    return "methods" if "+" in run.group.name else "datasets"
+
+
 def estimates(
-    runs: list[Run], factor: float | None = None, reference: list[Run] | None = None
+    runs: list[Run],
+    factor: float | None = None,
+    reference: list[Run] | None = None,
+    methods_factor: float | None = None,
 ) -> dict[str, float]:
     """Device seconds each unfinished run still needs (by ``Run.name``), from the finished GPU
     runs' seconds per env step (those of ``runs`` and of ``reference``, finished runs of
     another table, such as Table 2's for a table of another query budget): those of its own
-    kind first (a run alone, or lanes of a sweep with their share of its time), then of the
-    other kind, scaled by ``factor`` (a grouped run's time over a run alone's;
-    ``lanes_factor()`` where not given)."""
-    factor = lanes_factor()[0] if factor is None else factor
-    rates: dict[tuple[str, str, bool], list[float]] = {}
+    kind first (``run_kind``: a run alone, or lanes of a sweep with their share of its time),
+    then of the other kinds, scaled by the kinds' fractions of a run alone: ``factor`` for
+    lanes of datasets, ``methods_factor`` for lanes of methods (``lanes_factor()`` of each kind
+    where not given)."""
+    factors = {
+        "alone": 1.0,
+        "datasets": lanes_factor()[0] if factor is None else factor,
+        "methods": lanes_factor(kind="methods")[0] if methods_factor is None else methods_factor,
+    }
+    rates: dict[tuple[str, str, str], list[float]] = {}
     for r in [*runs, *(reference or [])]:
         seconds = wall_s(r) if r.state == "done" else None
         if seconds is not None and r.summary["hardware"].startswith("gpu:"):
-            key = (r.method, r.task, "sweep" in r.summary)
+            key = (r.method, r.task, run_kind(r))
             rates.setdefault(key, []).append(seconds / run_steps(r))
 
-    def pooled(method: str, task: str | None, lanes: bool) -> list[float]:
+    def pooled(method: str, task: str | None, kind: str) -> list[float]:
         return [
             x
-            for (m, t, g), found in rates.items()
-            if m == method and task in (None, t) and g == lanes
+            for (m, t, k), found in rates.items()
+            if m == method and task in (None, t) and k == kind
             for x in found
         ]
 
-    def rate(method: str, task: str, lanes: bool) -> float:
-        scale = factor if lanes else 1.0 / factor  # from the other kind's rate
-        for where, kind, times in (
-            (task, lanes, 1.0), (None, lanes, 1.0), (task, not lanes, scale),
-            (None, not lanes, scale),
-        ):  # fmt: skip
-            if found := pooled(method, where, kind):
-                return float(np.mean(found)) * times
-        for kind, times in ((lanes, 1.0), (not lanes, scale)):
-            if found := pooled("pail", None, kind):
-                return float(np.mean(found)) * times
-        return DEFAULT_RUN_S / 1e6 * (factor if lanes else 1.0)
+    def rate(method: str, task: str, kind: str) -> float:
+        others = [k for k in factors if k != kind]
+        tries = [(method, task, kind), (method, None, kind)]
+        tries += [(method, task, k) for k in others] + [(method, None, k) for k in others]
+        tries += [("pail", None, k) for k in (kind, *others)]
+        for who, where, k in tries:
+            if found := pooled(who, where, k):
+                return float(np.mean(found)) * factors[kind] / factors[k]
+        return DEFAULT_RUN_S / 1e6 * factors[kind]
 
     left = {}
     for r in runs:
         if r.state == "done":
             continue
         fraction = 1.0 if r.chunks is None else 1.0 - r.chunks[0] / max(r.chunks[1], 1)
-        seconds = rate(r.method, r.task, r.group is not None) * run_steps(r) * fraction
+        seconds = rate(r.method, r.task, run_kind(r)) * run_steps(r) * fraction
         left[r.name] = seconds * STAGES.get(r.method, 1)
     return left
 
@@ -374,7 +405,8 @@ def status_text(runs: list[Run], title: str = "Table 2", reference: list[Run] | 
     """Every run's state and the device time left, as printed by ``--status`` (the rates also
     from ``reference``'s finished runs, ``estimates``)."""
     factor, source = lanes_factor()
-    left = estimates(runs, factor, reference)
+    by_method, methods_source = lanes_factor(kind="methods")
+    left = estimates(runs, factor, reference, by_method)
     done = [r for r in runs if r.state == "done"]
     partial = [r for r in runs if r.state == "partial"]
     lines = [
@@ -382,10 +414,16 @@ def status_text(runs: list[Run], title: str = "Table 2", reference: list[Run] | 
         f"{len(runs) - len(done) - len(partial)} missing; about {sum(left.values()) / 3600:.1f} h "
         "of device time left (one GPU; estimates from the finished GPU runs)",
     ]
-    if source is not None and any(r.group is not None for r in runs):
+    kinds = {run_kind(r) for r in runs if r.state != "done"}
+    if source is not None and "datasets" in kinds:
         lines.append(
             f"Lanes of a sweep: {factor:.2f} of a run alone where no grouped run has finished "
             f"(bench/{source}, steady state)"
+        )
+    if methods_source is not None and "methods" in kinds:
+        lines.append(
+            f"Lanes of several methods: {by_method:.2f} of a run alone where no such run has "
+            f"finished (bench/{methods_source}, steady state)"
         )
     lines.append("")
     width = max(len(r.name) for r in runs)
@@ -485,6 +523,8 @@ def execute(args: TableArgs, argv: list[str]) -> int:
             argv_run = [*where, "--out", str(r.group), "--cell-dirs", str(cell_dirs), *common]
         if args.queries is not None:
             argv_run += ["--queries", str(args.queries)]
+        if args.deterministic:
+            argv_run.append("--deterministic")
         if r.state == "partial":
             argv_run.append("--resume")
         if args.max_wall is not None:

@@ -75,6 +75,11 @@ class RunControl:
     """seconds: stop (checkpointed, exit 75) before a chunk that would end past this"""
     no_progress: bool = False
     """a line per chunk instead of the progress bar (a log cut short still shows progress)"""
+    deterministic: bool = False
+    """on a GPU, the same run from every fresh compile (XLA's --xla_gpu_deterministic_ops:
+    no autotuning, deterministic kernels; 1.38x the chunk time on one H100, 2026-12-24);
+    without it a fresh compile may pick other kernels and the run differs in its last bits,
+    then beyond"""
 
     def validate(self, keep: int = 1) -> None:
         """``ValueError`` (one sentence) for a checkpoint interval or ``keep`` (the command's
@@ -294,6 +299,8 @@ class TableArgs:
     """another preference-query budget (the paper's Table 3: 1400), each preset's schedule
     scaled to it: the methods that ask queries (pail, pebble, bc_pebble, ailp), into
     <out>-queries<N>/ (for the default --out), the README's runs and tables left alone"""
+    deterministic: bool = False
+    """every run with --deterministic (on a GPU the same run from every fresh compile)"""
     datasets_as_lanes: bool = False
     """run a task's missing cells of one method whose presets agree (walker2d L, M and H) as
     lanes of one program, an experiments.sweep into <out>/<task>-<datasets>/<method>/ that
@@ -323,6 +330,8 @@ class AblationsArgs:
     would pass them"""
     out: str | None = None
     """where the studies go (None: results/ablations/<task>-<dataset>)"""
+    deterministic: bool = False
+    """every study with --deterministic (on a GPU the same run from every fresh compile)"""
 
 
 # subcommand -> (arguments, the module whose ``execute(args, argv)`` runs it)
@@ -369,6 +378,46 @@ def compile_cache(environ: dict[str, str] | None = None) -> str:
     return folder
 
 
+DETERMINISTIC_FLAG = "--xla_gpu_deterministic_ops=true"
+
+
+def deterministic_xla(environ: dict[str, str] | None = None) -> str:
+    """``--deterministic``: add XLA's ``--xla_gpu_deterministic_ops=true`` to ``XLA_FLAGS``
+    before jax starts a backend (it reads them then). On a GPU a fresh compile autotunes its
+    kernels again and may pick others, so two processes of one command differ unless their
+    programs come from one compilation cache; with the flag they agree (``results/gpu-repeat/``).
+    On the CPU it changes nothing. Returns the flags; ``ValueError`` (one sentence) where a
+    backend has started without it (``environ`` defaults to ``os.environ``)."""
+    env = os.environ if environ is None else environ
+    flags = env.get("XLA_FLAGS", "")
+    if DETERMINISTIC_FLAG in flags.split():
+        return flags
+    if environ is None and "jax" in sys.modules:
+        from jax._src import xla_bridge
+
+        if xla_bridge.backends_are_initialized():
+            raise ValueError(
+                "--deterministic must come before jax starts its backend: set "
+                f"XLA_FLAGS={DETERMINISTIC_FLAG} in the environment instead"
+            )
+    env["XLA_FLAGS"] = f"{flags} {DETERMINISTIC_FLAG}".strip()
+    return env["XLA_FLAGS"]
+
+
+def _setup(args: object) -> int | None:
+    """What every command does before it runs: the compilation cache, and ``--deterministic``
+    (``RunControl.deterministic`` or the command's own); 2 where that is refused."""
+    compile_cache()
+    control = getattr(args, "control", args)
+    if getattr(control, "deterministic", False):
+        try:
+            deterministic_xla()
+        except ValueError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+    return None
+
+
 def module_main(name: str, argv: Sequence[str] | None, execute: Callable[..., int]) -> int:
     """A command module's ``main``: parse ``argv`` as ``pail-jax <name>`` does, then
     ``execute(args, argv)``; returns the exit status (2 for arguments that do not parse)."""
@@ -378,7 +427,8 @@ def module_main(name: str, argv: Sequence[str] | None, execute: Callable[..., in
         args = parse(cls, argv, f"python -m {module}")
     except SystemExit as e:
         return int(e.code or 0)
-    compile_cache()
+    if (refused := _setup(args)) is not None:
+        return refused
     return execute(args, argv)
 
 
@@ -403,7 +453,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parse(cls, rest, f"pail-jax {name}")
     except SystemExit as e:
         return int(e.code or 0)
-    compile_cache()
+    if (refused := _setup(args)) is not None:
+        return refused
     return importlib.import_module(module).execute(args, rest)
 
 

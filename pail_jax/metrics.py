@@ -64,14 +64,13 @@ def resume_conflict(out: str | pathlib.Path, stored: Any, given: Any) -> str | N
 
 
 def invocations(rows: list[dict]) -> list[dict]:
-    """``timing.jsonl`` rows grouped by invocation: its command, hardware, date, the chunks
-    ``[first, last]`` it ran per method and its wall seconds at its last chunk."""
+    """``timing.jsonl`` rows grouped by invocation: its command, hardware, date, ``XLA_FLAGS``
+    (rows since 2026-12-24), the chunks ``[first, last]`` it ran per method and its wall seconds
+    at its last chunk."""
     out: dict[int, dict] = {}
+    keys = ("invocation", "command", "hardware", "date", "xla_flags")
     for r in rows:
-        inv = out.setdefault(
-            r["invocation"],
-            {k: r[k] for k in ("invocation", "command", "hardware", "date")} | {"chunks": {}},
-        )
+        inv = out.setdefault(r["invocation"], {k: r[k] for k in keys if k in r} | {"chunks": {}})
         first, _ = inv["chunks"].get(r["method"], (r["chunk"], r["chunk"]))
         inv["chunks"][r["method"]] = (first, r["chunk"])
         inv["wall_s"] = r["wall_s"]
@@ -96,12 +95,14 @@ def keep_rows(path: str | pathlib.Path, keep: Callable[[dict], bool]) -> list[di
 
 def invocation_stamp(timing_path: str | pathlib.Path, module: str, argv: list[str] | None) -> dict:
     """What each ``timing.jsonl`` row of this call carries: its invocation number (one more
-    than the file's last), command line, hardware and date."""
+    than the file's last), command line, hardware, date and ``XLA_FLAGS`` (on a GPU, whether
+    ``--deterministic`` was on)."""
     return {
         "invocation": 1 + max((r["invocation"] for r in read_jsonl(timing_path)), default=0),
         "command": command_line(module, argv),
         "hardware": hardware(),
         "date": datetime.date.today().isoformat(),
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
     }
 
 

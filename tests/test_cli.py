@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 
+import jax
 import pytest
 
 from pail_jax import cli
@@ -114,3 +115,32 @@ def test_commands_turn_on_the_persistent_compilation_cache(tmp_path):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == str(tmp_path / "pail-jax" / "xla")
+
+
+def test_deterministic_adds_xlas_flag_before_the_backend_starts(monkeypatch, capsys):
+    """``--deterministic`` (run, sweep, experts; table and ablations pass it on): XLA's
+    ``--xla_gpu_deterministic_ops=true`` joins ``XLA_FLAGS`` once; after jax has started its
+    backend (as here) it is refused in one sentence, status 2, as the flags would not be read;
+    a fresh process with it computes on the CPU and records it in each timing row's stamp."""
+    env = {"XLA_FLAGS": "--xla_cpu_a=1"}
+    assert cli.deterministic_xla(env) == f"--xla_cpu_a=1 {cli.DETERMINISTIC_FLAG}"
+    assert (
+        cli.deterministic_xla(env) == env["XLA_FLAGS"] == f"--xla_cpu_a=1 {cli.DETERMINISTIC_FLAG}"
+    )
+    assert cli.deterministic_xla({}) == cli.DETERMINISTIC_FLAG
+    code = (
+        "import sys; from pail_jax import cli, metrics; "
+        "assert cli._setup(cli.RunArgs(task='gridworld', "
+        "control=cli.RunControl(deterministic=True))) is None; "
+        "import jax.numpy as jnp; print(float(jnp.ones(3).sum())); "
+        "print(metrics.invocation_stamp('/nonexistent', 'experiments.run', [])['xla_flags'])"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    total, flags = out.stdout.split("\n")[:2]
+    assert total == "3.0" and cli.DETERMINISTIC_FLAG in flags.split()
+    jax.devices()
+    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_a=1")
+    with pytest.raises(ValueError, match="must come before jax starts its backend"):
+        cli.deterministic_xla()
+    assert cli.main(["run", "--task", "gridworld", "--deterministic"]) == 2
+    assert "set XLA_FLAGS=--xla_gpu_deterministic_ops=true" in capsys.readouterr().err

@@ -247,6 +247,39 @@ def test_sweep_report_groups_lanes_and_normalises(tmp_path, capsys):
     assert out.startswith("hopper, pail, mce_irl: ") and "| mce_irl | 0, 1 | 0.50 ± 0.00 |" in out
 
 
+def test_sweep_report_partial_reads_the_chunks_every_lane_reached(tmp_path, capsys):
+    """``--partial``: a cut-off sweep's table from ``metrics.jsonl``, over the chunks every
+    lane reached (lane 1 lacks chunk 3), the last-3 mean of those; it writes nothing."""
+    import json
+
+    from experiments.locomotion_report import normalisation
+    from experiments.sweep_report import main as report_main
+
+    lo, hi = normalisation("hopper")
+    returns = {0: [0.1, 0.2, 0.3, 0.4, 0.9], 1: [0.5, 0.5, 0.2, 0.5]}  # normalised, per chunk
+    rows = [
+        {"chunk": c, "lane": lane, "teacher": "oracle", "seed": lane, "env_steps": (c + 1) * 10,
+         "eval/return": lo + f * (hi - lo)}
+        for lane, fs in returns.items() for c, f in enumerate(fs)
+    ]  # fmt: skip
+    (tmp_path / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    (tmp_path / "run_config.json").write_text(
+        json.dumps({"task": "hopper", "method": "pail", "field": None})
+    )
+    timing = [{"invocation": i, "command": f"c{i}", "hardware": "h", "date": "d"} for i in (1, 2)]
+    (tmp_path / "timing.jsonl").write_text("".join(json.dumps(r) + "\n" for r in timing))
+    assert report_main(["--run", str(tmp_path)]) == 2  # not finished: no summary.json
+    capsys.readouterr()
+    assert report_main(["--run", str(tmp_path), "--partial"]) == 0
+    out = capsys.readouterr().out
+    assert "cut off at 40 env steps a seed (c1; h; d)" in out
+    assert "| oracle | 0, 1 | 0.35 ± 0.05 |" in out  # (0.2+0.3+0.4)/3 and (0.5+0.2+0.5)/3
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "metrics.jsonl", "run_config.json", "timing.jsonl"
+    ]  # fmt: skip
+    assert report_main(["--run", str(tmp_path / "none"), "--partial"]) == 2
+
+
 def test_run_takes_one_named_teacher(capsys):
     """``experiments.run --teacher mistake``: PAIL's trainer gets B-Pref's teacher (its run
     record too), MCE-IRL (no queries) keeps the oracle; beside ``--set teacher.*`` or a

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from experiments import readme_tables, run, sweep, table, table_figures
+from pail_jax import cli
 from pail_jax.config import run_record
 from pail_jax.presets import locomotion_preset
 
@@ -198,10 +199,14 @@ def test_it_runs_what_is_left_and_stops_at_the_first_failure(tmp_path, monkeypat
     assert calls[0][calls[0].index("--seeds") + 1] == "5"
     assert written == [["--write", "R.md"]] * 2 and len(drawn) == 2
     calls.clear()
-    assert table.main(["--cells", "hopper-L,hopper-M", *common]) == 0  # goes on from there
+    flags = []  # --deterministic: set once here (no backend may start first), given to each run
+    monkeypatch.setattr(cli, "deterministic_xla", lambda: flags.append(1) or "")
+    argv = ["--cells", "hopper-L,hopper-M", *common, "--deterministic"]
+    assert table.main(argv) == 0  # goes on from there
     assert [c[c.index("--out") + 1] for c in calls] == [
         str(out / "hopper-L" / "mce_irl"), str(out / "hopper-M" / "mce_irl")
     ]  # fmt: skip
+    assert flags == [1] and all("--deterministic" in c for c in calls)
     assert table.main(["--cells", "hopper-X"]) == 2  # not a cell: refused by the CLI
 
 
@@ -400,8 +405,26 @@ def test_the_estimates_scale_the_other_kinds_rate_by_the_lanes_bench(tmp_path):
     ]
     lanes = table.Run("walker2d", "L", "mce_irl", tmp_path / "d", group=tmp_path / "g")
     alone = table.Run("walker2d", "M", "ailp", tmp_path / "c")
-    left = table.estimates([*done, lanes, alone], factor=0.5)
+    left = table.estimates([*done, lanes, alone], factor=0.5, methods_factor=0.8)
     assert left == {"walker2d-L/mce_irl": pytest.approx(250.0), "walker2d-M/ailp": 300.0}
+    # MCE-IRL's lanes in PAIL's program (a folder of several methods): the methods bench's
+    # fraction (1.6 for two methods: 0.8), from the run alone, or from the datasets' lanes
+    row = {"methods": "pail,mce_irl", "wall_ratio_to_one_method": 1.6, "date": "2026-12-24"}
+    (bench / "hopper_gpu_methods.jsonl").write_text(json.dumps(row | {"hardware": "gpu:H"}))
+    assert table.lanes_factor(bench, kind="methods") == (0.8, "hopper_gpu_methods.jsonl")
+    assert table.lanes_factor(bench) == (0.5, "hopper_datasets_gpu.jsonl")
+    both = table.Run("walker2d", "H", "mce_irl", tmp_path / "e", group=tmp_path / "w-H" / "p+m")
+    assert [table.run_kind(r) for r in (*done, lanes, both)] == [
+        "alone", "datasets", "datasets", "methods"
+    ]  # fmt: skip
+    left = table.estimates([done[0], both], factor=0.5, methods_factor=0.8)
+    assert left == {"walker2d-H/mce_irl": pytest.approx(400.0)}
+    sweep = {"sweep": {"share_s": 150.0, "out": str(tmp_path / "hopper-LM" / "mce_irl")}}
+    _summary(tmp_path / "f", "mce_irl", "hopper", "M", extra=sweep)
+    lanes_done = table.inspect(table.Run("hopper", "M", "mce_irl", tmp_path / "f"), tmp_path)
+    assert table.run_kind(lanes_done) == "datasets"
+    left = table.estimates([lanes_done, both], factor=0.5, methods_factor=0.8)
+    assert left == {"walker2d-H/mce_irl": pytest.approx(240.0)}  # 150 / 0.5 * 0.8
 
 
 def test_the_readme_table_gains_a_column_per_finished_baseline(tmp_path):
