@@ -11,6 +11,13 @@ a sweep.
 that is gone) gets the same table from its ``metrics.jsonl``: each lane's mean of its last 3
 evaluations so far, the env steps they reach in the title. It prints and writes nothing, as
 ``experiments.locomotion_report --up-to`` does.
+
+Several ``--run``s (``--run A --run B ...``): one table of all their groups, with a ``run``
+column, for results that ran apart, such as Appendix E.1's teachers one call each; a ``--run``
+may also be an ``experiments.run`` folder (its methods' seeds, each method's teacher named from
+its hyperparameters, ``teacher_name``). Each run's command, device and date follow the table,
+and the configuration fields in which a run differs from the first (its teacher aside). It
+prints and writes nothing.
 """
 
 import argparse
@@ -69,26 +76,98 @@ def partial_summary(run_dir: str | pathlib.Path) -> dict:
     }  # fmt: skip
 
 
-def report(run_dir: str | pathlib.Path, partial: bool = False) -> dict:
-    """The table of the sweep in ``run_dir``; writes ``table.md`` and ``report.json`` there
-    (``partial``: of the chunks so far, ``partial_summary``; writes nothing)."""
-    from experiments.locomotion_report import normalisation
+ORACLE = {"equal_threshold": 0.0, "mistake_prob": 0.0, "myopic_gamma": 1.0,
+          "rationality": float("inf"), "skip_threshold": float("-inf")}  # fmt: skip
+TEACHER_FIELDS = {"rationality": ("stoc", 1.0), "mistake_prob": ("mistake", 0.1),
+                  "skip_threshold": ("skip", None), "equal_threshold": ("equal", None),
+                  "myopic_gamma": ("myopic", 0.9)}  # fmt: skip
+
+
+def teacher_name(params: dict) -> str:
+    """B-Pref's name for a run's teacher (``teacher.bpref_teacher``'s fields, as
+    ``run_config.json`` stores them): ``oracle`` with every field at its default; the one field
+    that differs names it where it has B-Pref's value (the thresholds at any value, as they
+    scale with the run's margin); otherwise ``custom``."""
+    differ = [k for k, v in ORACLE.items() if float(params.get(k, v)) != v]
+    if not differ:
+        return "oracle"
+    if len(differ) == 1:
+        name, value = TEACHER_FIELDS[differ[0]]
+        if value is None or np.isclose(float(params[differ[0]]), value):
+            return name
+    return "custom"
+
+
+def run_summary(run_dir: str | pathlib.Path, partial: bool = False) -> dict:
+    """An ``experiments.run`` folder's lanes as a sweep summary (``final`` rows as
+    ``experiments.sweep.final_rows`` writes them, a lane per method and seed, with the method
+    and, for a method that asks queries, its teacher) over the chunks every lane reached; a run
+    without its ``summary.json`` needs ``partial``."""
+    from experiments.sweep import final_rows
+    from pail_jax.algorithms.methods import method_spec
+    from pail_jax.metrics import read_jsonl
 
     run_dir = pathlib.Path(run_dir)
-    path = run_dir / "summary.json"
+    if not (run_dir / "summary.json").exists() and not partial:
+        raise ValueError(f"{run_dir} has no summary.json: the run did not finish (--partial)")
+    config = json.loads((run_dir / "run_config.json").read_text())
+    rows = [r for r in read_jsonl(run_dir / "metrics.jsonl") if "eval/return" in r
+            or "eval/arrival_rate" in r]  # fmt: skip
+    timing = read_jsonl(run_dir / "timing.jsonl")
+    if not timing and (run_dir / "summary.json").exists():  # a run from before timing.jsonl
+        timing = [json.loads((run_dir / "summary.json").read_text()) | {"invocation": 1}]
+    if not rows or not timing:
+        raise ValueError(f"{run_dir} has no chunk yet: nothing to report")
+    lanes, keyed = [], []
+    for n, (method, seed) in enumerate(dict.fromkeys((r["method"], r["seed"]) for r in rows)):
+        lane = {"lane": n, "method": method}
+        if method_spec(method).preferences:
+            lane["teacher"] = teacher_name(config["methods"][method]["hparams"]["teacher"])
+        lanes.append(lane)
+        keyed += [r | lane for r in rows if (r["method"], r["seed"]) == (method, seed)]
+    reached = min(max(r["chunk"] for r in keyed if r["lane"] == ln["lane"]) for ln in lanes)
+    final = final_rows([r for r in keyed if r["chunk"] <= reached], lanes, reached + 1)
+    first = min(timing, key=lambda r: r["invocation"])
+    return {
+        "task": config["task"], "method": lanes[0]["method"], "field": None, "final": final,
+        "methods": list(dict.fromkeys(ln["method"] for ln in lanes)),
+        "command": first["command"], "hardware": timing[-1]["hardware"],
+        "date": timing[-1]["date"], "env_steps": final[0]["env_steps"],
+    }  # fmt: skip
+
+
+def is_run_folder(run_dir: str | pathlib.Path) -> bool:
+    """Whether ``run_dir`` is an ``experiments.run`` output (its ``run_config.json`` has
+    ``methods``), not a sweep's."""
+    config = pathlib.Path(run_dir) / "run_config.json"
+    return config.exists() and "methods" in json.loads(config.read_text())
+
+
+def _load(run_dir: pathlib.Path, partial: bool) -> dict:
+    """The summary of one ``--run``: a finished sweep's, a cut-off sweep's (``partial``) or an
+    ``experiments.run`` folder's (``run_summary``)."""
+    if is_run_folder(run_dir):
+        return run_summary(run_dir, partial)
     if partial:
-        summary = partial_summary(run_dir)
-    elif not path.exists():
+        return partial_summary(run_dir)
+    path = run_dir / "summary.json"
+    if not path.exists():
         raise ValueError(f"{path} not found: --run must be a finished experiments.sweep output")
-    else:
-        summary = json.loads(path.read_text())
-    gridworld = summary["task"] == "gridworld"
-    if gridworld:
-        columns = {"arrival %": ("eval/arrival_rate_last3", 100.0, 0.0),
-                   "out %": ("eval/out_rate_last3", 100.0, 0.0)}  # fmt: skip
-    else:
-        lo, hi = normalisation(summary["task"])
-        columns = {"normalised return": ("eval/return_last3", 1.0 / (hi - lo), lo)}
+    return json.loads(path.read_text())
+
+
+def _columns(task: str) -> dict[str, tuple[str, float, float]]:
+    """The table's numbers: ``{name: (final row key, scale, offset)}``."""
+    from experiments.locomotion_report import normalisation
+
+    if task == "gridworld":
+        return {"arrival %": ("eval/arrival_rate_last3", 100.0, 0.0),
+                "out %": ("eval/out_rate_last3", 100.0, 0.0)}  # fmt: skip
+    lo, hi = normalisation(task)
+    return {"normalised return": ("eval/return_last3", 1.0 / (hi - lo), lo)}
+
+
+def _rows(summary: dict, columns: dict) -> list[dict]:
     rows = []
     for ident, lanes in groups(summary):
         row = {**ident, "seeds": [r["seed"] for r in lanes]}
@@ -97,20 +176,80 @@ def report(run_dir: str | pathlib.Path, partial: bool = False) -> dict:
             row[name] = list(mean_std(values))
             row[name + " per seed"] = values.tolist()
         rows.append(row)
-    head = [k for k in rows[0] if k not in columns and "per seed" not in k] if rows else []
+    return rows
+
+
+def _markdown(rows: list[dict], columns: dict) -> list[str]:
+    keys = list(dict.fromkeys(k for r in rows for k in r if k not in columns
+                              and "per seed" not in k))  # fmt: skip
+    first = [k for k in ("run", *GROUP_KEYS) if k in keys]  # then the swept field, the seeds
+    head = first + [k for k in keys if k not in first and k != "seeds"] + ["seeds"]
+    lines = [
+        "| " + " | ".join([*head, *columns]) + " |",
+        "| " + " | ".join("---" for _ in [*head, *columns]) + " |",
+    ]
+    for row in rows:
+        cells = [", ".join(map(str, row[k])) if k == "seeds" else str(row.get(k, ""))
+                 for k in head]  # fmt: skip
+        cells += [f"{row[c][0]:.2f} ± {row[c][1]:.2f}" for c in columns]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _flat_config(run_dir: pathlib.Path, method: str) -> dict:
+    """A run's or a sweep's configuration of ``method`` as one flat dict, teacher aside."""
+    from experiments.readme_tables import _flat
+
+    record = json.loads((run_dir / "run_config.json").read_text())
+    record = record["methods"][method] if "methods" in record else record
+    return {k: v for k, v in _flat(record).items() if not k.startswith("teacher.")}
+
+
+def merged(run_dirs: list[str | pathlib.Path], partial: bool = False) -> str:
+    """One table of several runs' groups (``--run`` given more than once), each row with its
+    run's folder name; below it each run's command, device and date, and the fields in which
+    its configuration differs from the first run's (teacher aside)."""
+    from experiments.readme_tables import _compare
+
+    dirs = [pathlib.Path(d) for d in run_dirs]
+    summaries = [_load(d, partial) for d in dirs]
+    tasks = {s["task"] for s in summaries}
+    if len(tasks) > 1:
+        raise ValueError(f"the runs are of several tasks ({', '.join(sorted(tasks))})")
+    columns = _columns(summaries[0]["task"])
+    rows = [{"run": d.name, "method": s["method"]} | r for d, s in zip(dirs, summaries, strict=True)
+            for r in _rows(s, columns)]  # fmt: skip
+    cut = ""
+    if partial:
+        cut = f", up to {min(s['env_steps'] for s in summaries)}-" \
+              f"{max(s['env_steps'] for s in summaries)} env steps a seed"  # fmt: skip
+    lines = [f"{summaries[0]['task']}: mean ± std over seeds of the mean of the last 3 "
+             f"evaluations{cut}", "", *_markdown(rows, columns), ""]  # fmt: skip
+    base = _flat_config(dirs[0], summaries[0]["method"])
+    for d, s in zip(dirs, summaries, strict=True):
+        _, _, differ = _compare(base, _flat_config(d, s["method"]))
+        also = f"; differs from {dirs[0].name} in {', '.join(sorted(differ))}" if differ else ""
+        lines.append(f"- {d.name}: {s['command']}; {s['hardware']}; {s['date']}{also}")
+    return "\n".join(lines) + "\n"
+
+
+def report(run_dir: str | pathlib.Path, partial: bool = False) -> dict:
+    """The table of the sweep in ``run_dir``; writes ``table.md`` and ``report.json`` there
+    (``partial``: of the chunks so far, ``partial_summary``; writes nothing)."""
+    run_dir = pathlib.Path(run_dir)
+    if is_run_folder(run_dir):
+        raise ValueError(f"{run_dir} is an experiments.run folder: its table is its own")
+    summary = partial_summary(run_dir) if partial else _load(run_dir, False)
+    columns = _columns(summary["task"])
+    rows = _rows(summary, columns)
     cut = f", cut off at {summary['env_steps']} env steps a seed" if partial else ""
     lines = [
         f"{summary['task']}, {', '.join(summary.get('methods', [summary['method']]))}: "
         f"mean ± std over seeds of the mean of the last 3 evaluations{cut} "
         f"({summary['command']}; {summary['hardware']}; {summary['date']})",
         "",
-        "| " + " | ".join([*head, *columns]) + " |",
-        "| " + " | ".join("---" for _ in [*head, *columns]) + " |",
+        *_markdown(rows, columns),
     ]
-    for row in rows:
-        cells = [", ".join(map(str, row[k])) if k == "seeds" else str(row[k]) for k in head]
-        cells += [f"{row[c][0]:.2f} ± {row[c][1]:.2f}" for c in columns]
-        lines.append("| " + " | ".join(cells) + " |")
     result = {"task": summary["task"], "method": summary["method"], "rows": rows,
               "table": "\n".join(lines) + "\n"}  # fmt: skip
     if not partial:
@@ -121,18 +260,24 @@ def report(run_dir: str | pathlib.Path, partial: bool = False) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--run", required=True, help="an experiments.sweep output folder")
+    p.add_argument(
+        "--run", required=True, action="append",
+        help="an experiments.sweep output folder; again for one table of several (an "
+        "experiments.run folder too), printed only",
+    )  # fmt: skip
     p.add_argument(
         "--partial", action="store_true",
         help="a sweep that did not finish: the table of its chunks so far; writes nothing",
     )  # fmt: skip
     args = p.parse_args(argv)
     try:
-        result = report(args.run, partial=args.partial)
-    except ValueError as e:
+        if len(args.run) > 1 or is_run_folder(args.run[0]):
+            print(merged(args.run, partial=args.partial), end="")
+        else:
+            print(report(args.run[0], partial=args.partial)["table"], end="")
+    except (ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    print(result["table"], end="")
     return 0
 
 

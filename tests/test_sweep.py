@@ -280,6 +280,61 @@ def test_sweep_report_partial_reads_the_chunks_every_lane_reached(tmp_path, caps
     assert report_main(["--run", str(tmp_path / "none"), "--partial"]) == 2
 
 
+def test_sweep_report_merges_runs_apart_into_one_table(tmp_path, capsys):
+    """Several ``--run``s (Appendix E.1's teachers one call each): one table with a ``run``
+    column; an ``experiments.run`` folder's PAIL named by its teacher's fields, MCE-IRL (no
+    queries) without one; each run's command follows, with the fields its configuration differs
+    in from the first's (the teacher aside); nothing is written."""
+    import json
+
+    from experiments.locomotion_report import normalisation
+    from experiments.sweep_report import main as report_main
+    from experiments.sweep_report import teacher_name
+
+    oracle = {"equal_threshold": 0.0, "mistake_prob": 0.0, "myopic_gamma": 1.0,
+              "rationality": float("inf"), "skip_threshold": float("-inf")}  # fmt: skip
+    assert teacher_name(oracle) == "oracle"
+    assert teacher_name(oracle | {"mistake_prob": 0.1}) == "mistake"
+    assert teacher_name(oracle | {"skip_threshold": 32.5}) == "skip"  # any margin
+    assert teacher_name(oracle | {"mistake_prob": 0.3}) == "custom"
+    assert teacher_name(oracle | {"mistake_prob": 0.1, "myopic_gamma": 0.9}) == "custom"
+    lo, hi = normalisation("hopper")
+    sweep, run = tmp_path / "sweep-stoc", tmp_path / "run-mistake"
+    sweep.mkdir()
+    run.mkdir()
+    final = [{"lane": i, "teacher": "stoc", "seed": i, "eval/return_last3": lo + f * (hi - lo)}
+             for i, f in enumerate([0.6, 0.8])]  # fmt: skip
+    (sweep / "summary.json").write_text(json.dumps(
+        {"task": "hopper", "method": "pail", "field": None, "final": final, "command": "cs",
+         "hardware": "h", "date": "d"}))  # fmt: skip
+    record = {"config": {"n_envs": 32}, "hparams": {"beta": 7.0, "teacher": oracle}}
+    (sweep / "run_config.json").write_text(json.dumps({"task": "hopper", **record}))
+    mistake = {"config": {"n_envs": 16}, "hparams": {"beta": 7.0, "teacher": oracle | {
+        "mistake_prob": 0.1}}}  # fmt: skip
+    methods = {"pail": mistake, "mce_irl": {"config": {"n_envs": 16}, "hparams": {}}}
+    (run / "run_config.json").write_text(json.dumps({"task": "hopper", "methods": methods}))
+    per = (("pail", 0.5), ("mce_irl", 0.25))
+    rows = [{"chunk": c, "seed": sd, "method": m, "env_steps": (c + 1) * 10,
+             "eval/return": lo + f * (hi - lo)}
+            for m, f in per for sd in (0, 1) for c in range(3)]  # fmt: skip
+    (run / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    (run / "summary.json").write_text(json.dumps({"command": "cr", "hardware": "g",
+                                                  "date": "e"}))  # fmt: skip
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    assert report_main(["--run", str(sweep), "--run", str(run)]) == 0
+    out = capsys.readouterr().out
+    assert "| run | method | teacher | seeds | normalised return |" in out
+    assert "| sweep-stoc | pail | stoc | 0, 1 | 0.70 ± 0.10 |" in out
+    assert "| run-mistake | pail | mistake | 0, 1 | 0.50 ± 0.00 |" in out
+    assert "| run-mistake | mce_irl |  | 0, 1 | 0.25 ± 0.00 |" in out
+    assert "- sweep-stoc: cs; h; d\n" in out
+    assert "- run-mistake: cr; g; e; differs from sweep-stoc in n_envs" in out
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before
+    assert report_main(["--run", str(run)]) == 0  # a run folder alone: printed, not written
+    assert "| run-mistake | pail | mistake |" in capsys.readouterr().out
+    assert not (run / "table.md").exists()
+
+
 def test_run_takes_one_named_teacher(capsys):
     """``experiments.run --teacher mistake``: PAIL's trainer gets B-Pref's teacher (its run
     record too), MCE-IRL (no queries) keeps the oracle; beside ``--set teacher.*`` or a
