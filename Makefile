@@ -66,11 +66,13 @@ CELLS   ?=
 STATUS  ?=
 LANES   ?=
 QUERIES ?=
+# MAX_LANES=N (with LANES=1): no program of more than N lanes (runs x seeds), so each fits a machine
+MAX_LANES ?=
 table: $(STAMP)
 	$(CLI) table $(if $(STATUS),--status) $(if $(CELLS),--cells $(CELLS)) \
 		$(if $(METHOD),--methods $(METHOD)) $(if $(MAX_WALL),--max-wall $(MAX_WALL)) \
 		$(if $(LANES),--datasets-as-lanes) $(if $(QUERIES),--queries $(QUERIES)) \
-		$(if $(DETERMINISTIC),--deterministic)
+		$(if $(MAX_LANES),--max-lanes $(MAX_LANES)) $(if $(DETERMINISTIC),--deterministic)
 
 # Figure 5: PAIL's ablations on walker2d M (experiments.ablations); STATUS=1 says what is done and
 # left, REPORT=1 only redraws results/ablations/<task>-<dataset>/fig5.png and table.md.

@@ -37,7 +37,9 @@ program, ``experiments.sweep --methods pail,mce_irl``) for the datasets where bo
 in ``<task>-<datasets>/pail+mce_irl/``; the rest run as each method's own. Such lanes are
 estimated from the methods-as-lanes bench (``lanes_factor(kind="methods")``: on one H100,
 2026-12-24, PAIL and MCE-IRL x 5 seeds 1.54 times as long as PAIL's 5 in steady state,
-``bench/hopper_gpu_methods.jsonl``, so 0.77 of a run alone).
+``bench/hopper_gpu_methods.jsonl``, so 0.77 of a run alone). ``--max-lanes N`` splits a
+program of more lanes into several (``_capped``): 30 lanes of hopper took 3.6 times as long as
+5 (one H100, 2026-12-24), longer than a lent machine is held.
 """
 
 import dataclasses
@@ -160,14 +162,21 @@ def _started(run: Run, folder: pathlib.Path, config: Callable[[dict], dict]) -> 
     return dataclasses.replace(run, state="partial", chunks=(max(steps, default=0), total))
 
 
-def group_runs(runs: list[Run], out: pathlib.Path, queries: int | None = None) -> list[list[Run]]:
+def group_runs(
+    runs: list[Run],
+    out: pathlib.Path,
+    queries: int | None = None,
+    max_lanes: int | None = None,
+    seeds: int = 5,
+) -> list[list[Run]]:
     """``--datasets-as-lanes``: the unfinished runs in the units the table runs them in, each
     at its first run's place. A task's unfinished runs of one method whose presets have one
     configuration (each dataset's traced hyperparameters may differ) form one unit, lanes of
     one program (``Run.group``: its sweep's folder, ``<out>/<task>-<datasets>/<method>``),
     if there are two or more; a method without demonstrations (PEBBLE) runs alone, and so does
     a run begun alone (partial in its own folder). ``queries``: the presets' query budget
-    (``--queries``)."""
+    (``--queries``). ``max_lanes`` (``--max-lanes``): a unit not yet begun of more than that
+    many lanes (runs x ``seeds``) is split, ``_capped``."""
     from pail_jax.algorithms.methods import AS_LANE_OF, method_spec
     from pail_jax.presets import PRESETS
 
@@ -192,7 +201,8 @@ def group_runs(runs: list[Run], out: pathlib.Path, queries: int | None = None) -
         by_key[key].append(r)
     units = [part for u in units for part in _by_product(u)]
     grouped = []
-    for unit in (part for u in units for part in _as_begun(u, out)):
+    units = [part for u in units for part in _as_begun(u, out)]
+    for unit in (part for u in units for part in _capped(u, out, max_lanes, seeds)):
         if len(unit) > 1:
             folder = _group_folder(unit, out)
             unit = [
@@ -217,6 +227,30 @@ def _by_product(unit: list[Run]) -> list[list[Run]]:
     return [p for p in parts if p]
 
 
+def _capped(
+    unit: list[Run], out: pathlib.Path, max_lanes: int | None, seeds: int
+) -> list[list[Run]]:
+    """``unit`` in parts of at most ``max_lanes`` lanes (runs x ``seeds``), each still every
+    one of its datasets with every one of its methods: a part per few datasets with all the
+    methods, or, where one dataset's methods are already too many, a part per few runs of one
+    method. A GPU program of many lanes runs nearly a lane's full time again (30 lanes of
+    hopper took 3.6x five on one H100, 2026-12-24), and on a lent machine whose checkpoints go
+    back with it, a sweep longer than the machine is held cannot finish. A unit begun earlier
+    (its folder holds a ``run_config.json``) goes on whole, as it began."""
+    if max_lanes is None or len(unit) < 2 or len(unit) * seeds <= max_lanes:
+        return [unit]
+    if (_group_folder(unit, out) / "run_config.json").exists():
+        return [unit]
+    methods, datasets = unit_methods(unit), unit_datasets(unit)
+    per = max_lanes // (len(methods) * seeds)  # datasets a part, every method
+    if per >= 1:
+        parts = [datasets[i : i + per] for i in range(0, len(datasets), per)]
+        return [[r for r in unit if r.dataset in part] for part in parts]
+    per = max(1, max_lanes // seeds)  # runs a part, one method
+    runs = [[r for r in unit if r.method == m] for m in methods]
+    return [mine[i : i + per] for mine in runs for i in range(0, len(mine), per)]
+
+
 def unit_methods(unit: list[Run]) -> list[str]:
     """A unit's methods, in the table's order."""
     return list(dict.fromkeys(r.method for r in unit))
@@ -235,14 +269,17 @@ def _group_folder(unit: list[Run], out: pathlib.Path) -> pathlib.Path:
 def _as_begun(unit: list[Run], out: pathlib.Path) -> list[list[Run]]:
     """``unit`` split so that a sweep of some of its datasets begun earlier (its folder holds
     a ``run_config.json``: e.g. hopper's L and M, from before its H joined them) goes on as it
-    began, the rest as a unit of their own; ``[unit]`` where none was begun."""
-    if len(unit) < 3:
+    began, the rest as a unit of their own; ``[unit]`` where none was begun, or where the
+    whole unit was. A part is every one of its datasets with every one of its methods, as a
+    sweep's lanes are (PAIL's L, M and H with MCE-IRL's L and M would name the whole's folder)."""
+    if len(unit) < 3 or (_group_folder(unit, out) / "run_config.json").exists():
         return [unit]
     for size in range(len(unit) - 1, 1, -1):
-        for part in itertools.combinations(unit, size):
-            if (_group_folder(list(part), out) / "run_config.json").exists():
+        for part in map(list, itertools.combinations(unit, size)):
+            product = len(unit_methods(part)) * len(unit_datasets(part)) == len(part)
+            if product and (_group_folder(part, out) / "run_config.json").exists():
                 rest = [r for r in unit if r not in part]
-                return [list(part), *_as_begun(rest, out)]
+                return [part, *_as_begun(rest, out)]
     return [unit]
 
 
@@ -401,9 +438,15 @@ def own_pace(run: Run) -> tuple[str, float] | None:
     return (device, seconds / chunks) if chunks > 0 else None
 
 
-def status_text(runs: list[Run], title: str = "Table 2", reference: list[Run] | None = None) -> str:
+def status_text(
+    runs: list[Run],
+    title: str = "Table 2",
+    reference: list[Run] | None = None,
+    seeds: int = 5,
+) -> str:
     """Every run's state and the device time left, as printed by ``--status`` (the rates also
-    from ``reference``'s finished runs, ``estimates``)."""
+    from ``reference``'s finished runs, ``estimates``), then each sweep's runs, lanes (runs x
+    ``seeds``) and time left together."""
     factor, source = lanes_factor()
     by_method, methods_source = lanes_factor(kind="methods")
     left = estimates(runs, factor, reference, by_method)
@@ -454,6 +497,17 @@ def status_text(runs: list[Run], title: str = "Table 2", reference: list[Run] | 
             where = folder.relative_to(ROOT) if folder.is_relative_to(ROOT) else folder
             what += f" ({where}: {differ})"
         lines.append(f"  {r.name:<{width}}  {what}")
+    sweeps: dict[pathlib.Path, list[Run]] = {}
+    for r in runs:
+        if r.group is not None and r.state != "done":
+            sweeps.setdefault(r.group, []).append(r)
+    if sweeps:
+        lines += ["", "Sweeps (one program each; its lanes' device time left together):"]
+        for folder, mine in sweeps.items():
+            where = folder.relative_to(ROOT) if folder.is_relative_to(ROOT) else folder
+            lanes = sum(len(r.summary["seeds"]) if r.summary else seeds for r in mine)
+            total = sum(left[r.name] for r in mine) / 60
+            lines.append(f"  {where}: {len(mine)} runs, {lanes} lanes, ~{total:.0f} min")
     return "\n".join(lines)
 
 
@@ -466,6 +520,13 @@ def execute(args: TableArgs, argv: list[str]) -> int:
     """Print the status, or run what is left; returns the exit status."""
     if args.seeds < 1:
         print(f"error: --seeds must be at least 1, got {args.seeds}", file=sys.stderr)
+        return 2
+    if args.max_lanes is not None and args.max_lanes < 1:
+        print(f"error: --max-lanes must be at least 1, got {args.max_lanes}", file=sys.stderr)
+        return 2
+    if args.max_lanes is not None and not args.datasets_as_lanes:
+        print("error: --max-lanes splits the sweeps of --datasets-as-lanes: give both",
+              file=sys.stderr)  # fmt: skip
         return 2
     out, results = pathlib.Path(args.out), ROOT / "results"
     cells = list(args.cells) or list(TABLE_CELLS)
@@ -485,7 +546,7 @@ def execute(args: TableArgs, argv: list[str]) -> int:
     readme_runs = args.queries is None
     runs = [inspect(r, results, readme_runs) for r in planned(cells, methods, out)]
     if args.datasets_as_lanes:
-        units = group_runs(runs, out, args.queries)
+        units = group_runs(runs, out, args.queries, args.max_lanes, args.seeds)
     else:
         units = [[r] for r in runs if r.state != "done"]
     now = {r.name: r for unit in units for r in unit}
@@ -496,7 +557,7 @@ def execute(args: TableArgs, argv: list[str]) -> int:
             title = f"Table 2 at {args.queries} queries"
             table2 = planned(cells, methods, pathlib.Path(TableArgs.out))
             reference = [r for r in (inspect(r, results) for r in table2) if r.state == "done"]
-        print(status_text(runs, title, reference))
+        print(status_text(runs, title, reference, args.seeds))
         return 0
     from experiments import readme_tables, run, sweep, table_figures
 

@@ -306,6 +306,9 @@ class TableArgs:
     lanes of one program, an experiments.sweep into <out>/<task>-<datasets>/<method>/ that
     writes each cell's run in its own folder at the end; MCE-IRL's cells join PAIL's where
     both are missing (<out>/<task>-<datasets>/pail+mce_irl/)"""
+    max_lanes: int | None = None
+    """with --datasets-as-lanes: split a program of more lanes (runs x seeds) than this into
+    several, so that each fits a machine's time (none: no limit; a sweep begun goes on whole)"""
 
 
 @dataclasses.dataclass

@@ -291,8 +291,10 @@ def test_datasets_as_lanes_runs_a_tasks_cells_of_one_method_as_one_sweep(
     argv = ["--cells", cells, "--methods", "mce_irl,bc_pebble", "--out", str(out), "--readme",
             "R.md", "--datasets-as-lanes"]  # fmt: skip
     assert table.main([*argv, "--status"]) == 0
-    lines = [line.split() for line in capsys.readouterr().out.splitlines()[2:]]
+    runs_text, sweeps_text = capsys.readouterr().out.split("\n\nSweeps")
+    lines = [line.split() for line in runs_text.splitlines()[2:]]
     state = {words[0]: " ".join(words[1:]) for words in lines}
+    assert "table2/walker2d-LMH/bc_pebble: 3 runs, 15 lanes, ~" in sweeps_text
     assert state["hopper-M/mce_irl"] == (
         "partial 3/10 chunks, ~5 min left (lanes of table2/hopper-LM/mce_irl)"
     )
@@ -551,3 +553,38 @@ def test_the_aggregate_counts_pebbles_run_in_each_cell_of_its_task(tmp_path):
     assert agg["pebble"]["cells"] == ["hopper-H", "hopper-L", "hopper-M"]
     assert agg["pebble"]["runs_of_seeds"] == 15
     assert agg["pail"]["iqm"] == pytest.approx(0.3)
+
+
+def test_max_lanes_splits_a_sweep_into_programs_that_fit(tmp_path, capsys):
+    """``--max-lanes``: ant's L, M and H of PAIL and MCE-IRL (30 lanes at 5 seeds) become a
+    sweep per dataset of both methods at 10 or 15, one method's runs apart where a dataset's
+    two methods are already too many; a sweep begun whole goes on whole; the status sums each
+    sweep's lanes and time; it is refused below 1 and without --datasets-as-lanes."""
+    cells = ["ant-L", "ant-M", "ant-H"]
+    runs = table.planned(cells, ["pail", "mce_irl"], tmp_path)
+    (whole,) = table.group_runs(runs, tmp_path)
+    assert len(whole) == 6 and whole[0].group == tmp_path / "ant-LMH" / "pail+mce_irl"
+    for cap in (10, 15):
+        parts = table.group_runs(runs, tmp_path, max_lanes=cap)
+        assert [[(r.method, r.dataset) for r in p] for p in parts] == [
+            [("pail", d), ("mce_irl", d)] for d in "LMH"
+        ]  # fmt: skip
+        assert [p[0].group.parent.name for p in parts] == ["ant-L", "ant-M", "ant-H"]
+    parts = table.group_runs(runs, tmp_path, max_lanes=20, seeds=5)  # two datasets a part
+    assert [table.unit_datasets(p) for p in parts] == [["L", "M"], ["H"]]
+    parts = table.group_runs(runs, tmp_path, max_lanes=9)  # one method, one run a part
+    assert [len(p) for p in parts] == [1] * 6 and all(p[0].group is None for p in parts)
+    assert len(table.group_runs(runs, tmp_path, max_lanes=30)) == 1
+    begun = tmp_path / "ant-LMH" / "pail+mce_irl"
+    begun.mkdir(parents=True)
+    (begun / "run_config.json").write_text(json.dumps({"config": {
+        "total_env_steps": 1_000_000, "n_envs": 32, "iterations_per_chunk": 3125}}))  # fmt: skip
+    (unit,) = table.group_runs(runs, tmp_path, max_lanes=10)
+    assert len(unit) == 6 and unit[0].group == begun
+    parts = table.group_runs(runs[:2] + runs[3:5], tmp_path / "x", max_lanes=10)
+    text = table.status_text([r for p in parts for r in p], seeds=5)
+    assert "Sweeps (one program each" in text and ": 2 runs, 10 lanes, ~" in text
+    for argv, why in ((["--max-lanes", "0", "--datasets-as-lanes"], "at least 1"),
+                      (["--max-lanes", "10"], "give both")):  # fmt: skip
+        assert table.main(["--status", *argv]) == 2
+        assert why in capsys.readouterr().err
