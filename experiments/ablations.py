@@ -4,7 +4,8 @@ Section 5.4's ablations of PAIL, each study 5 seeds of the cell's preset with on
 (``STUDIES``), in ``results/ablations/<task>-<dataset>/<study>/``:
 
 - ``beta``: Eq. 6's entropy coefficient as lanes of one sweep (``BETAS`` and the cell's Table 6
-  value; ``inf`` is uniform weights, the paper's "w/o reweighting");
+  value; ``inf`` is uniform weights, the paper's "w/o reweighting"), in sweeps of at most
+  ``MAX_LANES`` lanes (``beta-1``, ``beta-2``, ... where it takes more than one);
 - ``noaug``: the same without augmentation (``aug_m=0``: the rounds still ask their queries,
   of D^d alone, but add no trajectory), at the cell's beta and at ``inf`` ("w/o aug." and
   "w/o both"), one sweep;
@@ -40,6 +41,9 @@ from pail_jax.runner import EXIT_MAX_WALL
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 BETAS = (1.0, 3.0, 7.0, 15.0, 30.0, 50.0, math.inf)
+# A sweep's lanes at most: on one H100 30 lanes of hopper took 3.6x five (2026-12-24), so the 35
+# of beta x 5 seeds would outlast a lent machine, whose checkpoints go back with it.
+MAX_LANES = 15
 QUERIES = (2, 5, 10, 20, 40)
 DEMOS = (5, 20, 30)
 
@@ -55,6 +59,16 @@ class Study:
     values: tuple[float, ...] = ()
 
 
+def _sweeps(name: str, values: tuple[float, ...], seeds: int, args=()) -> list[Study]:
+    """The sweep study ``name`` over ``values`` as sweeps of at most ``MAX_LANES`` lanes (values
+    x ``seeds``): ``name`` alone where one is enough, else ``name-1``, ``name-2``, ..."""
+    per = max(1, MAX_LANES // seeds)
+    parts = [values[i : i + per] for i in range(0, len(values), per)]
+    if len(parts) == 1:
+        return [Study(name, "sweep", tuple(args), values)]
+    return [Study(f"{name}-{k}", "sweep", tuple(args), part) for k, part in enumerate(parts, 1)]
+
+
 def cell_preset(task: str, dataset: str):
     """PAIL's preset of the cell: ``(TrainConfig, Hyperparams)``."""
     from pail_jax.presets import PRESETS
@@ -66,12 +80,13 @@ def preset_beta(task: str, dataset: str) -> float:
     return float(cell_preset(task, dataset)[1].beta)
 
 
-def studies(task: str, dataset: str) -> list[Study]:
-    """The studies of the cell, in the order they run (the sweeps first: they hold the preset)."""
+def studies(task: str, dataset: str, seeds: int = 5) -> list[Study]:
+    """The studies of the cell, in the order they run (the sweeps first: they hold the preset),
+    a sweep of more than ``MAX_LANES`` lanes at ``seeds`` seeds in parts (``_sweeps``)."""
     beta = preset_beta(task, dataset)
     return [
-        Study("beta", "sweep", values=tuple(sorted({*BETAS, beta}))),
-        Study("noaug", "sweep", ("--set", "aug_m=0"), values=(beta, math.inf)),
+        *_sweeps("beta", tuple(sorted({*BETAS, beta})), seeds),
+        *_sweeps("noaug", (beta, math.inf), seeds, ("--set", "aug_m=0")),
         *(Study(f"queries{n}", "run", ("--queries", str(n))) for n in QUERIES),
         *(Study(f"demos{k}", "run", ("--set", f"n_demos={k}")) for k in DEMOS),
     ]
@@ -106,24 +121,28 @@ def state(study: Study, out: pathlib.Path) -> str:
 
 def results(task: str, dataset: str, out: pathlib.Path) -> dict[str, dict]:
     """Each finished study's normalised returns: ``{study: {label: (mean, std, per_seed)}}``,
-    a run's one label ``""``, a sweep's one per beta (``_value``)."""
+    a run's one label ``""``, a sweep's one per beta (``_value``), from each of its parts that
+    has finished (``beta``, or ``beta-1``, ``beta-2``, ...: whatever seed count they ran at)."""
     found: dict[str, dict] = {}
-    for study in studies(task, dataset):
-        if state(study, out) != "done":
-            continue
-        folder = out / study.name
+    for study in studies(task, dataset, seeds=1):  # each sweep study whole: its parts below
         if study.kind == "run":
-            r = json.loads((folder / "summary.json").read_text())["results"]["pail"]
+            if state(study, out) != "done":
+                continue
+            r = json.loads((out / study.name / "summary.json").read_text())["results"]["pail"]
             found[study.name] = {"": (*r["final_normalised_return"], r["per_seed"])}
-        else:
+            continue
+        parts = [out / study.name, *sorted(out.glob(f"{study.name}-*"))]
+        for folder in (f for f in parts if (f / "report.json").exists()):
             rows = json.loads((folder / "report.json").read_text())["rows"]
-            found[study.name] = {
-                _value(float(row["beta"])): (
-                    *row["normalised return"],
-                    row["normalised return per seed"],
-                )
-                for row in rows
-            }
+            found.setdefault(study.name, {}).update(
+                {
+                    _value(float(row["beta"])): (
+                        *row["normalised return"],
+                        row["normalised return per seed"],
+                    )
+                    for row in rows
+                }
+            )
     return found
 
 
@@ -230,14 +249,14 @@ def estimate_s(study: Study, task: str, dataset: str, seeds: int) -> float:
 
 def status_text(task: str, dataset: str, seeds: int, out: pathlib.Path) -> str:
     rows, left = [], 0.0
-    for study in studies(task, dataset):
+    for study in studies(task, dataset, seeds):
         s = state(study, out)
         seconds = 0.0 if s == "done" else estimate_s(study, task, dataset, seeds)
         left += seconds
         lanes = len(study.values) * seeds if study.kind == "sweep" else seeds
         more = "" if s == "done" else f"  ~{seconds / 60:.0f} min"
         rows.append(f"  {study.name:<10} {study.kind:<6} {lanes:>3} lanes  {s}{more}")
-    done = sum(state(st, out) == "done" for st in studies(task, dataset))
+    done = sum(state(st, out) == "done" for st in studies(task, dataset, seeds))
     head = (f"Figure 5, {task} {dataset}: {done} of {len(rows)} studies done; about "
             f"{left / 3600:.1f} h of one GPU left (from the cell's README run; {out})")  # fmt: skip
     return "\n".join([head, *rows])
@@ -272,7 +291,7 @@ def execute(args: AblationsArgs, argv: list[str]) -> int:
     from experiments import run, sweep
 
     t0 = time.perf_counter()
-    for study in studies(args.task, args.dataset):
+    for study in studies(args.task, args.dataset, args.seeds):
         s = state(study, out)
         if s == "done":
             continue

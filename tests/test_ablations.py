@@ -82,3 +82,25 @@ def test_the_studies_run_in_order_resume_and_are_drawn(tmp_path, monkeypatch, ca
     assert ablations.main([*argv, "--report"]) == 0
     assert ablations.main(["--task", "gridworld", "--out", str(tmp_path)]) == 2
     assert "locomotion cell" in capsys.readouterr().err
+
+
+def test_the_beta_sweep_runs_in_parts_that_fit_a_machine(tmp_path, monkeypatch):
+    """At 5 seeds beta's 7 values are 35 lanes: three sweeps of at most ``MAX_LANES`` (15), the
+    cell's beta 7 in the first; the report merges the parts that finished."""
+    names = [(s.name, s.values) for s in ablations.studies("walker2d", "M", 5)[:4]]
+    assert names == [("beta-1", (1.0, 3.0, 7.0)), ("beta-2", (15.0, 30.0, 50.0)),
+                     ("beta-3", (math.inf,)), ("noaug", (7.0, math.inf))]  # fmt: skip
+    calls: list = []
+    fake = _fake(calls, stop_at="beta-3")
+    monkeypatch.setattr(run, "main", fake("run"))
+    monkeypatch.setattr(sweep, "main", fake("sweep"))
+    assert ablations.main(["--out", str(tmp_path)]) == 75
+    assert [pathlib.Path(a[a.index("--out") + 1]).name for _, a in calls] == [
+        "beta-1", "beta-2", "beta-3"
+    ]  # fmt: skip
+    first = calls[0][1]
+    assert first[first.index("--values") + 1] == ",".join(["1"] * 5 + ["3"] * 5 + ["7"] * 5)
+    found = ablations.results("walker2d", "M", tmp_path)
+    assert sorted(found["beta"], key=float) == ["1", "3", "7", "15", "30", "50"]
+    assert "inf" not in found["beta"]  # beta-3 was cut off
+    assert ablations.panels("walker2d", "M", found)["components"][0][0] == "PAIL"
