@@ -236,7 +236,8 @@ def write_report(task: str, dataset: str, out: pathlib.Path) -> list[pathlib.Pat
 def estimate_s(study: Study, task: str, dataset: str, seeds: int) -> float:
     """Device seconds of ``study`` from the README's run of the cell (its wall time over its
     invocations): a run's that time, a sweep's that time per the README run's seed count of
-    lanes, times the datasets-as-lanes bench's fraction (``table.lanes_factor``)."""
+    lanes, times the datasets-as-lanes bench's fraction (``table.lanes_factor``) where that is
+    more than one run's lanes."""
     from experiments import table
 
     readme = table.inspect(table.Run(task, dataset, "pail", ROOT / "none"), ROOT / "results")
@@ -244,7 +245,8 @@ def estimate_s(study: Study, task: str, dataset: str, seeds: int) -> float:
     if study.kind == "run":
         return float(run_s)
     runs = len(study.values) * seeds / (len(readme.summary["seeds"]) if readme.summary else 5)
-    return float(run_s) * runs * table.lanes_factor()[0]
+    # a sweep of no more lanes than the README run's seeds is that run again, not lanes of more
+    return float(run_s) * runs * (table.lanes_factor()[0] if runs > 1 else 1.0)
 
 
 def status_text(task: str, dataset: str, seeds: int, out: pathlib.Path) -> str:
