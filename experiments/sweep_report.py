@@ -70,9 +70,10 @@ def partial_summary(run_dir: str | pathlib.Path) -> dict:
     final = final_rows(rows, lanes, reached + 1)
     first = {r["invocation"]: r["command"] for r in timing}
     return {
-        "task": config["task"], "method": config["method"], "field": config.get("field"),
-        "final": final, "command": first[min(first)], "hardware": timing[-1]["hardware"],
-        "date": timing[-1]["date"], "env_steps": final[0]["env_steps"],
+        "task": config["task"], "dataset": config.get("dataset"), "method": config["method"],
+        "field": config.get("field"), "final": final, "command": first[min(first)],
+        "hardware": timing[-1]["hardware"], "date": timing[-1]["date"],
+        "env_steps": final[0]["env_steps"],
     }  # fmt: skip
 
 
@@ -129,7 +130,8 @@ def run_summary(run_dir: str | pathlib.Path, partial: bool = False) -> dict:
     final = final_rows([r for r in keyed if r["chunk"] <= reached], lanes, reached + 1)
     first = min(timing, key=lambda r: r["invocation"])
     return {
-        "task": config["task"], "method": lanes[0]["method"], "field": None, "final": final,
+        "task": config["task"], "dataset": config.get("dataset"), "method": lanes[0]["method"],
+        "field": None, "final": final,
         "methods": list(dict.fromkeys(ln["method"] for ln in lanes)),
         "command": first["command"], "hardware": timing[-1]["hardware"],
         "date": timing[-1]["date"], "env_steps": final[0]["env_steps"],
@@ -205,6 +207,19 @@ def _flat_config(run_dir: pathlib.Path, method: str) -> dict:
     return {k: v for k, v in _flat(record).items() if not k.startswith("teacher.")}
 
 
+def _head(run_dir: pathlib.Path, summary: dict) -> dict:
+    """What a merged row says of its run where its lanes do not: the dataset, the method and,
+    for a sweep of a method that asks queries without ``--teachers``, its one teacher."""
+    from pail_jax.algorithms.methods import method_spec
+
+    head = {k: summary[k] for k in ("dataset", "method") if summary.get(k) is not None}
+    if not is_run_folder(run_dir) and method_spec(summary["method"]).preferences:
+        record = json.loads((run_dir / "run_config.json").read_text())
+        if "teacher" in record.get("hparams", {}):
+            head["teacher"] = teacher_name(record["hparams"]["teacher"])
+    return head
+
+
 def merged(run_dirs: list[str | pathlib.Path], partial: bool = False) -> str:
     """One table of several runs' groups (``--run`` given more than once), each row with its
     run's folder name; below it each run's command, device and date, and the fields in which
@@ -217,7 +232,7 @@ def merged(run_dirs: list[str | pathlib.Path], partial: bool = False) -> str:
     if len(tasks) > 1:
         raise ValueError(f"the runs are of several tasks ({', '.join(sorted(tasks))})")
     columns = _columns(summaries[0]["task"])
-    rows = [{"run": d.name, "method": s["method"]} | r for d, s in zip(dirs, summaries, strict=True)
+    rows = [{"run": d.name} | _head(d, s) | r for d, s in zip(dirs, summaries, strict=True)
             for r in _rows(s, columns)]  # fmt: skip
     cut = ""
     if partial:

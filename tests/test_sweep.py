@@ -333,6 +333,16 @@ def test_sweep_report_merges_runs_apart_into_one_table(tmp_path, capsys):
     assert report_main(["--run", str(run)]) == 0  # a run folder alone: printed, not written
     assert "| run-mistake | pail | mistake |" in capsys.readouterr().out
     assert not (run / "table.md").exists()
+    # a sweep without --teachers: its one teacher from its record, its dataset from its summary
+    summary = json.loads((sweep / "summary.json").read_text())
+    summary["dataset"] = "M"
+    for row in summary["final"]:
+        row.pop("teacher")
+    (sweep / "summary.json").write_text(json.dumps(summary))
+    assert report_main(["--run", str(sweep), "--run", str(run)]) == 0
+    out = capsys.readouterr().out
+    assert "| run | dataset | method | teacher | seeds |" in out
+    assert "| sweep-stoc | M | pail | oracle | 0, 1 | 0.70 ± 0.10 |" in out
 
 
 def test_run_takes_one_named_teacher(capsys):
