@@ -73,3 +73,28 @@ def test_wandb_writer_logs_eval_points_at_their_steps(monkeypatch):
         (200, {"seed0/evalpoints/return": 2.0, "seed3/evalpoints/return": 4.0}),
         (200, {"seed0/eval/return": 2.0, "seed3/eval/return": 4.0}),
     ]
+
+
+def test_the_stamp_records_xla_flags_and_notes_a_change(tmp_path, monkeypatch, capsys):
+    """Each ``timing.jsonl`` row's stamp carries ``XLA_FLAGS``; a call whose flags differ from
+    the last invocation's (``--deterministic`` on one only) says so on stderr, once."""
+    import json
+
+    from pail_jax import metrics
+    from pail_jax.metrics import invocation_stamp
+
+    monkeypatch.setattr(metrics, "hardware", lambda: "h")  # no backend under made-up flags
+    timing = tmp_path / "timing.jsonl"
+    monkeypatch.setenv("XLA_FLAGS", "--a=1")
+    first = invocation_stamp(timing, "experiments.run", [])
+    assert first["invocation"] == 1 and first["xla_flags"] == "--a=1"
+    assert capsys.readouterr().err == ""
+    timing.write_text(json.dumps(first) + "\n")
+    assert invocation_stamp(timing, "experiments.run", [])["invocation"] == 2
+    assert capsys.readouterr().err == ""  # the same flags
+    monkeypatch.setenv("XLA_FLAGS", "--a=1 --xla_gpu_deterministic_ops=true")
+    assert invocation_stamp(timing, "experiments.run", [])["invocation"] == 2
+    assert "differ from invocation 1's '--a=1'" in capsys.readouterr().err
+    timing.write_text(json.dumps({k: v for k, v in first.items() if k != "xla_flags"}) + "\n")
+    invocation_stamp(timing, "experiments.run", [])  # a row from before the field: no note
+    assert capsys.readouterr().err == ""
