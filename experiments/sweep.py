@@ -169,13 +169,16 @@ def build(args: SweepArgs) -> Sweep:
                 "or --set the field for all)"
             )
     traced = {f.name for f in dataclasses.fields(hp)} - {"teacher"}
+    traced |= {f"teacher.{f.name}" for f in dataclasses.fields(hp.teacher)}
     if args.field is not None and args.field not in traced:
         raise ValueError(f"--field {args.field!r} is not a traced hyperparameter")
+    if teachers and (args.field or "").startswith("teacher."):
+        raise ValueError(f"--teachers sets every teacher field: leave --field {args.field} out")
     if cfg.host_queries:
         raise ValueError("a sweep's queries are answered in the step: leave host_queries off")
     for v in values:
         for _, hp_d in presets.values():
-            hp_d.replace(**{args.field: v}).validate()
+            with_field(hp_d, args.field, v).validate()
     if args.field == "disc_grad_penalty_scale":
         check_grad_penalty_scale(cfg, values)
     loaded = {}
@@ -222,7 +225,7 @@ def build(args: SweepArgs) -> Sweep:
         ]
     stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *per_lane)
     if args.field is not None:
-        stacked = stacked.replace(**{args.field: jnp.asarray(lane_values, jnp.float32)})
+        stacked = with_field(stacked, args.field, jnp.asarray(lane_values, jnp.float32))
     demos = None
     if len(datasets) > 1:
         demos = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *(loaded[d] for d in lane_demos))
@@ -536,6 +539,15 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
         print(f"each dataset's run in {', '.join(f'{c}/' for c in cells)}")
     print(f"results in {out}/")
     return 0
+
+
+def with_field(hp: Hyperparams, field: str, value) -> Hyperparams:
+    """``hp`` with the traced ``field`` at ``value``: a ``Hyperparams`` field, or a teacher
+    parameter as ``teacher.<name>`` (``--field teacher.mistake_prob``: the paper's Figure 8,
+    PAIL under error rates of the teacher's labels)."""
+    if field.startswith("teacher."):
+        return hp.replace(teacher=hp.teacher.replace(**{field.removeprefix("teacher."): value}))
+    return hp.replace(**{field: value})
 
 
 def final_rows(rows: list[dict], lanes: list[dict], n_chunks: int) -> list[dict] | None:

@@ -185,7 +185,8 @@ class SweepArgs:
     Exit 0 done, 2 bad input, 75 stopped by --max-wall, 128+N after signal N."""
 
     field: str | None = None
-    """a traced Hyperparams field, e.g. beta (None: only --datasets and --seeds vary)"""
+    """a traced Hyperparams field, e.g. beta, or a teacher parameter, e.g.
+    teacher.mistake_prob (None: only --datasets and --seeds vary)"""
     values: Annotated[tuple[float, ...], comma_list(float)] = ()
     """the field's values, e.g. 3,10,30"""
     task: Task = "gridworld"

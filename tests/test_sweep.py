@@ -31,6 +31,24 @@ def test_sweep_refuses_a_value_the_field_cannot_take(capsys):
     assert "beta must be > 0" in capsys.readouterr().err
 
 
+def test_sweep_takes_a_teacher_parameter_as_its_field(capsys):
+    """``--field teacher.mistake_prob`` (the paper's Figure 8): each lane's teacher at its
+    value, the rest of the teacher the preset's; a value the teacher cannot take, or beside
+    ``--teachers``, is refused before anything compiles."""
+    sweep = _build("--field", "teacher.mistake_prob", "--values", "0,0.2", "--seeds", "3,3")
+    np.testing.assert_allclose(sweep.hparams.teacher.mistake_prob, [0.0, 0.2])
+    np.testing.assert_array_equal(sweep.hparams.teacher.rationality, [np.inf, np.inf])
+    assert [r["teacher.mistake_prob"] for r in sweep.lanes] == [0.0, 0.2]
+    assert sweep.run["field"] == "teacher.mistake_prob"
+    assert main(["--field", "teacher.mistake_prob", "--values", "0,1.5"]) == 2
+    assert "teacher.mistake_prob must be in [0, 1]" in capsys.readouterr().err
+    argv = ["--field", "teacher.mistake_prob", "--values", "0.1", "--teachers", "stoc"]
+    assert main(argv) == 2
+    assert "--teachers sets every teacher field" in capsys.readouterr().err
+    assert main(["--field", "teacher.wisdom", "--values", "1"]) == 2
+    assert "not a traced hyperparameter" in capsys.readouterr().err
+
+
 def test_sweep_refuses_a_penalty_scale_where_no_penalty_is_computed(capsys):
     """GridWorld's preset has no gradient penalty (weight 0: not computed), so a traced factor
     on it would change nothing: refused, before anything compiles. With a static weight the
