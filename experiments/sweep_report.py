@@ -209,11 +209,14 @@ def _flat_config(run_dir: pathlib.Path, method: str) -> dict:
 
 def _head(run_dir: pathlib.Path, summary: dict) -> dict:
     """What a merged row says of its run where its lanes do not: the dataset, the method and,
-    for a sweep of a method that asks queries without ``--teachers``, its one teacher."""
+    for a sweep of a method that asks queries without ``--teachers`` (or a ``teacher.*``
+    field), its one teacher."""
     from pail_jax.algorithms.methods import method_spec
 
     head = {k: summary[k] for k in ("dataset", "method") if summary.get(k) is not None}
-    if not is_run_folder(run_dir) and method_spec(summary["method"]).preferences:
+    field = summary.get("field") or ""  # a teacher.* field: each lane's teacher is its own
+    one_teacher = method_spec(summary["method"]).preferences and not field.startswith("teacher.")
+    if not is_run_folder(run_dir) and one_teacher:
         record = json.loads((run_dir / "run_config.json").read_text())
         if "teacher" in record.get("hparams", {}):
             head["teacher"] = teacher_name(record["hparams"]["teacher"])
