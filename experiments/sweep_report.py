@@ -17,7 +17,8 @@ column, for results that ran apart, such as Appendix E.1's teachers one call eac
 may also be an ``experiments.run`` folder (its methods' seeds, each method's teacher named from
 its hyperparameters, ``teacher_name``). Each run's command, device and date follow the table,
 and the configuration fields in which a run differs from the first (its teacher aside). It
-prints and writes nothing.
+prints and writes nothing. ``--pool``: the runs are more seeds of one configuration, and each
+group's seeds from every run make one row.
 """
 
 import argparse
@@ -223,10 +224,12 @@ def _head(run_dir: pathlib.Path, summary: dict) -> dict:
     return head
 
 
-def merged(run_dirs: list[str | pathlib.Path], partial: bool = False) -> str:
+def merged(run_dirs: list[str | pathlib.Path], partial: bool = False, pool: bool = False) -> str:
     """One table of several runs' groups (``--run`` given more than once), each row with its
     run's folder name; below it each run's command, device and date, and the fields in which
-    its configuration differs from the first run's (teacher aside)."""
+    its configuration differs from the first run's (teacher aside). ``pool`` (``--pool``): the
+    runs' seeds of one group pooled into one row, for more seeds of one configuration run
+    apart; refused where the configurations or swept fields differ or a seed repeats."""
     from experiments.readme_tables import _compare
 
     dirs = [pathlib.Path(d) for d in run_dirs]
@@ -235,18 +238,33 @@ def merged(run_dirs: list[str | pathlib.Path], partial: bool = False) -> str:
     if len(tasks) > 1:
         raise ValueError(f"the runs are of several tasks ({', '.join(sorted(tasks))})")
     columns = _columns(summaries[0]["task"])
-    rows = [{"run": d.name} | _head(d, s) | r for d, s in zip(dirs, summaries, strict=True)
-            for r in _rows(s, columns)]  # fmt: skip
-    cut = ""
+    base = _flat_config(dirs[0], summaries[0]["method"])
+    differs = [sorted(_compare(base, _flat_config(d, s["method"]))[2])
+               for d, s in zip(dirs, summaries, strict=True)]  # fmt: skip
+    if pool:
+        if bad := [(d, f) for d, f in zip(dirs, differs, strict=True) if f]:
+            d, f = bad[0]
+            raise ValueError(f"--pool: {d.name} differs from {dirs[0].name} in {', '.join(f)}")
+        fields = {s.get("field") for s in summaries}
+        if len(fields) > 1:
+            raise ValueError("--pool: the runs sweep different fields")
+        final = [_head(d, s) | r for d, s in zip(dirs, summaries, strict=True)
+                 for r in s["final"]]  # fmt: skip
+        rows = _rows({"field": fields.pop(), "final": final}, columns)
+        for row in rows:
+            if len(set(row["seeds"])) < len(row["seeds"]):
+                raise ValueError(f"--pool: a seed repeats in {row['seeds']}")
+    else:
+        rows = [{"run": d.name} | _head(d, s) | r for d, s in zip(dirs, summaries, strict=True)
+                for r in _rows(s, columns)]  # fmt: skip
+    cut = ", the runs' seeds pooled" if pool else ""
     if partial:
-        cut = f", up to {min(s['env_steps'] for s in summaries)}-" \
-              f"{max(s['env_steps'] for s in summaries)} env steps a seed"  # fmt: skip
+        cut += f", up to {min(s['env_steps'] for s in summaries)}-" \
+               f"{max(s['env_steps'] for s in summaries)} env steps a seed"  # fmt: skip
     lines = [f"{summaries[0]['task']}: mean ± std over seeds of the mean of the last 3 "
              f"evaluations{cut}", "", *_markdown(rows, columns), ""]  # fmt: skip
-    base = _flat_config(dirs[0], summaries[0]["method"])
-    for d, s in zip(dirs, summaries, strict=True):
-        _, _, differ = _compare(base, _flat_config(d, s["method"]))
-        also = f"; differs from {dirs[0].name} in {', '.join(sorted(differ))}" if differ else ""
+    for d, s, differ in zip(dirs, summaries, differs, strict=True):
+        also = f"; differs from {dirs[0].name} in {', '.join(differ)}" if differ else ""
         lines.append(f"- {d.name}: {s['command']}; {s['hardware']}; {s['date']}{also}")
     return "\n".join(lines) + "\n"
 
@@ -287,10 +305,16 @@ def main(argv: list[str] | None = None) -> int:
         "--partial", action="store_true",
         help="a sweep that did not finish: the table of its chunks so far; writes nothing",
     )  # fmt: skip
+    p.add_argument(
+        "--pool", action="store_true",
+        help="with several --run of one configuration: each group's seeds pooled into one row",
+    )  # fmt: skip
     args = p.parse_args(argv)
     try:
+        if args.pool and len(args.run) < 2:
+            raise ValueError("--pool needs two --run or more")
         if len(args.run) > 1 or is_run_folder(args.run[0]):
-            print(merged(args.run, partial=args.partial), end="")
+            print(merged(args.run, partial=args.partial, pool=args.pool), end="")
         else:
             print(report(args.run[0], partial=args.partial)["table"], end="")
     except (ValueError, FileNotFoundError) as e:

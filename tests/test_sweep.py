@@ -363,6 +363,41 @@ def test_sweep_report_merges_runs_apart_into_one_table(tmp_path, capsys):
     assert "| sweep-stoc | M | pail | oracle | 0, 1 | 0.70 ± 0.10 |" in out
 
 
+def test_sweep_report_pools_the_seeds_of_runs_of_one_configuration(tmp_path, capsys):
+    """``--pool``: two sweeps of one configuration, seeds 0-1 and 2-3, give one row per teacher
+    over the four seeds; a repeated seed, another configuration or one --run is refused."""
+    import json
+
+    from experiments.locomotion_report import normalisation
+    from experiments.sweep_report import main as report_main
+
+    lo, hi = normalisation("hopper")
+    record = {"task": "hopper", "config": {"n_envs": 32}, "hparams": {"beta": 7.0}}
+
+    def sweep(name, seeds, fs, config=record):
+        folder = tmp_path / name
+        folder.mkdir()
+        final = [{"lane": i, "teacher": "stoc", "seed": sd, "eval/return_last3": lo + f * (hi - lo)}
+                 for i, (sd, f) in enumerate(zip(seeds, fs, strict=True))]  # fmt: skip
+        (folder / "summary.json").write_text(json.dumps(
+            {"task": "hopper", "method": "pail", "field": None, "final": final,
+             "command": name, "hardware": "h", "date": "d"}))  # fmt: skip
+        (folder / "run_config.json").write_text(json.dumps(config))
+        return str(folder)
+
+    a, b = sweep("a", [0, 1], [0.5, 0.7]), sweep("b", [2, 3], [0.6, 0.6])
+    assert report_main(["--run", a, "--run", b, "--pool"]) == 0
+    out = capsys.readouterr().out
+    assert "the runs' seeds pooled" in out and "| M |" not in out
+    assert "| pail | stoc | 0, 1, 2, 3 | 0.60 ± 0.07 |" in out
+    assert report_main(["--run", a, "--run", sweep("c", [1], [0.1]), "--pool"]) == 2
+    assert "a seed repeats in [0, 1, 1]" in capsys.readouterr().err
+    other = record | {"config": {"n_envs": 16}}
+    assert report_main(["--run", a, "--run", sweep("d", [5], [0.1], other), "--pool"]) == 2
+    assert "--pool: d differs from a in n_envs" in capsys.readouterr().err
+    assert report_main(["--run", a, "--pool"]) == 2
+
+
 def test_run_takes_one_named_teacher(capsys):
     """``experiments.run --teacher mistake``: PAIL's trainer gets B-Pref's teacher (its run
     record too), MCE-IRL (no queries) keeps the oracle; beside ``--set teacher.*`` or a
