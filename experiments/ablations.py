@@ -59,10 +59,13 @@ class Study:
     values: tuple[float, ...] = ()
 
 
-def _sweeps(name: str, values: tuple[float, ...], seeds: int, args=()) -> list[Study]:
-    """The sweep study ``name`` over ``values`` as sweeps of at most ``MAX_LANES`` lanes (values
-    x ``seeds``): ``name`` alone where one is enough, else ``name-1``, ``name-2``, ..."""
-    per = max(1, MAX_LANES // seeds)
+def _sweeps(
+    name: str, values: tuple[float, ...], seeds: int, max_lanes: int | None, args=()
+) -> list[Study]:
+    """The sweep study ``name`` over ``values`` as sweeps of at most ``max_lanes`` lanes (values
+    x ``seeds``; None: one sweep): ``name`` alone where one is enough, else ``name-1``,
+    ``name-2``, ..."""
+    per = len(values) if max_lanes is None else max(1, max_lanes // seeds)
     parts = [values[i : i + per] for i in range(0, len(values), per)]
     if len(parts) == 1:
         return [Study(name, "sweep", tuple(args), values)]
@@ -80,13 +83,16 @@ def preset_beta(task: str, dataset: str) -> float:
     return float(cell_preset(task, dataset)[1].beta)
 
 
-def studies(task: str, dataset: str, seeds: int = 5) -> list[Study]:
+def studies(
+    task: str, dataset: str, seeds: int = 5, max_lanes: int | None = MAX_LANES
+) -> list[Study]:
     """The studies of the cell, in the order they run (the sweeps first: they hold the preset),
-    a sweep of more than ``MAX_LANES`` lanes at ``seeds`` seeds in parts (``_sweeps``)."""
+    a sweep of more than ``max_lanes`` lanes at ``seeds`` seeds in parts (``_sweeps``; None:
+    each sweep study whole)."""
     beta = preset_beta(task, dataset)
     return [
-        *_sweeps("beta", tuple(sorted({*BETAS, beta})), seeds),
-        *_sweeps("noaug", (beta, math.inf), seeds, ("--set", "aug_m=0")),
+        *_sweeps("beta", tuple(sorted({*BETAS, beta})), seeds, max_lanes),
+        *_sweeps("noaug", (beta, math.inf), seeds, max_lanes, ("--set", "aug_m=0")),
         *(Study(f"queries{n}", "run", ("--queries", str(n))) for n in QUERIES),
         *(Study(f"demos{k}", "run", ("--set", f"n_demos={k}")) for k in DEMOS),
     ]
@@ -124,7 +130,7 @@ def results(task: str, dataset: str, out: pathlib.Path) -> dict[str, dict]:
     a run's one label ``""``, a sweep's one per beta (``_value``), from each of its parts that
     has finished (``beta``, or ``beta-1``, ``beta-2``, ...: whatever seed count they ran at)."""
     found: dict[str, dict] = {}
-    for study in studies(task, dataset, seeds=1):  # each sweep study whole: its parts below
+    for study in studies(task, dataset, max_lanes=None):  # each sweep study whole
         if study.kind == "run":
             if state(study, out) != "done":
                 continue

@@ -22,13 +22,14 @@ group's seeds from every run make one row.
 """
 
 import argparse
+import dataclasses
 import json
 import pathlib
 import sys
 
 import numpy as np
 
-from pail_jax.metrics import mean_std
+from pail_jax.metrics import mean_std, read_jsonl
 
 GROUP_KEYS = ("dataset", "method", "teacher")  # with the swept field's name, when there is one
 
@@ -43,59 +44,63 @@ def groups(summary: dict) -> list[tuple[dict, list[dict]]]:
     return list(out.values())
 
 
+def _so_far(rows: list[dict], lanes: list[dict]) -> list[dict]:
+    """``experiments.sweep.final_rows`` over the chunks every lane of ``lanes`` reached in
+    ``rows`` (each row with its ``lane``)."""
+    from experiments.sweep import final_rows
+
+    reached = min(max(r["chunk"] for r in rows if r["lane"] == ln["lane"]) for ln in lanes)
+    return final_rows([r for r in rows if r["chunk"] <= reached], lanes, reached + 1)
+
+
+def _stamp(timing: list[dict], final: list[dict]) -> dict:
+    """A summary's record from its ``timing.jsonl`` rows: the first invocation's command, the
+    last one's device and date, and the env steps ``final`` reaches."""
+    first = min(timing, key=lambda r: r["invocation"])
+    return {"command": first["command"], "hardware": timing[-1]["hardware"],
+            "date": timing[-1]["date"], "env_steps": final[0]["env_steps"]}  # fmt: skip
+
+
 def partial_summary(run_dir: str | pathlib.Path) -> dict:
     """A summary of the sweep in ``run_dir`` from its records so far (``run_config.json``,
     ``metrics.jsonl``, ``timing.jsonl``), for a sweep that did not finish: ``final`` holds each
     lane's rows as ``experiments.sweep.final_rows`` writes them, over the chunks every lane
     reached, and ``env_steps`` those chunks' last env steps."""
-    from experiments.sweep import final_rows
-
     run_dir = pathlib.Path(run_dir)
     files = [run_dir / n for n in ("run_config.json", "metrics.jsonl", "timing.jsonl")]
     for f in files:
         if not f.exists():
             raise ValueError(f"{f} not found: --partial needs an experiments.sweep output folder")
     config = json.loads(files[0].read_text())
-    rows = [json.loads(line) for line in files[1].read_text().splitlines() if line.strip()]
-    timing = [json.loads(line) for line in files[2].read_text().splitlines() if line.strip()]
+    rows, timing = read_jsonl(files[1]), read_jsonl(files[2])
     if not rows or not timing:
         raise ValueError(f"{run_dir} has no chunk yet: nothing to report")
-    by_lane: dict[int, list[dict]] = {}
-    for r in rows:
-        by_lane.setdefault(r["lane"], []).append(r)
-    reached = min(max(r["chunk"] for r in mine) for mine in by_lane.values())
-    rows = [r for r in rows if r["chunk"] <= reached]
     head = [k for k in ("dataset", "method", "teacher", config.get("field")) if k]
-    lanes = [{"lane": n} | {k: mine[0][k] for k in head if k in mine[0]}
-             for n, mine in sorted(by_lane.items())]  # fmt: skip
-    final = final_rows(rows, lanes, reached + 1)
-    first = {r["invocation"]: r["command"] for r in timing}
-    return {
-        "task": config["task"], "dataset": config.get("dataset"), "method": config["method"],
-        "field": config.get("field"), "final": final, "command": first[min(first)],
-        "hardware": timing[-1]["hardware"], "date": timing[-1]["date"],
-        "env_steps": final[0]["env_steps"],
-    }  # fmt: skip
-
-
-ORACLE = {"equal_threshold": 0.0, "mistake_prob": 0.0, "myopic_gamma": 1.0,
-          "rationality": float("inf"), "skip_threshold": float("-inf")}  # fmt: skip
-TEACHER_FIELDS = {"rationality": ("stoc", 1.0), "mistake_prob": ("mistake", 0.1),
-                  "skip_threshold": ("skip", None), "equal_threshold": ("equal", None),
-                  "myopic_gamma": ("myopic", 0.9)}  # fmt: skip
+    first_rows = {r["lane"]: r for r in reversed(rows)}  # each lane's first row
+    lanes = [{"lane": n} | {k: r[k] for k in head if k in r}
+             for n, r in sorted(first_rows.items())]  # fmt: skip
+    final = _so_far(rows, lanes)
+    return {"task": config["task"], "dataset": config.get("dataset"), "method": config["method"],
+            "field": config.get("field"), "final": final, **_stamp(timing, final)}  # fmt: skip
 
 
 def teacher_name(params: dict) -> str:
-    """B-Pref's name for a run's teacher (``teacher.bpref_teacher``'s fields, as
-    ``run_config.json`` stores them): ``oracle`` with every field at its default; the one field
-    that differs names it where it has B-Pref's value (the thresholds at any value, as they
+    """B-Pref's name for a run's teacher (its ``teacher.TeacherParams`` fields, as
+    ``run_config.json`` stores them): the ``teacher.bpref_teacher`` whose fields differ from
+    the oracle's where these do and have its values there (its thresholds at any value, as they
     scale with the run's margin); otherwise ``custom``."""
-    differ = [k for k, v in ORACLE.items() if float(params.get(k, v)) != v]
-    if not differ:
-        return "oracle"
-    if len(differ) == 1:
-        name, value = TEACHER_FIELDS[differ[0]]
-        if value is None or np.isclose(float(params[differ[0]]), value):
+    from pail_jax.tasks import TEACHERS
+    from pail_jax.teacher import TeacherParams, bpref_teacher
+
+    names = [f.name for f in dataclasses.fields(TeacherParams)]
+    oracle = {k: float(getattr(TeacherParams(), k)) for k in names}
+    given = {k: float(params.get(k, v)) for k, v in oracle.items()}
+    differ = {k for k in oracle if given[k] != oracle[k]}
+    for name in TEACHERS:
+        ref = {k: float(getattr(bpref_teacher(name, 1.0), k)) for k in oracle}
+        if {k for k in oracle if ref[k] != oracle[k]} == differ and all(
+            k.endswith("_threshold") or np.isclose(given[k], ref[k]) for k in differ
+        ):
             return name
     return "custom"
 
@@ -105,9 +110,7 @@ def run_summary(run_dir: str | pathlib.Path, partial: bool = False) -> dict:
     ``experiments.sweep.final_rows`` writes them, a lane per method and seed, with the method
     and, for a method that asks queries, its teacher) over the chunks every lane reached; a run
     without its ``summary.json`` needs ``partial``."""
-    from experiments.sweep import final_rows
     from pail_jax.algorithms.methods import method_spec
-    from pail_jax.metrics import read_jsonl
 
     run_dir = pathlib.Path(run_dir)
     if not (run_dir / "summary.json").exists() and not partial:
@@ -127,15 +130,11 @@ def run_summary(run_dir: str | pathlib.Path, partial: bool = False) -> dict:
             lane["teacher"] = teacher_name(config["methods"][method]["hparams"]["teacher"])
         lanes.append(lane)
         keyed += [r | lane for r in rows if (r["method"], r["seed"]) == (method, seed)]
-    reached = min(max(r["chunk"] for r in keyed if r["lane"] == ln["lane"]) for ln in lanes)
-    final = final_rows([r for r in keyed if r["chunk"] <= reached], lanes, reached + 1)
-    first = min(timing, key=lambda r: r["invocation"])
+    final = _so_far(keyed, lanes)
     return {
         "task": config["task"], "dataset": config.get("dataset"), "method": lanes[0]["method"],
         "field": None, "final": final,
-        "methods": list(dict.fromkeys(ln["method"] for ln in lanes)),
-        "command": first["command"], "hardware": timing[-1]["hardware"],
-        "date": timing[-1]["date"], "env_steps": final[0]["env_steps"],
+        "methods": list(dict.fromkeys(ln["method"] for ln in lanes)), **_stamp(timing, final),
     }  # fmt: skip
 
 
@@ -286,12 +285,12 @@ def report(run_dir: str | pathlib.Path, partial: bool = False) -> dict:
         "",
         *_markdown(rows, columns),
     ]
-    result = {"task": summary["task"], "method": summary["method"], "rows": rows,
-              "table": "\n".join(lines) + "\n"}  # fmt: skip
+    result = {"task": summary["task"], "method": summary["method"], "rows": rows}
+    table = "\n".join(lines) + "\n"
     if not partial:
-        (run_dir / "table.md").write_text(result["table"])
+        (run_dir / "table.md").write_text(table)
         (run_dir / "report.json").write_text(json.dumps(result, indent=2) + "\n")
-    return result
+    return result | {"table": table}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -200,8 +200,8 @@ def group_runs(
             units.append(by_key[key])
         by_key[key].append(r)
     units = [part for u in units for part in _by_product(u)]
-    grouped = []
     units = [part for u in units for part in _as_begun(u, out)]
+    grouped = []
     for unit in (part for u in units for part in _capped(u, out, max_lanes, seeds)):
         if len(unit) > 1:
             folder = _group_folder(unit, out)
@@ -237,9 +237,7 @@ def _capped(
     hopper took 3.6x five on one H100, 2026-12-24), and on a lent machine whose checkpoints go
     back with it, a sweep longer than the machine is held cannot finish. A unit begun earlier
     (its folder holds a ``run_config.json``) goes on whole, as it began."""
-    if max_lanes is None or len(unit) < 2 or len(unit) * seeds <= max_lanes:
-        return [unit]
-    if (_group_folder(unit, out) / "run_config.json").exists():
+    if max_lanes is None or len(unit) * seeds <= max_lanes or _begun(unit, out):
         return [unit]
     methods, datasets = unit_methods(unit), unit_datasets(unit)
     per = max_lanes // (len(methods) * seeds)  # datasets a part, every method
@@ -266,18 +264,23 @@ def _group_folder(unit: list[Run], out: pathlib.Path) -> pathlib.Path:
     return out / f"{unit[0].task}-{datasets}" / methods
 
 
+def _begun(unit: list[Run], out: pathlib.Path) -> bool:
+    """Whether a sweep of ``unit``'s runs was begun: its folder holds a ``run_config.json``."""
+    return (_group_folder(unit, out) / "run_config.json").exists()
+
+
 def _as_begun(unit: list[Run], out: pathlib.Path) -> list[list[Run]]:
     """``unit`` split so that a sweep of some of its datasets begun earlier (its folder holds
     a ``run_config.json``: e.g. hopper's L and M, from before its H joined them) goes on as it
     began, the rest as a unit of their own; ``[unit]`` where none was begun, or where the
     whole unit was. A part is every one of its datasets with every one of its methods, as a
     sweep's lanes are (PAIL's L, M and H with MCE-IRL's L and M would name the whole's folder)."""
-    if len(unit) < 3 or (_group_folder(unit, out) / "run_config.json").exists():
+    if len(unit) < 3 or _begun(unit, out):
         return [unit]
     for size in range(len(unit) - 1, 1, -1):
         for part in map(list, itertools.combinations(unit, size)):
             product = len(unit_methods(part)) * len(unit_datasets(part)) == len(part)
-            if product and (_group_folder(part, out) / "run_config.json").exists():
+            if product and _begun(part, out):
                 rest = [r for r in unit if r not in part]
                 return [part, *_as_begun(rest, out)]
     return [unit]
