@@ -19,6 +19,10 @@ its hyperparameters, ``teacher_name``). Each run's command, device and date foll
 and the configuration fields in which a run differs from the first (its teacher aside). It
 prints and writes nothing. ``--pool``: the runs are more seeds of one configuration, and each
 group's seeds from every run make one row.
+
+``--per-seed`` adds each number's value for every seed, in the order of the ``seeds`` column;
+``--out FILE`` also writes the printed table to ``FILE`` (a merged table's home, such as
+Appendix E.1's over the sweeps that ran its teachers).
 """
 
 import argparse
@@ -181,19 +185,21 @@ def _rows(summary: dict, columns: dict) -> list[dict]:
     return rows
 
 
-def _markdown(rows: list[dict], columns: dict) -> list[str]:
+def _markdown(rows: list[dict], columns: dict, per_seed: bool = False) -> list[str]:
     keys = list(dict.fromkeys(k for r in rows for k in r if k not in columns
                               and "per seed" not in k))  # fmt: skip
     first = [k for k in ("run", *GROUP_KEYS) if k in keys]  # then the swept field, the seeds
     head = first + [k for k in keys if k not in first and k != "seeds"] + ["seeds"]
+    numbers = [*columns, *(f"{c} per seed" for c in columns if per_seed)]
     lines = [
-        "| " + " | ".join([*head, *columns]) + " |",
-        "| " + " | ".join("---" for _ in [*head, *columns]) + " |",
+        "| " + " | ".join([*head, *numbers]) + " |",
+        "| " + " | ".join("---" for _ in [*head, *numbers]) + " |",
     ]
     for row in rows:
         cells = [", ".join(map(str, row[k])) if k == "seeds" else str(row.get(k, ""))
                  for k in head]  # fmt: skip
         cells += [f"{row[c][0]:.2f} ± {row[c][1]:.2f}" for c in columns]
+        cells += [", ".join(f"{v:.2f}" for v in row[c]) for c in numbers[len(columns) :]]
         lines.append("| " + " | ".join(cells) + " |")
     return lines
 
@@ -223,7 +229,12 @@ def _head(run_dir: pathlib.Path, summary: dict) -> dict:
     return head
 
 
-def merged(run_dirs: list[str | pathlib.Path], partial: bool = False, pool: bool = False) -> str:
+def merged(
+    run_dirs: list[str | pathlib.Path],
+    partial: bool = False,
+    pool: bool = False,
+    per_seed: bool = False,
+) -> str:
     """One table of several runs' groups (``--run`` given more than once), each row with its
     run's folder name; below it each run's command, device and date, and the fields in which
     its configuration differs from the first run's (teacher aside). ``pool`` (``--pool``): the
@@ -261,16 +272,17 @@ def merged(run_dirs: list[str | pathlib.Path], partial: bool = False, pool: bool
         cut += f", up to {min(s['env_steps'] for s in summaries)}-" \
                f"{max(s['env_steps'] for s in summaries)} env steps a seed"  # fmt: skip
     lines = [f"{summaries[0]['task']}: mean ± std over seeds of the mean of the last 3 "
-             f"evaluations{cut}", "", *_markdown(rows, columns), ""]  # fmt: skip
+             f"evaluations{cut}", "", *_markdown(rows, columns, per_seed), ""]  # fmt: skip
     for d, s, differ in zip(dirs, summaries, differs, strict=True):
         also = f"; differs from {dirs[0].name} in {', '.join(differ)}" if differ else ""
         lines.append(f"- {d.name}: {s['command']}; {s['hardware']}; {s['date']}{also}")
     return "\n".join(lines) + "\n"
 
 
-def report(run_dir: str | pathlib.Path, partial: bool = False) -> dict:
+def report(run_dir: str | pathlib.Path, partial: bool = False, per_seed: bool = False) -> dict:
     """The table of the sweep in ``run_dir``; writes ``table.md`` and ``report.json`` there
-    (``partial``: of the chunks so far, ``partial_summary``; writes nothing)."""
+    (``partial``: of the chunks so far, ``partial_summary``; writes nothing). ``per_seed``: the
+    printed table also has every seed's number; ``table.md`` keeps its columns."""
     run_dir = pathlib.Path(run_dir)
     if is_run_folder(run_dir):
         raise ValueError(f"{run_dir} is an experiments.run folder: its table is its own")
@@ -278,19 +290,20 @@ def report(run_dir: str | pathlib.Path, partial: bool = False) -> dict:
     columns = _columns(summary["task"])
     rows = _rows(summary, columns)
     cut = f", cut off at {summary['env_steps']} env steps a seed" if partial else ""
-    lines = [
+    title = (
         f"{summary['task']}, {', '.join(summary.get('methods', [summary['method']]))}: "
         f"mean ± std over seeds of the mean of the last 3 evaluations{cut} "
-        f"({summary['command']}; {summary['hardware']}; {summary['date']})",
-        "",
-        *_markdown(rows, columns),
-    ]
+        f"({summary['command']}; {summary['hardware']}; {summary['date']})"
+    )
+
+    def table(with_seeds: bool) -> str:
+        return "\n".join([title, "", *_markdown(rows, columns, with_seeds)]) + "\n"
+
     result = {"task": summary["task"], "method": summary["method"], "rows": rows}
-    table = "\n".join(lines) + "\n"
     if not partial:
-        (run_dir / "table.md").write_text(table)
+        (run_dir / "table.md").write_text(table(False))
         (run_dir / "report.json").write_text(json.dumps(result, indent=2) + "\n")
-    return result | {"table": table}
+    return result | {"table": table(per_seed)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -308,14 +321,24 @@ def main(argv: list[str] | None = None) -> int:
         "--pool", action="store_true",
         help="with several --run of one configuration: each group's seeds pooled into one row",
     )  # fmt: skip
+    p.add_argument("--per-seed", action="store_true", help="every seed's number too")
+    p.add_argument(
+        "--out", type=pathlib.Path, default=None,
+        help="also write the printed table to this file (its folder must exist)",
+    )  # fmt: skip
     args = p.parse_args(argv)
     try:
         if args.pool and len(args.run) < 2:
             raise ValueError("--pool needs two --run or more")
+        if args.out is not None and not args.out.parent.is_dir():
+            raise ValueError(f"--out {args.out}: no folder {args.out.parent}")
         if len(args.run) > 1 or is_run_folder(args.run[0]):
-            print(merged(args.run, partial=args.partial, pool=args.pool), end="")
+            table = merged(args.run, partial=args.partial, pool=args.pool, per_seed=args.per_seed)
         else:
-            print(report(args.run[0], partial=args.partial)["table"], end="")
+            table = report(args.run[0], partial=args.partial, per_seed=args.per_seed)["table"]
+        print(table, end="")
+        if args.out is not None:
+            args.out.write_text(table)
     except (ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

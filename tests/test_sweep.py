@@ -253,6 +253,9 @@ def test_sweep_report_groups_lanes_and_normalises(tmp_path, capsys):
     np.testing.assert_allclose(rows[0]["normalised return"], [0.7, 0.1], rtol=1e-6)
     np.testing.assert_allclose(rows[1]["normalised return"], [0.5, 0.0], atol=1e-9)
     assert "| oracle | 0, 1 | 0.70 ± 0.10 |" in capsys.readouterr().out
+    assert report_main(["--run", str(tmp_path), "--per-seed"]) == 0  # printed; table.md as before
+    assert "| 0.70 ± 0.10 | 0.80, 0.60 |" in capsys.readouterr().out
+    assert "per seed" not in (tmp_path / "table.md").read_text()
     assert report_main(["--run", str(tmp_path / "none")]) == 2
     # --methods: grouped by method too, the title naming them
     for row, m in zip(final, ["pail", "pail", "mce_irl", "mce_irl"], strict=True):
@@ -390,6 +393,13 @@ def test_sweep_report_pools_the_seeds_of_runs_of_one_configuration(tmp_path, cap
     out = capsys.readouterr().out
     assert "the runs' seeds pooled" in out and "| M |" not in out
     assert "| pail | stoc | 0, 1, 2, 3 | 0.60 ± 0.07 |" in out
+    # --per-seed and --out: every seed's number in the seeds' order, the same table in the file
+    table = tmp_path / "e1.md"
+    assert report_main(["--run", a, "--run", b, "--pool", "--per-seed", "--out", str(table)]) == 0
+    out = capsys.readouterr().out
+    assert "| 0.60 ± 0.07 | 0.50, 0.70, 0.60, 0.60 |" in out and table.read_text() == out
+    assert report_main(["--run", a, "--run", b, "--out", str(tmp_path / "no" / "e1.md")]) == 2
+    assert "--out" in capsys.readouterr().err
     assert report_main(["--run", a, "--run", sweep("c", [1], [0.1]), "--pool"]) == 2
     assert "a seed repeats in [0, 1, 1]" in capsys.readouterr().err
     other = record | {"config": {"n_envs": 16}}
