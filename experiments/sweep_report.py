@@ -21,8 +21,8 @@ prints and writes nothing. ``--pool``: the runs are more seeds of one configurat
 group's seeds from every run make one row.
 
 ``--per-seed`` adds each number's value for every seed, in the order of the ``seeds`` column;
-``--out FILE`` also writes the printed table to ``FILE`` (a merged table's home, such as
-Appendix E.1's over the sweeps that ran its teachers).
+``--out FILE`` also writes the printed table to ``FILE``, the one file these printed tables
+write (a merged table's home, such as Appendix E.1's over the sweeps that ran its teachers).
 """
 
 import argparse
@@ -311,11 +311,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--run", required=True, action="append",
         help="an experiments.sweep output folder; again for one table of several (an "
-        "experiments.run folder too), printed only",
+        "experiments.run folder too), printed only (or to --out)",
     )  # fmt: skip
     p.add_argument(
         "--partial", action="store_true",
-        help="a sweep that did not finish: the table of its chunks so far; writes nothing",
+        help="a sweep that did not finish: its chunks so far; writes nothing but --out",
     )  # fmt: skip
     p.add_argument(
         "--pool", action="store_true",
