@@ -190,16 +190,16 @@ def _markdown(rows: list[dict], columns: dict, per_seed: bool = False) -> list[s
                               and "per seed" not in k))  # fmt: skip
     first = [k for k in ("run", *GROUP_KEYS) if k in keys]  # then the swept field, the seeds
     head = first + [k for k in keys if k not in first and k != "seeds"] + ["seeds"]
-    numbers = [*columns, *(f"{c} per seed" for c in columns if per_seed)]
+    seed_columns = [f"{c} per seed" for c in columns] if per_seed else []
     lines = [
-        "| " + " | ".join([*head, *numbers]) + " |",
-        "| " + " | ".join("---" for _ in [*head, *numbers]) + " |",
+        "| " + " | ".join([*head, *columns, *seed_columns]) + " |",
+        "| " + " | ".join("---" for _ in [*head, *columns, *seed_columns]) + " |",
     ]
     for row in rows:
         cells = [", ".join(map(str, row[k])) if k == "seeds" else str(row.get(k, ""))
                  for k in head]  # fmt: skip
         cells += [f"{row[c][0]:.2f} ± {row[c][1]:.2f}" for c in columns]
-        cells += [", ".join(f"{v:.2f}" for v in row[c]) for c in numbers[len(columns) :]]
+        cells += [", ".join(f"{v:.2f}" for v in row[c]) for c in seed_columns]
         lines.append("| " + " | ".join(cells) + " |")
     return lines
 
