@@ -15,8 +15,10 @@ MAX_WALL ?=
 LABELLER ?=
 TEACHER ?=
 LABELS  ?=
-# DETERMINISTIC=1: on a GPU the same run from every fresh compile (--deterministic, ~1.4x slower)
+# DETERMINISTIC=1: on a GPU the same run from every fresh compile (--deterministic, ~1.5x slower)
 DETERMINISTIC ?=
+# NO_AUTOTUNE=1: on a GPU no autotuning (--no-autotune): measured to repeat a run at no cost
+NO_AUTOTUNE ?=
 TEST_WORKERS ?= 2
 
 .PHONY: setup lock experiment experts demos table ablations test browser lint format bench bench-compile bench-envs clean
@@ -50,7 +52,7 @@ experiment: $(STAMP)
 	$(CLI) run --task $(TASK) --dataset $(DATASET) --seeds $(SEEDS) \
 		$(if $(METHOD),--methods $(METHOD)) $(if $(STEPS),--steps $(STEPS)) $(if $(RESUME),--resume) \
 		$(if $(MAX_WALL),--max-wall $(MAX_WALL)) $(if $(LABELLER),--labeller $(LABELLER)) $(if $(TEACHER),--teacher $(TEACHER)) \
-		$(if $(LABELS),--labels $(LABELS)) $(if $(DETERMINISTIC),--deterministic)
+		$(if $(LABELS),--labels $(LABELS)) $(if $(DETERMINISTIC),--deterministic) $(if $(NO_AUTOTUNE),--no-autotune)
 
 experts: $(STAMP)
 	$(CLI) experts --task $(TASK) $(if $(STEPS),--steps $(STEPS)) \
@@ -72,7 +74,7 @@ table: $(STAMP)
 	$(CLI) table $(if $(STATUS),--status) $(if $(CELLS),--cells $(CELLS)) \
 		$(if $(METHOD),--methods $(METHOD)) $(if $(MAX_WALL),--max-wall $(MAX_WALL)) \
 		$(if $(LANES),--datasets-as-lanes) $(if $(QUERIES),--queries $(QUERIES)) \
-		$(if $(MAX_LANES),--max-lanes $(MAX_LANES)) $(if $(DETERMINISTIC),--deterministic)
+		$(if $(MAX_LANES),--max-lanes $(MAX_LANES)) $(if $(DETERMINISTIC),--deterministic) $(if $(NO_AUTOTUNE),--no-autotune)
 
 # Figure 5: PAIL's ablations on walker2d M (experiments.ablations); STATUS=1 says what is done and
 # left, REPORT=1 only redraws results/ablations/<task>-<dataset>/fig5.png and table.md.
@@ -80,7 +82,7 @@ REPORT  ?=
 ablations: $(STAMP)
 	$(CLI) ablations $(if $(STATUS),--status) $(if $(REPORT),--report) \
 		$(if $(filter-out gridworld,$(TASK)),--task $(TASK)) --dataset $(DATASET) \
-		$(if $(MAX_WALL),--max-wall $(MAX_WALL)) $(if $(DETERMINISTIC),--deterministic)
+		$(if $(MAX_WALL),--max-wall $(MAX_WALL)) $(if $(DETERMINISTIC),--deterministic) $(if $(NO_AUTOTUNE),--no-autotune)
 
 # pytest-xdist workers, one test file each at a time: XLA's CPU compiles (most of the suite's
 # time) use about one core each, so two workers halve the wall time on the 2-core CI machine.

@@ -36,7 +36,7 @@ import time
 
 import numpy as np
 
-from pail_jax.cli import AblationsArgs, module_main
+from pail_jax.cli import AblationsArgs, module_main, xla_options_argv
 from pail_jax.runner import EXIT_MAX_WALL
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -304,8 +304,7 @@ def execute(args: AblationsArgs, argv: list[str]) -> int:
         if s == "done":
             continue
         argv_run = command(study, args.task, args.dataset, args.seeds, out)
-        if args.deterministic:
-            argv_run.append("--deterministic")
+        argv_run += xla_options_argv(args)
         if s == "partial":
             argv_run.append("--resume")
         if args.max_wall is not None:

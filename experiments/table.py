@@ -59,6 +59,7 @@ from pail_jax.cli import (
     TABLE_METHODS,
     TableArgs,
     module_main,
+    xla_options_argv,
 )
 from pail_jax.runner import EXIT_MAX_WALL
 from pail_jax.tasks import MUJOCO_TASKS
@@ -587,8 +588,7 @@ def execute(args: TableArgs, argv: list[str]) -> int:
             argv_run = [*where, "--out", str(r.group), "--cell-dirs", str(cell_dirs), *common]
         if args.queries is not None:
             argv_run += ["--queries", str(args.queries)]
-        if args.deterministic:
-            argv_run.append("--deterministic")
+        argv_run += xla_options_argv(args)
         if r.state == "partial":
             argv_run.append("--resume")
         if args.max_wall is not None:

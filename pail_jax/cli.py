@@ -77,9 +77,14 @@ class RunControl:
     """a line per chunk instead of the progress bar (a log cut short still shows progress)"""
     deterministic: bool = False
     """on a GPU, the same run from every fresh compile (XLA's --xla_gpu_deterministic_ops:
-    no autotuning, deterministic kernels; 1.38x the chunk time on one H100, 2026-12-24);
-    without it a fresh compile may pick other kernels and the run differs in its last bits,
-    then beyond"""
+    no autotuning, deterministic kernels; 1.50x the chunk time at 5 seeds on one H200,
+    2026-12-25); without it a fresh compile may pick other kernels and the run differs in its
+    last bits, then beyond"""
+    no_autotune: bool = False
+    """on a GPU, XLA's --xla_gpu_autotune_level=0 alone: no autotuning, so a fresh compile
+    picks the same kernels; two fresh compiles of hopper M repeated the run byte for byte at
+    the same chunk time and 19 s less compile (one H200, 2026-12-25, results/gpu-repeat/), a
+    measured repeat, not XLA's guarantee (that is --deterministic)"""
 
     def validate(self, keep: int = 1) -> None:
         """``ValueError`` (one sentence) for a checkpoint interval or ``keep`` (the command's
@@ -302,6 +307,8 @@ class TableArgs:
     <out>-queries<N>/ (for the default --out), the README's runs and tables left alone"""
     deterministic: bool = False
     """every run with --deterministic (on a GPU the same run from every fresh compile)"""
+    no_autotune: bool = False
+    """every run with --no-autotune (on a GPU no autotuning: measured to repeat, no cost)"""
     datasets_as_lanes: bool = False
     """run a task's missing cells of one method whose presets agree (walker2d L, M and H) as
     lanes of one program, an experiments.sweep into <out>/<task>-<datasets>/<method>/ that
@@ -336,6 +343,8 @@ class AblationsArgs:
     """where the studies go (None: results/ablations/<task>-<dataset>)"""
     deterministic: bool = False
     """every study with --deterministic (on a GPU the same run from every fresh compile)"""
+    no_autotune: bool = False
+    """every study with --no-autotune (on a GPU no autotuning: measured to repeat, no cost)"""
 
 
 # subcommand -> (arguments, the module whose ``execute(args, argv)`` runs it)
@@ -383,42 +392,54 @@ def compile_cache(environ: dict[str, str] | None = None) -> str:
 
 
 DETERMINISTIC_FLAG = "--xla_gpu_deterministic_ops=true"
+NO_AUTOTUNE_FLAG = "--xla_gpu_autotune_level=0"
+# a command's option (its field) -> the XLA flag it adds before jax starts a backend
+XLA_OPTIONS = {"deterministic": DETERMINISTIC_FLAG, "no_autotune": NO_AUTOTUNE_FLAG}
 
 
-def deterministic_xla(environ: dict[str, str] | None = None) -> str:
-    """``--deterministic``: add XLA's ``--xla_gpu_deterministic_ops=true`` to ``XLA_FLAGS``
-    before jax starts a backend (it reads them then). On a GPU a fresh compile autotunes its
-    kernels again and may pick others, so two processes of one command differ unless their
-    programs come from one compilation cache; with the flag they agree (``results/gpu-repeat/``).
-    On the CPU it changes nothing. Returns the flags; ``ValueError`` (one sentence) where a
-    backend has started without it (``environ`` defaults to ``os.environ``)."""
+def xla_flag(flag: str, environ: dict[str, str] | None = None) -> str:
+    """``--deterministic`` or ``--no-autotune``: add ``flag`` (``XLA_OPTIONS``' value) to
+    ``XLA_FLAGS`` before jax starts a backend (it reads them then). On a GPU a fresh compile
+    autotunes its kernels again and may pick others, so two processes of one command differ
+    unless their programs come from one compilation cache; with either flag they agreed
+    (``results/gpu-repeat/``). On the CPU neither changes anything. Returns the flags;
+    ``ValueError`` (one sentence) where a backend has started without it (``environ`` defaults
+    to ``os.environ``)."""
     env = os.environ if environ is None else environ
     flags = env.get("XLA_FLAGS", "")
-    if DETERMINISTIC_FLAG in flags.split():
+    if flag in flags.split():
         return flags
     if environ is None and "jax" in sys.modules:
         from jax._src import xla_bridge
 
         if xla_bridge.backends_are_initialized():
+            option = next(k for k, v in XLA_OPTIONS.items() if v == flag).replace("_", "-")
             raise ValueError(
-                "--deterministic must come before jax starts its backend: set "
-                f"XLA_FLAGS={DETERMINISTIC_FLAG} in the environment instead"
+                f"--{option} must come before jax starts its backend: set "
+                f"XLA_FLAGS={flag} in the environment instead"
             )
-    env["XLA_FLAGS"] = f"{flags} {DETERMINISTIC_FLAG}".strip()
+    env["XLA_FLAGS"] = f"{flags} {flag}".strip()
     return env["XLA_FLAGS"]
+
+
+def xla_options_argv(args: object) -> list[str]:
+    """The ``--deterministic`` / ``--no-autotune`` options set on ``args`` (a table's or an
+    ablations' arguments), as the command line of each run they start."""
+    return [f"--{k.replace('_', '-')}" for k in XLA_OPTIONS if getattr(args, k, False)]
 
 
 def _setup(args: object) -> int | None:
     """What every command does before it runs: the compilation cache, and ``--deterministic``
-    (``RunControl.deterministic`` or the command's own); 2 where that is refused."""
+    and ``--no-autotune`` (``RunControl``'s or the command's own); 2 where one is refused."""
     compile_cache()
     control = getattr(args, "control", args)
-    if getattr(control, "deterministic", False):
-        try:
-            deterministic_xla()
-        except ValueError as e:
-            print(f"error: {e}", file=sys.stderr)
-            return 2
+    for field, flag in XLA_OPTIONS.items():
+        if getattr(control, field, False):
+            try:
+                xla_flag(flag)
+            except ValueError as e:
+                print(f"error: {e}", file=sys.stderr)
+                return 2
     return None
 
 

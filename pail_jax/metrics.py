@@ -96,16 +96,17 @@ def keep_rows(path: str | pathlib.Path, keep: Callable[[dict], bool]) -> list[di
 def invocation_stamp(timing_path: str | pathlib.Path, module: str, argv: list[str] | None) -> dict:
     """What each ``timing.jsonl`` row of this call carries: its invocation number (one more
     than the file's last), command line, hardware, date and ``XLA_FLAGS`` (on a GPU, whether
-    ``--deterministic`` was on); a note on stderr where the flags differ from the last
-    invocation's."""
+    ``--deterministic`` or ``--no-autotune`` was on); a note on stderr where the flags differ
+    from the last invocation's."""
     rows = read_jsonl(timing_path)
     flags = os.environ.get("XLA_FLAGS", "")
     last = max(rows, key=lambda r: r["invocation"], default={})
     if "xla_flags" in last and last["xla_flags"] != flags:
         print(
             f"note: XLA_FLAGS {flags!r} differ from invocation {last['invocation']}'s "
-            f"{last['xla_flags']!r} (--deterministic on one and not the other?): on a GPU this "
-            "invocation's chunks may differ from what that one would have run",
+            f"{last['xla_flags']!r} (--deterministic or --no-autotune on one and not the "
+            "other?): on a GPU this invocation's chunks may differ from what that one would "
+            "have run",
             file=sys.stderr,
             flush=True,
         )

@@ -117,30 +117,41 @@ def test_commands_turn_on_the_persistent_compilation_cache(tmp_path):
     assert out.stdout.strip() == str(tmp_path / "pail-jax" / "xla")
 
 
-def test_deterministic_adds_xlas_flag_before_the_backend_starts(monkeypatch, capsys):
-    """``--deterministic`` (run, sweep, experts; table and ablations pass it on): XLA's
-    ``--xla_gpu_deterministic_ops=true`` joins ``XLA_FLAGS`` once; after jax has started its
-    backend (as here) it is refused in one sentence, status 2, as the flags would not be read;
-    a fresh process with it computes on the CPU and records it in each timing row's stamp."""
+def test_deterministic_and_no_autotune_add_xlas_flags_before_the_backend_starts(
+    monkeypatch, capsys
+):
+    """``--deterministic`` and ``--no-autotune`` (run, sweep, experts; table and ablations pass
+    them on): XLA's ``--xla_gpu_deterministic_ops=true`` / ``--xla_gpu_autotune_level=0`` join
+    ``XLA_FLAGS`` once each; after jax has started its backend (as here) each is refused in one
+    sentence naming its option, status 2, as the flags would not be read; a fresh process with
+    both computes on the CPU and records them in each timing row's stamp."""
+    det, auto = cli.DETERMINISTIC_FLAG, cli.NO_AUTOTUNE_FLAG
     env = {"XLA_FLAGS": "--xla_cpu_a=1"}
-    assert cli.deterministic_xla(env) == f"--xla_cpu_a=1 {cli.DETERMINISTIC_FLAG}"
-    assert (
-        cli.deterministic_xla(env) == env["XLA_FLAGS"] == f"--xla_cpu_a=1 {cli.DETERMINISTIC_FLAG}"
-    )
-    assert cli.deterministic_xla({}) == cli.DETERMINISTIC_FLAG
+    assert cli.xla_flag(det, env) == f"--xla_cpu_a=1 {det}"
+    assert cli.xla_flag(det, env) == env["XLA_FLAGS"] == f"--xla_cpu_a=1 {det}"
+    assert cli.xla_flag(auto, env) == f"--xla_cpu_a=1 {det} {auto}"
+    assert cli.xla_flag(auto, {}) == auto
+    table = cli.TableArgs(deterministic=True, no_autotune=True)
+    assert cli.xla_options_argv(table) == ["--deterministic", "--no-autotune"]
+    assert cli.xla_options_argv(cli.AblationsArgs(no_autotune=True)) == ["--no-autotune"]
+    assert cli.xla_options_argv(cli.TableArgs()) == []
     code = (
         "import sys; from pail_jax import cli, metrics; "
         "assert cli._setup(cli.RunArgs(task='gridworld', "
-        "control=cli.RunControl(deterministic=True))) is None; "
+        "control=cli.RunControl(deterministic=True, no_autotune=True))) is None; "
         "import jax.numpy as jnp; print(float(jnp.ones(3).sum())); "
         "print(metrics.invocation_stamp('/nonexistent', 'experiments.run', [])['xla_flags'])"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     total, flags = out.stdout.split("\n")[:2]
-    assert total == "3.0" and cli.DETERMINISTIC_FLAG in flags.split()
+    assert total == "3.0" and {det, auto} <= set(flags.split())
     jax.devices()
     monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_a=1")
-    with pytest.raises(ValueError, match="must come before jax starts its backend"):
-        cli.deterministic_xla()
+    with pytest.raises(ValueError, match="--no-autotune must come before jax starts its backend"):
+        cli.xla_flag(auto)
     assert cli.main(["run", "--task", "gridworld", "--deterministic"]) == 2
-    assert "set XLA_FLAGS=--xla_gpu_deterministic_ops=true" in capsys.readouterr().err
+    assert f"set XLA_FLAGS={det}" in capsys.readouterr().err
+    assert cli.main(["sweep", "--task", "gridworld", "--no-autotune"]) == 2
+    assert f"--no-autotune must come before jax starts its backend: set XLA_FLAGS={auto}" in (
+        capsys.readouterr().err
+    )

@@ -199,14 +199,16 @@ def test_it_runs_what_is_left_and_stops_at_the_first_failure(tmp_path, monkeypat
     assert calls[0][calls[0].index("--seeds") + 1] == "5"
     assert written == [["--write", "R.md"]] * 2 and len(drawn) == 2
     calls.clear()
-    flags = []  # --deterministic: set once here (no backend may start first), given to each run
-    monkeypatch.setattr(cli, "deterministic_xla", lambda: flags.append(1) or "")
-    argv = ["--cells", "hopper-L,hopper-M", *common, "--deterministic"]
+    flags = []  # --deterministic, --no-autotune: set once here (no backend may start first),
+    # given to each run
+    monkeypatch.setattr(cli, "xla_flag", lambda flag: flags.append(flag) or "")
+    argv = ["--cells", "hopper-L,hopper-M", *common, "--deterministic", "--no-autotune"]
     assert table.main(argv) == 0  # goes on from there
     assert [c[c.index("--out") + 1] for c in calls] == [
         str(out / "hopper-L" / "mce_irl"), str(out / "hopper-M" / "mce_irl")
     ]  # fmt: skip
-    assert flags == [1] and all("--deterministic" in c for c in calls)
+    assert flags == [cli.DETERMINISTIC_FLAG, cli.NO_AUTOTUNE_FLAG]
+    assert all("--deterministic" in c and "--no-autotune" in c for c in calls)
     assert table.main(["--cells", "hopper-X"]) == 2  # not a cell: refused by the CLI
 
 
