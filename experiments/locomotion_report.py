@@ -103,6 +103,23 @@ def falls(rows: list[dict], method: str, below: float, start: int = 0) -> list[t
     return out
 
 
+LANE_KEYS = ("dataset", "method", "teacher")  # what tells a sweep's lanes apart, with its field
+
+
+def sweep_lanes(run: dict, rows: list[dict]) -> tuple[list[dict], dict[str, str]]:
+    """An ``experiments.sweep`` record (its ``run_config.json`` has no ``methods``): its rows,
+    each one's ``method`` replaced by its lanes' label (``teacher=myopic``, ``dataset=H``,
+    ``teacher.mistake_prob=0.1``: the keys that tell its lanes apart, the seed aside), and each
+    label's dataset, in lane order; a sweep of one lane group gets the method's name."""
+    keys = [k for k in (*LANE_KEYS, run.get("field")) if k and len({r.get(k) for r in rows}) > 1]
+    out, datasets = [], {}
+    for r in sorted(rows, key=lambda r: r["lane"]):
+        label = ", ".join(f"{k}={r[k]}" for k in keys) or run["method"]
+        datasets.setdefault(label, r.get("dataset", run["dataset"]))
+        out.append({**r, "method": label})
+    return out, datasets
+
+
 def plot_curves(out: pathlib.Path, task: str, dataset: str, card: dict, rows, methods) -> dict:
     """Write ``learning_curve.png``; return, per method, the final normalised return (mean of
     the last ``LAST_EVALS`` evals per seed, then mean ± std over seeds), the per-seed values and
@@ -190,7 +207,12 @@ def report(out: pathlib.Path, task, dataset, card, rows, trainers, final_states)
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description="learning curve and progress of a locomotion run")
-    p.add_argument("--run", required=True, help="an experiments.run output directory")
+    p.add_argument(
+        "--run",
+        required=True,
+        help="an experiments.run output directory, or an experiments.sweep one with --up-to or "
+        "--falls (a lane group a row, e.g. teacher=myopic)",
+    )
     p.add_argument(
         "--up-to",
         type=int,
@@ -220,27 +242,45 @@ def main(argv: list[str] | None = None) -> int:
     rows = [json.loads(x) for x in lines if x.strip()]
     if args.up_to is not None:
         rows = [r for r in rows if r["env_steps"] <= args.up_to]
-    methods = [m for m in run["methods"] if any(r["method"] == m for r in rows)]
+    write = args.up_to is None and args.falls is None
+    sweep = "methods" not in run
+    if sweep and write:
+        print(
+            f"error: {out} is an experiments.sweep output: its table and curves are "
+            "experiments.sweep_report's; --up-to and --falls read it here",
+            file=sys.stderr,
+        )
+        return 2
+    if sweep:
+        rows, datasets = sweep_lanes(run, rows)
+        methods = list(datasets)
+        totals = dict.fromkeys(methods, run["config"]["total_env_steps"])
+    else:
+        methods = [m for m in run["methods"] if any(r["method"] == m for r in rows)]
+        datasets = dict.fromkeys(methods, run["dataset"])
+        totals = {m: run["methods"][m]["config"]["total_env_steps"] for m in methods}
     if run["task"] == "gridworld" or not methods:
         why = "is a GridWorld run" if run["task"] == "gridworld" else "has no metric rows yet"
         print(f"error: {out} {why}", file=sys.stderr)
         return 2
-    card = json.loads(dataset_path(run["task"], run["dataset"]).with_suffix(".json").read_text())
-    write = args.up_to is None and args.falls is None
+
+    def card(m: str) -> dict:
+        return json.loads(dataset_path(run["task"], datasets[m]).with_suffix(".json").read_text())
+
     if write:
-        result = plot_curves(out, run["task"], run["dataset"], card, rows, methods)
+        result = plot_curves(out, run["task"], run["dataset"], card(methods[0]), rows, methods)
     else:  # a window of the run, or its falls: its files stay as they are
         lo, hi = normalisation(run["task"])
         result = {m: final_return(rows, m, lo, hi) for m in methods}
     table = [TABLE_HEADER, "|---|---|---|---|---|"]
     for m in methods:
-        total = run["methods"][m]["config"]["total_env_steps"]
+        total = totals[m]
         result[m]["total_env_steps"] = total
         result[m]["complete"] = result[m]["env_steps"][1] >= total
         end = result[m]["env_steps"][1]
         note = "" if result[m]["complete"] else f" (up to {end} of {total} steps)"
         final = result[m]["final_normalised_return"]
-        table.append(_row(run["task"], run["dataset"], card, m, final, note))
+        table.append(_row(run["task"], datasets[m], card(m), m, final, note))
     if write:
         (out / "progress.json").write_text(json.dumps(result, indent=2) + "\n")
     else:

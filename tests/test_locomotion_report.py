@@ -110,3 +110,29 @@ def test_falls_counts_each_seeds_evaluations_under_a_return(tmp_path, capsys):
     from experiments.locomotion_report import falls
 
     assert falls([_row(0, 0, 5.0), _row(0, 1, 500.0)], "pail", 100.0) == [(1, 2)]
+
+
+def test_a_sweeps_lanes_are_read_by_their_group_with_falls_and_up_to(tmp_path, capsys):
+    """An ``experiments.sweep`` folder: ``--falls`` and ``--up-to`` report each lane group (the
+    key that tells its lanes apart, here the teacher) a row; without them it is refused (exit
+    2), its table and curves being ``experiments.sweep_report``'s."""
+    run = {"task": "hopper", "method": "pail", "dataset": "M", "field": None, "seeds": [0, 1]}
+    run["config"] = {"total_env_steps": 200}
+    (tmp_path / "run_config.json").write_text(json.dumps(run))
+    rows = []
+    for lane, (teacher, seed) in enumerate([("oracle", 0), ("oracle", 1), ("myopic", 0)]):
+        for c in range(2):
+            row = _row(seed, c, 5.0 if (teacher, c) == ("myopic", 1) else 900.0)
+            del row["method"]
+            rows.append(row | {"lane": lane, "teacher": teacher})
+    (tmp_path / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert main(["--run", str(tmp_path), "--falls", "100"]) == 0
+    out = capsys.readouterr().out
+    assert "teacher=oracle evaluations under 100 from 0 steps, per seed: 0/2, 0/2; 0 of 4" in out
+    assert "teacher=myopic evaluations under 100 from 0 steps, per seed: 1/2; 1 of 2" in out
+    assert "| hopper, M | " in out and "| teacher=myopic |" in out
+    assert main(["--run", str(tmp_path), "--up-to", "100"]) == 0
+    assert "teacher=myopic | " in capsys.readouterr().out
+    assert main(["--run", str(tmp_path)]) == 2
+    assert "is an experiments.sweep output" in capsys.readouterr().err
+    assert not (tmp_path / "progress.json").exists()
