@@ -134,7 +134,9 @@ def gridworld_table(results: pathlib.Path, paper: dict) -> str:
 
 # Controlled runs (issue 28): one change between two runs of one cell on the same seeds. Each row:
 # (what changed, the config fields that changed, the run before, the run after[, the fields that
-# differ without changing what ran, each with the reason]). The generator checks the pair: the
+# differ without changing what ran, each with the reason]); a traced change can be two lane
+# groups of one sweep instead, each side "sweeps/<run>:<field>=<value>" (``_sweep_pair_row``).
+# The generator checks the pair: the
 # same task, dataset, method and seeds, and run configs that differ in no other field (one the
 # older run lacks is taken at the value its code ran with, ``_legacy``; ``eval_points`` only
 # adds evaluations between chunk ends and is named under the table).
@@ -275,6 +277,52 @@ def dataset_build(run_dir: pathlib.Path, summary: dict) -> tuple | None:
     return None
 
 
+def _lanes_of(name: str) -> tuple[str, str, str]:
+    """``"sweeps/<run>:<field>=<value>"`` (a ``CONTROLLED_RUNS`` side that is one lane group of
+    an ``experiments.sweep``) -> ``(folder, field, value)``; ``ValueError`` for another form."""
+    folder, _, group = name.partition(":")
+    field, eq, value = group.partition("=")
+    if not (folder and field and eq and value):
+        raise ValueError(f"{name!r}: a sweep's side is '<folder>:<field>=<value>'")
+    return folder, field, value
+
+
+def _sweep_pair_row(results: pathlib.Path, label: str, changed, before: str, after: str) -> str:
+    """A controlled pair from two lane groups of one sweep (one program, so no compile between
+    them): the same folder and seeds, the swept field the one change; each side's number as
+    ``experiments.sweep_report`` gives it (the mean of each seed's last 3 evaluations)."""
+    from experiments import sweep_report
+
+    (fa, field, va), (fb, fieldb, vb) = _lanes_of(before), _lanes_of(after)
+    if fa != fb or field != fieldb:
+        raise ValueError(f"{before} and {after}: not two lane groups of one sweep's field")
+    summary = json.loads((results / fa / "summary.json").read_text())
+    if summary.get("field") != field or tuple(changed) != (field,):
+        raise ValueError(f"{fa} sweeps {summary.get('field')!r}: the change must be that field")
+    columns = sweep_report._columns(summary["task"])
+    rows = sweep_report._rows(summary, columns)
+    side = {}
+    for name, value in ((before, va), (after, vb)):
+        found = [r for r in rows if _same(float(r[field]), float(value))]
+        if len(found) != 1:
+            raise ValueError(f"{name}: {fa} has {len(found)} lane groups at {field}={value}")
+        side[name] = found[0]
+    if side[before]["seeds"] != side[after]["seeds"]:
+        raise ValueError(f"{before} and {after}: not the same seeds")
+    if _same(float(va), float(vb)):
+        raise ValueError(f"{before} and {after} do not differ in {field}")
+    numbers = [" / ".join(_pm(*side[n][c]) for c in columns) for n in (before, after)]
+    what = "arrival / out (%), mean of the last 3" if summary["task"] == "gridworld" else (
+        "normalised return"
+    )
+    cell = f"{summary['task']} {summary['dataset']}, {len(side[before]['seeds'])} seeds: {what}"
+    where = (
+        f"[`{fa}`](results/{fa}/), `{field}` {va} and {vb} as lanes of one program "
+        f"({_device(summary['hardware'])}, {summary['date']})"
+    )
+    return f"| {label} | {cell} | {numbers[0]} | {numbers[1]} | {where} |"
+
+
 def controlled_table(results: pathlib.Path = ROOT / "results", runs=None, method: str = "pail"):
     """Issue 28's controlled runs (``CONTROLLED_RUNS``): each change, its cell's number before
     and after on the same seeds, with both runs' device and date; ``ValueError`` for a pair that
@@ -286,6 +334,9 @@ def controlled_table(results: pathlib.Path = ROOT / "results", runs=None, method
     notes: dict[tuple, list[str]] = {}  # (field, before, after, reason) -> the pairs
     for row in CONTROLLED_RUNS if runs is None else runs:
         label, changed, before, after = row[:4]
+        if ":" in before or ":" in after:  # two lane groups of one sweep
+            lines.append(_sweep_pair_row(results, label, changed, before, after))
+            continue
         same = row[4] if len(row) > 4 else {}  # fields that differ without changing the run
         a, b = (json.loads((results / r / "summary.json").read_text()) for r in (before, after))
         for key in ("task", "dataset", "seeds"):

@@ -163,6 +163,45 @@ def test_dataset_table_rows_come_from_the_cards(tmp_path):
     assert rows[2:] == ["| humanoid M | 28 (pool 28) | 0.58 | 0.80 | 0.59 / 0.82 |"]
 
 
+def test_a_controlled_pair_can_be_two_lane_groups_of_one_sweep(tmp_path):
+    """A traced change as lanes of one program: each side ``sweeps/<run>:<field>=<value>``, its
+    number the mean ± std over its seeds of each seed's mean of the last 3 evaluations; a pair
+    from two folders or fields, a change other than the swept field, a value without its lanes,
+    other seeds or one value twice are refused."""
+    from experiments.locomotion_report import normalisation
+
+    lo, hi = normalisation("hopper")
+    final = [
+        {"lane": n, "pref_discount": v, "seed": seed, "eval/return_last3": lo + r * (hi - lo)}
+        for n, (v, seed, r) in enumerate(
+            [(1.0, 0, 0.8), (1.0, 1, 0.6), (0.99, 0, 0.9), (0.99, 1, 0.7), (0.9, 0, 0.5)]
+        )
+    ]
+    summary = {"task": "hopper", "dataset": "M", "field": "pref_discount", "final": final,
+               "hardware": "gpu:NVIDIA H200, 16 cpus, jax 0.11.2", "date": "d"}  # fmt: skip
+    (tmp_path / "sweeps" / "w").mkdir(parents=True)
+    (tmp_path / "sweeps" / "w" / "summary.json").write_text(json.dumps(summary))
+    pair = lambda a, b, changed=("pref_discount",): readme_tables.controlled_table(
+        tmp_path, [("Eq. 5's discount", changed, f"sweeps/w:{a}", f"sweeps/w:{b}")]
+    )
+    row = pair("pref_discount=1", "pref_discount=0.99").splitlines()[-1]
+    assert row == (
+        "| Eq. 5's discount | hopper M, 2 seeds: normalised return | 0.70 ± 0.10 | 0.80 ± 0.10 "
+        "| [`sweeps/w`](results/sweeps/w/), `pref_discount` 1 and 0.99 as lanes of one program "
+        "(NVIDIA H200, d) |"
+    )
+    for a, b, changed, why in [
+        ("pref_discount=1", "beta=1", ("pref_discount",), "not two lane groups"),
+        ("pref_discount=1", "pref_discount=0.99", ("beta",), "the change must be that field"),
+        ("pref_discount=1", "pref_discount=0.5", ("pref_discount",), "0 lane groups at"),
+        ("pref_discount=1", "pref_discount=0.9", ("pref_discount",), "not the same seeds"),
+        ("pref_discount=1", "pref_discount=1.0", ("pref_discount",), "do not differ"),
+        ("pref_discount", "pref_discount=1", ("pref_discount",), "a sweep's side is"),
+    ]:
+        with pytest.raises(ValueError, match=why):
+            pair(a, b, changed)
+
+
 def test_a_controlled_pair_is_one_change_on_the_same_seeds(tmp_path):
     def run(name, seeds=(0, 1), drop=None, demos=None, digest=None, **fields):
         config = {"n_disc_updates": 16, "obs_norm": False, "new_field": 1} | fields
