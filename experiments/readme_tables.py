@@ -312,9 +312,8 @@ def _sweep_pair_row(results: pathlib.Path, label: str, changed, before: str, aft
     if _same(float(va), float(vb)):
         raise ValueError(f"{before} and {after} do not differ in {field}")
     numbers = [" / ".join(_pm(*side[n][c]) for c in columns) for n in (before, after)]
-    what = "arrival / out (%), mean of the last 3" if summary["task"] == "gridworld" else (
-        "normalised return"
-    )
+    gridworld = summary["task"] == "gridworld"
+    what = "arrival / out (%), mean of the last 3" if gridworld else "normalised return"
     cell = f"{summary['task']} {summary['dataset']}, {len(side[before]['seeds'])} seeds: {what}"
     where = (
         f"[`{fa}`](results/{fa}/), `{field}` {va} and {vb} as lanes of one program "
