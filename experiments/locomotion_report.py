@@ -19,6 +19,7 @@ import sys
 import numpy as np
 
 from experiments.demos import DATA_DIR, dataset_path
+from experiments.sweep_report import is_run_record
 from pail_jax.algorithms.methods import method_spec
 from pail_jax.metrics import mean_std
 
@@ -107,7 +108,7 @@ LANE_KEYS = ("dataset", "method", "teacher")  # what tells a sweep's lanes apart
 
 
 def sweep_lanes(run: dict, rows: list[dict]) -> tuple[list[dict], dict[str, str]]:
-    """An ``experiments.sweep`` record (its ``run_config.json`` has no ``methods``): its rows,
+    """An ``experiments.sweep`` record (not ``sweep_report.is_run_record``): its rows,
     each one's ``method`` replaced by its lanes' label (``teacher=myopic``, ``dataset=H``,
     ``teacher.mistake_prob=0.1``: the keys that tell its lanes apart, the seed aside), and each
     label's dataset, in lane order; a sweep of one lane group gets the method's name."""
@@ -243,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.up_to is not None:
         rows = [r for r in rows if r["env_steps"] <= args.up_to]
     write = args.up_to is None and args.falls is None
-    sweep = "methods" not in run
+    sweep = not is_run_record(run)
     if sweep and write:
         print(
             f"error: {out} is an experiments.sweep output: its table and curves are "

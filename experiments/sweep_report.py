@@ -142,11 +142,18 @@ def run_summary(run_dir: str | pathlib.Path, partial: bool = False) -> dict:
     }  # fmt: skip
 
 
+def is_run_record(config: dict) -> bool:
+    """Whether a ``run_config.json`` is an ``experiments.run`` output's (``methods`` maps each
+    method to its record), not a sweep's (whose ``methods``, where it has lanes of several,
+    is their list)."""
+    return isinstance(config.get("methods"), dict)
+
+
 def is_run_folder(run_dir: str | pathlib.Path) -> bool:
-    """Whether ``run_dir`` is an ``experiments.run`` output (its ``run_config.json`` has
-    ``methods``), not a sweep's."""
+    """Whether ``run_dir`` is an ``experiments.run`` output (``is_run_record``), not a
+    sweep's."""
     config = pathlib.Path(run_dir) / "run_config.json"
-    return config.exists() and "methods" in json.loads(config.read_text())
+    return config.exists() and is_run_record(json.loads(config.read_text()))
 
 
 def _load(run_dir: pathlib.Path, partial: bool) -> dict:
@@ -209,7 +216,7 @@ def _flat_config(run_dir: pathlib.Path, method: str) -> dict:
     from experiments.readme_tables import _flat
 
     record = json.loads((run_dir / "run_config.json").read_text())
-    record = record["methods"][method] if "methods" in record else record
+    record = record["methods"][method] if is_run_record(record) else record
     return {k: v for k, v in _flat(record).items() if not k.startswith("teacher.")}
 
 

@@ -263,6 +263,12 @@ def test_sweep_report_groups_lanes_and_normalises(tmp_path, capsys):
         row["method"] = m
     summary |= {"final": final, "methods": ["pail", "mce_irl"]}
     (tmp_path / "summary.json").write_text(json.dumps(summary))
+    # such a sweep's run_config.json lists its methods: still a sweep's folder, not a run's
+    config = {"task": "hopper", "method": "pail", "methods": ["pail", "mce_irl"], "hparams": {}}
+    (tmp_path / "run_config.json").write_text(json.dumps(config))
+    from experiments.sweep_report import is_run_folder, is_run_record
+
+    assert not is_run_folder(tmp_path) and is_run_record({"methods": {"pail": {}}})
     assert report_main(["--run", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert out.startswith("hopper, pail, mce_irl: ") and "| mce_irl | 0, 1 | 0.50 ± 0.00 |" in out
