@@ -19,7 +19,7 @@ import sys
 import numpy as np
 
 from experiments.demos import DATA_DIR, dataset_path
-from experiments.sweep_report import is_run_record
+from experiments.sweep_report import GROUP_KEYS, is_run_record
 from pail_jax.algorithms.methods import method_spec
 from pail_jax.metrics import mean_std
 
@@ -104,15 +104,12 @@ def falls(rows: list[dict], method: str, below: float, start: int = 0) -> list[t
     return out
 
 
-LANE_KEYS = ("dataset", "method", "teacher")  # what tells a sweep's lanes apart, with its field
-
-
 def sweep_lanes(run: dict, rows: list[dict]) -> tuple[list[dict], dict[str, str]]:
     """An ``experiments.sweep`` record (not ``sweep_report.is_run_record``): its rows,
     each one's ``method`` replaced by its lanes' label (``teacher=myopic``, ``dataset=H``,
     ``teacher.mistake_prob=0.1``: the keys that tell its lanes apart, the seed aside), and each
     label's dataset, in lane order; a sweep of one lane group gets the method's name."""
-    keys = [k for k in (*LANE_KEYS, run.get("field")) if k and len({r.get(k) for r in rows}) > 1]
+    keys = [k for k in (*GROUP_KEYS, run.get("field")) if k and len({r.get(k) for r in rows}) > 1]
     out, datasets = [], {}
     for r in sorted(rows, key=lambda r: r["lane"]):
         label = ", ".join(f"{k}={r[k]}" for k in keys) or run["method"]

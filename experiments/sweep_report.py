@@ -79,7 +79,7 @@ def partial_summary(run_dir: str | pathlib.Path) -> dict:
     rows, timing = read_jsonl(files[1]), read_jsonl(files[2])
     if not rows or not timing:
         raise ValueError(f"{run_dir} has no chunk yet: nothing to report")
-    head = [k for k in ("dataset", "method", "teacher", config.get("field")) if k]
+    head = [k for k in (*GROUP_KEYS, config.get("field")) if k]
     first_rows = {r["lane"]: r for r in reversed(rows)}  # each lane's first row
     lanes = [{"lane": n} | {k: r[k] for k in head if k in r}
              for n, r in sorted(first_rows.items())]  # fmt: skip
