@@ -17,7 +17,7 @@ TEACHER ?=
 LABELS  ?=
 # DETERMINISTIC=1: on a GPU the same run from every fresh compile (--deterministic, ~1.5x slower)
 DETERMINISTIC ?=
-# NO_AUTOTUNE=1: on a GPU no autotuning (--no-autotune): measured to repeat a run at no cost
+# NO_AUTOTUNE=1: on a GPU no autotuning (--no-autotune): repeated a run; 1.00x-2.37x slower
 NO_AUTOTUNE ?=
 TEST_WORKERS ?= 2
 

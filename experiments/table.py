@@ -15,7 +15,8 @@ Without ``--status`` the missing runs are run in turn, in process, and the ones 
 resumed (``--resume``), PAIL's first; ``--max-wall`` bounds the whole call (the run in flight
 stops checkpointed, exit 75: the same command goes on from there). After each finished run the
 README's results block is regenerated (``experiments.readme_tables``) and the table's figures
-redrawn (``experiments.table_figures``). ``--status`` prints
+redrawn (``experiments.table_figures``), except in a tree that ``tools/gpu_carry.py keep``
+trimmed for a device call (``TRIMMED``). ``--status`` prints
 every run's state and the device time left, estimated from the finished GPU runs' wall time
 per env step (the same method's on the same task if there is one, else the same method's, else
 PAIL's, else ``DEFAULT_RUN_S`` per run).
@@ -65,6 +66,11 @@ from pail_jax.runner import EXIT_MAX_WALL
 from pail_jax.tasks import MUJOCO_TASKS
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+# Written by ``tools/gpu_carry.py keep`` into a working tree it trimmed for a device call (the
+# other tasks' data and runs deleted): there the README and the figures are left alone, since
+# from what is left they would come back wrong (2026-12-25: hopper M's MCE-IRL run finished,
+# then the README's regeneration failed on a deleted ``summary.json``, exit 1).
+TRIMMED = ".carry-trimmed"
 # Seconds of one 5-seed run of 1e6 env steps where no GPU run has finished yet: hopper M's PAIL
 # took 443-459 s on one H100 or H200 (README).
 DEFAULT_RUN_S = 460.0
@@ -604,6 +610,14 @@ def execute(args: TableArgs, argv: list[str]) -> int:
         if status != 0:
             print(f"table: {name} stopped with status {status}; rerun to go on", file=sys.stderr)
             return status
+        if (ROOT / TRIMMED).exists():
+            print(
+                f"table: {name} done; the README and figures are not redrawn in a trimmed tree "
+                f"({TRIMMED}): after extracting, run python -m experiments.readme_tables "
+                "--write README.md and python -m experiments.table_figures",
+                flush=True,
+            )
+            continue
         if args.readme and readme_runs:  # the README's tables are of the preset's budget
             readme_tables.main(["--write", args.readme])
         table_figures.write_figures(results, out, readme_runs)

@@ -84,7 +84,8 @@ class RunControl:
     """on a GPU, XLA's --xla_gpu_autotune_level=0 alone: no autotuning, so a fresh compile
     picks the same kernels; two fresh compiles of hopper M repeated the run byte for byte at
     the same chunk time and 19 s less compile (one H200, 2026-12-25, results/gpu-repeat/), a
-    measured repeat, not XLA's guarantee (that is --deterministic)"""
+    measured repeat, not XLA's guarantee (that is --deterministic); but walker2d M's 10 lanes
+    took 2.37x the chunk time with it on one H100 (bench/walker2d_gpu_flags.jsonl)"""
 
     def validate(self, keep: int = 1) -> None:
         """``ValueError`` (one sentence) for a checkpoint interval or ``keep`` (the command's
@@ -308,7 +309,7 @@ class TableArgs:
     deterministic: bool = False
     """every run with --deterministic (on a GPU the same run from every fresh compile)"""
     no_autotune: bool = False
-    """every run with --no-autotune (on a GPU no autotuning: measured to repeat, no cost)"""
+    """every run with --no-autotune (GPU: no autotuning; repeated a run, up to 2.37x slower)"""
     datasets_as_lanes: bool = False
     """run a task's missing cells of one method whose presets agree (walker2d L, M and H) as
     lanes of one program, an experiments.sweep into <out>/<task>-<datasets>/<method>/ that
@@ -344,7 +345,7 @@ class AblationsArgs:
     deterministic: bool = False
     """every study with --deterministic (on a GPU the same run from every fresh compile)"""
     no_autotune: bool = False
-    """every study with --no-autotune (on a GPU no autotuning: measured to repeat, no cost)"""
+    """every study with --no-autotune (GPU: no autotuning; repeated a run, to 2.37x slower)"""
 
 
 # subcommand -> (arguments, the module whose ``execute(args, argv)`` runs it)

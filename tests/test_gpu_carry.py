@@ -56,19 +56,20 @@ def test_keep_size_and_restore(tmp_path, monkeypatch, capsys):
     assert sorted(p.name for p in left if p.is_file()) == [
         "gridworld_M.npz", "hopper_M.json", "hopper_M.npz",
     ]  # fmt: skip
-    assert gpu_carry.carried_bytes() == full - 200 - 300
+    marker = (tmp_path / gpu_carry.TRIMMED).stat().st_size  # experiments.table reads it
+    assert gpu_carry.carried_bytes() == full - 200 - 300 + marker
     assert "carry 0.0 MB of 67.1 MB" in capsys.readouterr().out
     assert gpu_carry.main(["keep", "ant_L"]) == 2  # matches nothing: nothing deleted
     # a second keep brings back what the first deleted and it names
     assert gpu_carry.main(["keep", "hopper_M", "walker2d"]) == 0
     assert (tmp_path / "experiments/data/walker2d_M.npz").stat().st_size == 200
-    assert gpu_carry.carried_bytes() == full - 300
+    assert gpu_carry.carried_bytes() == full - 300 + marker
     assert gpu_carry.main(["keep", "hopper_M", "--drop-results", "hopper-H"]) == 0
     assert not (tmp_path / "results/gridworld-pail/metrics.jsonl").exists()
     assert (tmp_path / "results/hopper-H/metrics.jsonl").exists()
-    assert gpu_carry.carried_bytes() == full - 200 - 300 - 30
+    assert gpu_carry.carried_bytes() == full - 200 - 300 - 30 + marker
     assert gpu_carry.main(["restore"]) == 0
-    assert gpu_carry.carried_bytes() == full
+    assert gpu_carry.carried_bytes() == full and not (tmp_path / gpu_carry.TRIMMED).exists()
     monkeypatch.setattr(gpu_carry, "LIMIT", full - 1)
     assert gpu_carry.main(["size"]) == 1
     assert "--drop-results" in capsys.readouterr().err

@@ -209,6 +209,11 @@ def test_it_runs_what_is_left_and_stops_at_the_first_failure(tmp_path, monkeypat
     ]  # fmt: skip
     assert flags == [cli.DETERMINISTIC_FLAG, cli.NO_AUTOTUNE_FLAG]
     assert all("--deterministic" in c and "--no-autotune" in c for c in calls)
+    # a tree that tools/gpu_carry.py trimmed for a device call: the run, but no README or figures
+    (tmp_path / table.TRIMMED).write_text("")
+    calls.clear()
+    assert table.main(["--cells", "hopper-H", *common]) == 0
+    assert len(calls) == 2 and len(written) == 4 and len(drawn) == 4
     assert table.main(["--cells", "hopper-X"]) == 2  # not a cell: refused by the CLI
 
 

@@ -9,9 +9,11 @@ ones git does not ignore) plus the ``carry`` paths, 64 MiB in all; the tracked d
 - ``keep NAME ...`` deletes every tracked file under ``experiments/data/`` whose name is an
   ``.npz`` dataset or lies under ``experts/``, except those whose path contains one of the
   names (GridWorld's dataset is always kept: the tests' and the CLI's default task; those of
-  them an earlier ``keep`` deleted come back), then prints the size as ``size`` does;
-- ``restore`` checks the deleted tracked files out again (``git ls-files -d``): run it before
-  any commit, so that no commit records the data as deleted;
+  them an earlier ``keep`` deleted come back), writes ``TRIMMED`` (``experiments.table`` then
+  leaves the README and its figures alone, as it cannot redraw them from what is left), then
+  prints the size as ``size`` does;
+- ``restore`` checks the deleted tracked files out again (``git ls-files -d``) and removes
+  ``TRIMMED``: run it before any commit, so that no commit records the data as deleted;
 - ``size`` prints what the call would carry, the working tree and ``.gpu/``, against 64 MiB, and
   exits 1 when it is over;
 - ``bundle`` checks that ``.gpu/site/`` holds every module ``dm_control.suite`` imports (an
@@ -35,6 +37,7 @@ import tarfile
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 LIMIT = 64 * 2**20
 ALWAYS = ("gridworld",)
+TRIMMED = ".carry-trimmed"  # experiments.table.TRIMMED (this helper imports no project module)
 
 
 def _git(*args: str) -> list[str]:
@@ -73,6 +76,7 @@ def keep(names: list[str]) -> list[str]:
     missing = [f for f in files if any(n in f for n in wanted) and not (ROOT / f).exists()]
     if missing:
         subprocess.run(["git", "checkout", "--", *missing], cwd=ROOT, check=True)
+    (ROOT / TRIMMED).write_text("trimmed by tools/gpu_carry.py keep; undo with restore\n")
     return _delete_unmatched(files, wanted)
 
 
@@ -87,6 +91,7 @@ def restore() -> list[str]:
     deleted = _git("ls-files", "-z", "-d")
     if deleted:
         subprocess.run(["git", "checkout", "--", *deleted], cwd=ROOT, check=True)
+    (ROOT / TRIMMED).unlink(missing_ok=True)
     return deleted
 
 
