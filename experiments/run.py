@@ -50,6 +50,7 @@ from experiments.demos import (
     with_later_keys,
 )
 from experiments.experts import save_actor
+from experiments.sweep_report import is_run_record
 from pail_jax import ssrr
 from pail_jax.algorithms.methods import method_spec
 from pail_jax.checkpoint import Checkpointer
@@ -301,11 +302,17 @@ def save_table4(
 
 def read_run(run_dir: pathlib.Path, method: str) -> dict:
     """A finished or running ``experiments.run`` output's ``run_config.json``, checked to hold
-    ``method``; raises ``ValueError`` with one sentence otherwise."""
+    ``method``; raises ``ValueError`` with one sentence otherwise (also for a sweep's folder,
+    whose record has other fields: ``eval_actor`` and ``inspect_demos`` crashed on one)."""
     config_path = pathlib.Path(run_dir) / "run_config.json"
     if not config_path.exists():
         raise ValueError(f"{config_path} not found: --run must be an experiments.run output")
     run = json.loads(config_path.read_text())
+    if not is_run_record(run):
+        raise ValueError(
+            f"{run_dir} is an experiments.sweep output, not an experiments.run one: --run takes "
+            f"a run's folder (a sweep's table: python -m experiments.sweep_report --run {run_dir})"
+        )
     if method not in run["methods"]:
         raise ValueError(
             f"method {method!r} not in {config_path}; it has {', '.join(run['methods'])}"

@@ -269,6 +269,16 @@ def test_sweep_report_groups_lanes_and_normalises(tmp_path, capsys):
     from experiments.sweep_report import is_run_folder, is_run_record
 
     assert not is_run_folder(tmp_path) and is_run_record({"methods": {"pail": {}}})
+    from experiments.eval_actor import main as eval_actor_main  # these read a run's folder
+    from experiments.inspect_demos import main as inspect_main
+
+    for config["methods"] in (["pail", "mce_irl"], None):  # a methods sweep's, a field sweep's
+        (tmp_path / "run_config.json").write_text(json.dumps(config))
+        assert eval_actor_main(["--run", str(tmp_path)]) == 2  # crashed before 2026-12-25
+        assert inspect_main(["--run", str(tmp_path)]) == 2
+        assert "experiments.sweep output" in capsys.readouterr().err
+    config["methods"] = ["pail", "mce_irl"]
+    (tmp_path / "run_config.json").write_text(json.dumps(config))
     assert report_main(["--run", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert out.startswith("hopper, pail, mce_irl: ") and "| mce_irl | 0, 1 | 0.50 ± 0.00 |" in out
