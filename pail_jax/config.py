@@ -60,6 +60,10 @@ class TrainConfig:
     # both one batched matrix product; the same function, another draw at init (a speed lever,
     # ``networks.make_critic``'s ``vmapped``).
     critic_vmap: bool = False
+    # The discriminator applied once to the agent's and the demonstrations' batches together,
+    # so that each layer's weight gradient is one matrix product, not two; the same loss, the
+    # gradients summed in another order (a speed lever, ``updates.disc_update``'s ``one_pass``).
+    disc_one_pass: bool = False
     # Envs (of n_envs, the first ones) that act by tanh of the mean after warmup, so that the
     # replay also holds states where the evaluation policy stalls (ours; the paper samples).
     mean_action_envs: int = 0

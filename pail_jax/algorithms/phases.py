@@ -502,6 +502,7 @@ def discriminator_updates(
             grad_penalty_scale=hp.disc_grad_penalty_scale,
             demo_weight=w,
             objective=cfg.disc_objective,
+            one_pass=cfg.disc_one_pass,
             **pref_args,
         )
         if w is not None:

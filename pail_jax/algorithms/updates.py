@@ -191,6 +191,7 @@ def disc_update(
     pref_pairs: SegmentPair | None = None,
     pref_valid: jax.Array | None = None,
     pref_weight: jax.Array | float = 0.0,
+    one_pass: bool = False,
 ):
     """One step of the discriminator objective: Eq. 7 (``objective="mce_irl"``,
     ``losses.mce_irl_discriminator_loss``) or the logistic loss of adversarial imitation
@@ -200,12 +201,25 @@ def disc_update(
     ``demo_weight [B_e]`` weighs the demonstration term (SAIL). With ``pref_pairs`` (``[B_p, H,
     ...]`` segment pairs, ``pref_valid [B_p]``) AILP's preference term
     ``pref_weight * losses.discriminator_preference_loss`` on the discriminator's outputs is
-    added."""
+    added. ``one_pass`` (a speed lever, ``TrainConfig.disc_one_pass``) applies ``disc_fn`` once
+    to ``[agent; demo]`` (``[B + B_e, ...]``) instead of once to each: XLA merges the two
+    forward passes' matrix products itself, not their backward ones, which stay two weight
+    gradients a layer (``bench/hlo/disc--*``). The same loss; the weight gradients summed in
+    another order, so the same run to float rounding."""
     obs_size = agent_obs.shape[-1]
 
     def loss_fn(p):
-        r_agent = disc_fn(p, agent_obs, agent_action)
-        r_demo = disc_fn(p, demo_obs, demo_action)
+        if one_pass:
+            n = agent_obs.shape[0]
+            both = disc_fn(
+                p,
+                jnp.concatenate([agent_obs, demo_obs]),
+                jnp.concatenate([agent_action, demo_action]),
+            )
+            r_agent, r_demo = both[:n], both[n:]
+        else:
+            r_agent = disc_fn(p, agent_obs, agent_action)
+            r_demo = disc_fn(p, demo_obs, demo_action)
         if objective == "mce_irl":
             loss = losses.mce_irl_discriminator_loss(
                 r_agent, r_demo, params=p, weight_decay=weight_decay, demo_weight=demo_weight
