@@ -186,6 +186,9 @@ CONTROLLED_RUNS = [
     ("DAC's gradient penalty on the discriminator, weight 10 (cheetah_run's preset)",
      ("disc_grad_penalty",),
      "cheetah_run-M", "cheetah_run-M-gp10", {"bt_epoch_steps": ONE_BT_STEP}),
+    ("Eq. 5's discount of r^p, 0.99 (the preset: undiscounted, 1)", ("pref_discount",),
+     "sweeps/walker2d-pail-pref_discount:pref_discount=1",
+     "sweeps/walker2d-pail-pref_discount:pref_discount=0.99"),
 ]  # fmt: skip
 
 

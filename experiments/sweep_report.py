@@ -20,6 +20,10 @@ and the configuration fields in which a run differs from the first (its teacher 
 prints and writes nothing. ``--pool``: the runs are more seeds of one configuration, and each
 group's seeds from every run make one row.
 
+``--weights`` adds, for PAIL's lanes, how far the demonstrations' weights (Eq. 6) spread at the
+table's last chunk: exp of ``pref/weight_entropy``, the number of equally weighted trajectories
+with that entropy (issue 28 asks walker2d M's for 5 or more); printed only.
+
 ``--per-seed`` adds each number's value for every seed, in the order of the ``seeds`` column;
 ``--out FILE`` also writes the printed table to ``FILE``, the one file these printed tables
 write (a merged table's home, such as Appendix E.1's over the sweeps that ran its teachers).
@@ -180,6 +184,32 @@ def _columns(task: str) -> dict[str, tuple[str, float, float]]:
     return {"normalised return": ("eval/return_last3", 1.0 / (hi - lo), lo)}
 
 
+WEIGHTS = "exp(weight entropy)"  # --weights' column
+WEIGHTS_KEY = "pref/exp_weight_entropy"
+
+
+def with_weights(run_dir: pathlib.Path, summary: dict) -> dict:
+    """``summary`` with each final row's ``WEIGHTS_KEY``: exp of its lane's
+    ``pref/weight_entropy`` (``metrics.jsonl``) at the row's env steps, NaN for a lane without
+    demonstration weights; ``ValueError`` where no lane has them. A sweep's rows are matched by
+    lane, an ``experiments.run`` folder's by method and seed."""
+    path = run_dir / "metrics.jsonl"
+    rows = [r for r in read_jsonl(path) if "pref/weight_entropy" in r] if path.exists() else []
+    if not rows:
+        raise ValueError(f"--weights: {run_dir} has no pref/weight_entropy in its metrics.jsonl")
+    by_lane = "lane" in rows[0]
+
+    def lane(r: dict) -> tuple:
+        return (r["lane"],) if by_lane else (r["method"], r["seed"])
+
+    entropy = {(*lane(r), r["env_steps"]): r["pref/weight_entropy"] for r in rows}
+    final = [
+        row | {WEIGHTS_KEY: float(np.exp(entropy.get((*lane(row), row["env_steps"]), np.nan)))}
+        for row in summary["final"]
+    ]
+    return summary | {"final": final}
+
+
 def _rows(summary: dict, columns: dict) -> list[dict]:
     rows = []
     for ident, lanes in groups(summary):
@@ -241,12 +271,14 @@ def merged(
     partial: bool = False,
     pool: bool = False,
     per_seed: bool = False,
+    weights: bool = False,
 ) -> str:
     """One table of several runs' groups (``--run`` given more than once), each row with its
     run's folder name; below it each run's command, device and date, and the fields in which
     its configuration differs from the first run's (teacher aside). ``pool`` (``--pool``): the
     runs' seeds of one group pooled into one row, for more seeds of one configuration run
-    apart; refused where the configurations or swept fields differ or a seed repeats."""
+    apart; refused where the configurations or swept fields differ or a seed repeats.
+    ``weights``: the ``WEIGHTS`` column too (``with_weights``)."""
     from experiments.readme_tables import _compare
 
     dirs = [pathlib.Path(d) for d in run_dirs]
@@ -255,6 +287,9 @@ def merged(
     if len(tasks) > 1:
         raise ValueError(f"the runs are of several tasks ({', '.join(sorted(tasks))})")
     columns = _columns(summaries[0]["task"])
+    if weights:
+        summaries = [with_weights(d, s) for d, s in zip(dirs, summaries, strict=True)]
+        columns[WEIGHTS] = (WEIGHTS_KEY, 1.0, 0.0)
     base = _flat_config(dirs[0], summaries[0]["method"])
     differs = [sorted(_compare(base, _flat_config(d, s["method"]))[2])
                for d, s in zip(dirs, summaries, strict=True)]  # fmt: skip
@@ -286,10 +321,16 @@ def merged(
     return "\n".join(lines) + "\n"
 
 
-def report(run_dir: str | pathlib.Path, partial: bool = False, per_seed: bool = False) -> dict:
+def report(
+    run_dir: str | pathlib.Path,
+    partial: bool = False,
+    per_seed: bool = False,
+    weights: bool = False,
+) -> dict:
     """The table of the sweep in ``run_dir``; writes ``table.md`` and ``report.json`` there
     (``partial``: of the chunks so far, ``partial_summary``; writes nothing). ``per_seed``: the
-    printed table also has every seed's number; ``table.md`` keeps its columns."""
+    printed table also has every seed's number, ``weights`` the ``WEIGHTS`` column
+    (``with_weights``); ``table.md`` keeps its columns."""
     run_dir = pathlib.Path(run_dir)
     if is_run_folder(run_dir):
         raise ValueError(f"{run_dir} is an experiments.run folder: its table is its own")
@@ -303,14 +344,17 @@ def report(run_dir: str | pathlib.Path, partial: bool = False, per_seed: bool = 
         f"({summary['command']}; {summary['hardware']}; {summary['date']})"
     )
 
-    def table(with_seeds: bool) -> str:
+    def table(rows: list[dict], columns: dict, with_seeds: bool) -> str:
         return "\n".join([title, "", *_markdown(rows, columns, with_seeds)]) + "\n"
 
     result = {"task": summary["task"], "method": summary["method"], "rows": rows}
     if not partial:
-        (run_dir / "table.md").write_text(table(False))
+        (run_dir / "table.md").write_text(table(rows, columns, False))
         (run_dir / "report.json").write_text(json.dumps(result, indent=2) + "\n")
-    return result | {"table": table(per_seed)}
+    if weights:
+        columns = columns | {WEIGHTS: (WEIGHTS_KEY, 1.0, 0.0)}
+        rows = _rows(with_weights(run_dir, summary), columns)
+    return result | {"table": table(rows, columns, per_seed)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -330,6 +374,11 @@ def main(argv: list[str] | None = None) -> int:
     )  # fmt: skip
     p.add_argument("--per-seed", action="store_true", help="every seed's number too")
     p.add_argument(
+        "--weights", action="store_true",
+        help="exp of PAIL's weight entropy at the last chunk too (how many demonstrations the "
+        "weights spread over)",
+    )  # fmt: skip
+    p.add_argument(
         "--out", type=pathlib.Path, default=None,
         help="also write the printed table to this file (its folder must exist)",
     )  # fmt: skip
@@ -340,9 +389,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.out is not None and not args.out.parent.is_dir():
             raise ValueError(f"--out {args.out}: no folder {args.out.parent}")
         if len(args.run) > 1 or is_run_folder(args.run[0]):
-            table = merged(args.run, partial=args.partial, pool=args.pool, per_seed=args.per_seed)
+            table = merged(args.run, args.partial, args.pool, args.per_seed, args.weights)
         else:
-            table = report(args.run[0], partial=args.partial, per_seed=args.per_seed)["table"]
+            run = args.run[0]
+            table = report(run, args.partial, args.per_seed, args.weights)["table"]
         print(table, end="")
         if args.out is not None:
             args.out.write_text(table)

@@ -315,6 +315,14 @@ def test_sweep_report_partial_reads_the_chunks_every_lane_reached(tmp_path, caps
         "metrics.jsonl", "run_config.json", "timing.jsonl"
     ]  # fmt: skip
     assert report_main(["--run", str(tmp_path / "none"), "--partial"]) == 2
+    assert report_main(["--run", str(tmp_path), "--partial", "--weights"]) == 2  # none logged
+    assert "no pref/weight_entropy" in capsys.readouterr().err
+    # --weights: exp of each lane's weight entropy at the table's last chunk (chunk 3 here)
+    for r in rows:
+        r["pref/weight_entropy"] = np.log(2.0 + r["lane"] + r["chunk"])
+    (tmp_path / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert report_main(["--run", str(tmp_path), "--partial", "--weights", "--per-seed"]) == 0
+    assert "| 0.35 ± 0.05 | 5.50 ± 0.50 | 0.30, 0.40 | 5.00, 6.00 |" in capsys.readouterr().out
 
 
 def test_sweep_report_merges_runs_apart_into_one_table(tmp_path, capsys):
