@@ -122,28 +122,40 @@ def parse_code_lever(lever: str) -> str | None:
     return name
 
 
-def lever_change(lever: str, preset: TrainConfig) -> tuple[dict[str, bool], str | None]:
-    """``--levers`` entry -> ``(the change to TrainConfig, the code lever it switches off)``:
-    ``({}, name)`` for a lever of the code, ``(change, None)`` for a switch of the config.
-    Raises ValueError as ``parse_lever`` and ``parse_code_lever`` do."""
-    code = parse_code_lever(lever)
-    return ({} if code else parse_lever(lever, preset)), code
+def lever_change(lever: str, preset: TrainConfig) -> tuple[dict[str, bool], tuple[str, ...]]:
+    """``--levers`` entry -> ``(the change to TrainConfig, the code levers it switches off)``:
+    ``({}, (name,))`` for a lever of the code, ``(change, ())`` for a switch of the config;
+    ``a+b``: several levers together, one row (``disc_one_pass+critic_vmap``). Raises
+    ValueError as ``parse_lever`` and ``parse_code_lever`` do, and for a lever named twice."""
+    parts = lever.split("+")
+    names = [part.partition("=")[0] for part in parts]
+    if len(set(names)) < len(names):
+        raise ValueError(f"--levers: {lever!r} names a lever twice")
+    change, code = {}, []
+    for part in parts:
+        if name := parse_code_lever(part):
+            code.append(name)
+        else:
+            change |= parse_lever(part, preset)
+    return change, tuple(code)
 
 
 @contextlib.contextmanager
-def code_lever_off(name: str | None):
-    """Inside: the code lever ``name`` off (its attribute at the off value); None: nothing."""
-    if name is None:
-        yield
-        return
-    module, attr, off = CODE_LEVERS[name]
-    mod = importlib.import_module(module)
-    on = getattr(mod, attr)
-    setattr(mod, attr, off)
+def code_lever_off(names: str | tuple[str, ...] | None):
+    """Inside: each code lever of ``names`` off (its attribute at the off value); None or
+    ``()``: nothing."""
+    names = (names,) if isinstance(names, str) else names or ()
+    saved = []
     try:
+        for name in names:
+            module, attr, off = CODE_LEVERS[name]
+            mod = importlib.import_module(module)
+            saved.append((mod, attr, getattr(mod, attr)))
+            setattr(mod, attr, off)
         yield
     finally:
-        setattr(mod, attr, on)
+        for mod, attr, on in reversed(saved):
+            setattr(mod, attr, on)
 
 
 def row_meta(
@@ -397,7 +409,7 @@ def main(argv: list[str] | None = None) -> int:
         help="e.g. presample_batches,scan_updates=false: also time the full variant with each "
         "of these switches of TrainConfig on (or set to =true/=false), in the same process "
         f"(before/after rows); or a lever of the code switched off ({', '.join(CODE_LEVERS)}: "
-        "name=false)",
+        "name=false); a+b: several together, one row",
     )
     p.add_argument(
         "--set",

@@ -150,6 +150,21 @@ def test_a_code_lever_is_off_only_inside_its_context():
     with code_lever_off("carried_metrics"):
         assert phases.CARRY_LAST_METRICS is False  # every update's metrics stacked, as before
     assert phases.CARRY_LAST_METRICS is True
+    # a+b: several levers as one row, the config's switches merged, the code's all off inside
+    from experiments.bench import lever_change
+
+    preset = locomotion_preset("hopper", "pail", "M")[0]
+    both = "disc_one_pass+critic_vmap+carried_metrics=false+compare_all_lookup=false"
+    change, code = lever_change(both, preset)
+    assert change == {"disc_one_pass": True, "critic_vmap": True}
+    assert code == ("carried_metrics", "compare_all_lookup")
+    with code_lever_off(code):
+        assert phases.CARRY_LAST_METRICS is False and searchsorted_method(19, 5000) == "scan"
+    assert phases.CARRY_LAST_METRICS is True and searchsorted_method(19, 5000) == "compare_all"
+    assert lever_change("presample_batches", preset) == ({"presample_batches": True}, ())
+    for bad, message in [("critic_vmap+critic_vmap=true", "twice"), ("critic_vmap+beta", "not a")]:
+        with pytest.raises(ValueError, match=message):
+            lever_change(bad, preset)
 
 
 HLO = """HloModule m
