@@ -71,6 +71,9 @@ def test_keep_size_and_restore(tmp_path, monkeypatch, capsys):
     assert gpu_carry.main(["restore"]) == 0
     assert gpu_carry.carried_bytes() == full and not (tmp_path / gpu_carry.TRIMMED).exists()
     monkeypatch.setattr(gpu_carry, "LIMIT", full - 1)
+    capsys.readouterr()
+    assert gpu_carry.main(["restore"]) == 0  # the whole tree: not measured as a carry
+    assert capsys.readouterr().out == "restored 0 files\n"
     assert gpu_carry.main(["size"]) == 1
     assert "--drop-results" in capsys.readouterr().err
 

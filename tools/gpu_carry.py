@@ -13,7 +13,8 @@ ones git does not ignore) plus the ``carry`` paths, 64 MiB in all; the tracked d
   leaves the README and its figures alone, as it cannot redraw them from what is left), then
   prints the size as ``size`` does;
 - ``restore`` checks the deleted tracked files out again (``git ls-files -d``) and removes
-  ``TRIMMED``: run it before any commit, so that no commit records the data as deleted;
+  ``TRIMMED``: run it before any commit, so that no commit records the data as deleted; it
+  prints no size (the whole tree is over the limit, and is not a carry) and exits 0;
 - ``size`` prints what the call would carry, the working tree and ``.gpu/``, against 64 MiB, and
   exits 1 when it is over;
 - ``bundle`` checks that ``.gpu/site/`` holds every module ``dm_control.suite`` imports (an
@@ -186,7 +187,9 @@ def main(argv: list[str] | None = None) -> int:
     elif args.what == "bundle":
         return check_bundle()
     elif args.what == "restore":
+        # the whole tree again: not a carry, so no size against the limit (which it is over)
         print(f"restored {len(restore())} files")
+        return 0
     elif args.what == "resume":
         try:
             names = [n for tar in args.tars for n in resume_files(tar)]
