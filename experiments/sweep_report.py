@@ -20,9 +20,10 @@ and the configuration fields in which a run differs from the first (its teacher 
 prints and writes nothing. ``--pool``: the runs are more seeds of one configuration, and each
 group's seeds from every run make one row.
 
-``--weights`` adds, for PAIL's lanes, how far the demonstrations' weights (Eq. 6) spread at the
-table's last chunk: exp of ``pref/weight_entropy``, the number of equally weighted trajectories
-with that entropy (issue 28 asks walker2d M's for 5 or more); printed only.
+``--weights`` adds how far the demonstrations' weights (Eq. 6) spread at the table's last
+chunk: exp of ``pref/weight_entropy``, the number of equally weighted trajectories with that
+entropy (issue 28 asks walker2d M's for 5 or more; MCE-IRL's uniform weights give the number of
+demonstrations, a method without them NaN); printed only.
 
 ``--per-seed`` adds each number's value for every seed, in the order of the ``seeds`` column;
 ``--out FILE`` also writes the printed table to ``FILE``, the one file these printed tables
@@ -191,12 +192,12 @@ WEIGHTS_KEY = "pref/exp_weight_entropy"
 def with_weights(run_dir: pathlib.Path, summary: dict) -> dict:
     """``summary`` with each final row's ``WEIGHTS_KEY``: exp of its lane's
     ``pref/weight_entropy`` (``metrics.jsonl``) at the row's env steps, NaN for a lane without
-    demonstration weights; ``ValueError`` where no lane has them. A sweep's rows are matched by
-    lane, an ``experiments.run`` folder's by method and seed."""
+    demonstration weights. A sweep's rows are matched by lane, an ``experiments.run`` folder's
+    by method and seed."""
     path = run_dir / "metrics.jsonl"
     rows = [r for r in read_jsonl(path) if "pref/weight_entropy" in r] if path.exists() else []
     if not rows:
-        raise ValueError(f"--weights: {run_dir} has no pref/weight_entropy in its metrics.jsonl")
+        return summary | {"final": [row | {WEIGHTS_KEY: np.nan} for row in summary["final"]]}
     by_lane = "lane" in rows[0]
 
     def lane(r: dict) -> tuple:
@@ -208,6 +209,16 @@ def with_weights(run_dir: pathlib.Path, summary: dict) -> dict:
         for row in summary["final"]
     ]
     return summary | {"final": final}
+
+
+def _weighted(pairs: list[tuple[pathlib.Path, dict]]) -> list[dict]:
+    """``with_weights`` of each ``(run folder, summary)``; ``ValueError`` where no lane of any
+    has demonstration weights."""
+    out = [with_weights(d, s) for d, s in pairs]
+    if all(np.isnan(r[WEIGHTS_KEY]) for s in out for r in s["final"]):
+        names = ", ".join(str(d) for d, _ in pairs)
+        raise ValueError(f"--weights: no pref/weight_entropy at the table's chunk in {names}")
+    return out
 
 
 def _rows(summary: dict, columns: dict) -> list[dict]:
@@ -288,7 +299,7 @@ def merged(
         raise ValueError(f"the runs are of several tasks ({', '.join(sorted(tasks))})")
     columns = _columns(summaries[0]["task"])
     if weights:
-        summaries = [with_weights(d, s) for d, s in zip(dirs, summaries, strict=True)]
+        summaries = _weighted(list(zip(dirs, summaries, strict=True)))
         columns[WEIGHTS] = (WEIGHTS_KEY, 1.0, 0.0)
     base = _flat_config(dirs[0], summaries[0]["method"])
     differs = [sorted(_compare(base, _flat_config(d, s["method"]))[2])
@@ -353,7 +364,7 @@ def report(
         (run_dir / "report.json").write_text(json.dumps(result, indent=2) + "\n")
     if weights:
         columns = columns | {WEIGHTS: (WEIGHTS_KEY, 1.0, 0.0)}
-        rows = _rows(with_weights(run_dir, summary), columns)
+        rows = _rows(_weighted([(run_dir, summary)])[0], columns)
     return result | {"table": table(rows, columns, per_seed)}
 
 
