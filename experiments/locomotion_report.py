@@ -70,6 +70,20 @@ def demo_returns(trainer, state) -> dict[str, np.ndarray]:
     }
 
 
+def scatter_demos(
+    ax, d: dict[str, np.ndarray], key: str, label: str, prefix: str = "", **style
+) -> None:
+    """``demo_returns``' ``d[key]`` against the oracle return on ``ax`` (``label``: the y axis),
+    the initial demonstrations as circles and the augmented ones as triangles, their legend
+    entries after ``prefix`` (``style``: matplotlib's)."""
+    for flag, name, mk in [(True, "initial", "o"), (False, "augmented", "^")]:
+        sel = np.asarray(d["initial"]) == flag
+        ax.scatter(np.asarray(d["oracle"])[sel], np.asarray(d[key])[sel], marker=mk,
+                   label=prefix + name, s=18, **style)  # fmt: skip
+    ax.set(xlabel="oracle return of the demonstration", ylabel=label)
+    ax.grid(alpha=0.3)
+
+
 def final_return(rows: list[dict], method: str, lo: float, hi: float) -> dict:
     """One method's final normalised return over the chunks every seed has: per seed the mean
     of its last ``LAST_EVALS`` chunk-end evals, then mean ± std over seeds, and the first and
@@ -184,11 +198,7 @@ def report(out: pathlib.Path, task, dataset, card, rows, trainers, final_states)
             (axes[0], "pref", "preference return"),
             (axes[1], "weight", "weight rho"),
         ]:
-            for flag, name, mk in [(True, "initial", "o"), (False, "augmented", "^")]:
-                sel = d["initial"] == flag
-                ax.scatter(d["oracle"][sel], d[key][sel], marker=mk, label=name, s=18)
-            ax.set(xlabel="oracle return of the demonstration", ylabel=label)
-            ax.grid(alpha=0.3)
+            scatter_demos(ax, d, key, label)
         axes[0].legend(fontsize=7)
         axes[0].set_title(f"seed 0: Pearson r = {r:.2f}" if r is not None else "seed 0")
         w = d["weight"][d["weight"] > 0]  # 0 log 0 = 0, without log(0)'s warning

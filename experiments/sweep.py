@@ -17,7 +17,11 @@ by the same command plus ``--resume``. It writes:
 - at the end, ``summary.json``: per lane the last evaluation and the mean of the last three
   (the paper's rule), with the command, hardware, versions, date and wall time, and
   ``table.md`` / ``report.json`` (``experiments.sweep_report``): each group of lanes (dataset,
-  teacher, value) as mean ± std over its seeds.
+  teacher, value) as mean ± std over its seeds;
+- at the end too, for a method that weights its demonstrations by preference (PAIL),
+  ``demo_weights.jsonl`` and ``preference_weights.png`` (``write_demo_weights``): every lane's
+  demonstrations with their oracle and preference returns and weights (since 2026-12-25; the
+  sweeps before kept only each chunk's ``pref/weight_entropy``).
 
 (Sweeps before 2026-12-17 appended their evaluations to ``results/sweeps/<...>.jsonl``.)
 """
@@ -533,12 +537,58 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     report(out)  # table.md: each group of lanes (dataset, teacher, value) over its seeds
+    if method_spec(args.method).demo_weighting == "preference":
+        write_demo_weights(out, trainer, state, lanes, seeds, args.field)
     print((out / "table.md").read_text(), end="")
     if args.cell_dirs is not None:
         cells = write_cells(out, args.cell_dirs, sweep, state, args.method, summary)
         print(f"each dataset's run in {', '.join(f'{c}/' for c in cells)}")
     print(f"results in {out}/")
     return 0
+
+
+WEIGHTS_FILE = "demo_weights.jsonl"
+
+
+def write_demo_weights(
+    out: pathlib.Path, trainer: Trainer, state, lanes: list[dict], seeds: list[int], field
+) -> None:
+    """Each lane's demonstrations at the sweep's end, as ``experiments.run``'s
+    ``preference_weights.png`` shows seed 0's (``locomotion_report.demo_returns``): a row per
+    lane in ``WEIGHTS_FILE`` (the lane's keys, its seed, and per demonstration its oracle and
+    preference return, its weight rho of Eq. 6 and whether it is one of the initial ones), and
+    ``preference_weights.png``, rho against the oracle return, a panel per group of lanes
+    (everything but the seed), a colour per seed, each seed's exp(weight entropy) in the
+    legend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from experiments.locomotion_report import demo_returns, scatter_demos
+
+    rows = []
+    for i, (lane, seed) in enumerate(zip(lanes, seeds, strict=True)):
+        d = demo_returns(trainer, take_seed(state, i))
+        rows.append(lane | {"seed": seed} | {k: np.asarray(v).tolist() for k, v in d.items()})
+    (out / WEIGHTS_FILE).write_text("".join(json.dumps(r) + "\n" for r in rows))
+    groups: dict[str, list[dict]] = {}
+    for r in rows:
+        key = {k: v for k, v in r.items() if k in lanes[0] and k != "lane"}
+        groups.setdefault(_lane_name(key, field, None), []).append(r)
+    fig, axes = plt.subplots(1, len(groups), figsize=(4 * len(groups), 3.5), squeeze=False)
+    for ax, (name, members) in zip(axes[0], groups.items(), strict=True):
+        for r in members:
+            w = np.asarray(r["weight"])
+            w = w[w > 0]  # 0 log 0 = 0, without log(0)'s warning
+            eff = float(np.exp(-np.sum(w * np.log(w))))
+            scatter_demos(ax, r, "weight", "weight rho", prefix=f"seed {r['seed']} "
+                          f"(exp H {eff:.1f}): ", color=f"C{r['seed'] % 10}")  # fmt: skip
+        ax.set_title(name or "all lanes", fontsize=9)
+        ax.legend(fontsize=5)
+    fig.tight_layout()
+    fig.savefig(out / "preference_weights.png", dpi=150)
+    plt.close(fig)
 
 
 def with_field(hp: Hyperparams, field: str, value) -> Hyperparams:
@@ -569,12 +619,12 @@ def final_rows(rows: list[dict], lanes: list[dict], n_chunks: int) -> list[dict]
     return final
 
 
-def _lane_name(lane: dict, field: str | None, seed: int) -> str:
+def _lane_name(lane: dict, field: str | None, seed: int | None) -> str:
     """``[<dataset>-][<method>-][<teacher>-][<field>=<value>-]seed<s>``: the lane's TensorBoard
-    run and log label."""
+    run and log label; without ``seed<s>`` where ``seed`` is None (its group's name)."""
     parts = [lane[k] for k in ("dataset", "method", "teacher") if k in lane]
     parts += [f"{field}={lane[field]:g}"] if field is not None else []
-    return "-".join([*parts, f"seed{seed}"])
+    return "-".join([*parts, *([f"seed{seed}"] if seed is not None else [])])
 
 
 def _evals(host: dict[str, np.ndarray], names: list[str]) -> str:

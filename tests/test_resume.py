@@ -129,6 +129,18 @@ def test_a_sweep_lane_is_the_run_of_its_value_and_seed(uninterrupted, tmp_path, 
     assert sorted(p.name for p in (out / "tensorboard").iterdir()) == [
         "beta=20-seed1", "beta=5-seed0"
     ]  # fmt: skip
+    # each lane's demonstrations at the end: rho sums to 1, and its entropy is the last chunk's
+    # pref/weight_entropy (the same weights, recomputed from the final reward model)
+    weights = read_jsonl(out / sweep.WEIGHTS_FILE)
+    assert [(w["lane"], w["beta"], w["seed"]) for w in weights] == [(0, 5.0, 0), (1, 20.0, 1)]
+    for w in weights:
+        rho = np.asarray(w["weight"])
+        np.testing.assert_allclose(rho.sum(), 1.0, rtol=1e-5)
+        assert len(w["oracle"]) == len(w["pref"]) == len(w["initial"]) == rho.size
+        entropy = -np.sum(rho[rho > 0] * np.log(rho[rho > 0]))
+        last = next(r for r in rows[::-1] if r["lane"] == w["lane"])
+        np.testing.assert_allclose(entropy, last["pref/weight_entropy"], rtol=1e-4, atol=1e-6)
+    assert (out / "preference_weights.png").stat().st_size > 0
     capsys.readouterr()
     assert sweep.main([*args, "--out", str(out)]) == 2
     assert "holds another run" in capsys.readouterr().err
