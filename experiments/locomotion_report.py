@@ -54,13 +54,20 @@ def curves(
 
 
 def demo_returns(trainer, state) -> dict[str, np.ndarray]:
-    """Oracle and preference return and weight of every valid demonstration (one seed)."""
+    """Oracle and preference return and weight of every valid demonstration (one seed's
+    ``state``), by ``demo_returns_of``."""
+    return demo_returns_of(trainer, state.pref.params, state.demos.store, state.hparams)
+
+
+def demo_returns_of(trainer, reward_params, store, hparams) -> dict[str, np.ndarray]:
+    """``demo_returns`` from the parts of a state it reads (one seed's): the reward ensemble's
+    params, the demonstration store and the hyperparameters."""
     import jax
 
-    weights, pref = trainer.demo_weights(state.pref.params, state.demos.store, state.hparams)
-    t = state.demos.store.trajs
+    weights, pref = trainer.demo_weights(reward_params, store, hparams)
+    t = store.trajs
     oracle = np.asarray(jax.device_get((t.oracle_reward * t.step_mask()).sum(axis=1)))
-    valid = np.asarray(state.demos.store.valid)
+    valid = np.asarray(store.valid)
     initial = np.arange(valid.size) < trainer.config.n_demos
     return {
         "oracle": oracle[valid],

@@ -565,19 +565,24 @@ def write_demo_weights(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from experiments.locomotion_report import demo_returns, scatter_demos
+    from experiments.locomotion_report import demo_returns_of, scatter_demos
 
     rows = []
+    parts = (state.pref.params, state.demos.store, state.hparams)  # not a lane's whole replay
     for i, (lane, seed) in enumerate(zip(lanes, seeds, strict=True)):
-        d = demo_returns(trainer, take_seed(state, i))
+        d = demo_returns_of(trainer, *take_seed(parts, i))
         rows.append(lane | {"seed": seed} | {k: np.asarray(v).tolist() for k, v in d.items()})
     (out / WEIGHTS_FILE).write_text("".join(json.dumps(r) + "\n" for r in rows))
     groups: dict[str, list[dict]] = {}
     for r in rows:
         key = {k: v for k, v in r.items() if k in lanes[0] and k != "lane"}
         groups.setdefault(_lane_name(key, field, None), []).append(r)
-    fig, axes = plt.subplots(1, len(groups), figsize=(4 * len(groups), 3.5), squeeze=False)
-    for ax, (name, members) in zip(axes[0], groups.items(), strict=True):
+    ncols = min(4, len(groups))
+    nrows = -(-len(groups) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4 * ncols, 3.5 * nrows), squeeze=False)
+    for ax in axes.flat[len(groups) :]:
+        ax.set_visible(False)
+    for ax, (name, members) in zip(axes.flat, groups.items(), strict=False):
         for r in members:
             w = np.asarray(r["weight"])
             w = w[w > 0]  # 0 log 0 = 0, without log(0)'s warning
