@@ -62,7 +62,8 @@ class TrainConfig:
     critic_vmap: bool = False
     # The discriminator applied once to the agent's and the demonstrations' batches together,
     # so that each layer's weight gradient is one matrix product, not two; the same loss, the
-    # gradients summed in another order (a speed lever, ``updates.disc_update``'s ``one_pass``).
+    # gradients summed in another order (a speed lever, ``updates.disc_update``'s ``one_pass``;
+    # 1.033x a hopper chunk at 5 seeds on an H200, docs/benchmarks.md; off: a new sample).
     disc_one_pass: bool = False
     # Envs (of n_envs, the first ones) that act by tanh of the mean after warmup, so that the
     # replay also holds states where the evaluation policy stalls (ours; the paper samples).
