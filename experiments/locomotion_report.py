@@ -77,6 +77,27 @@ def demo_returns_of(trainer, reward_params, store, hparams) -> dict[str, np.ndar
     }
 
 
+WEIGHTS_FILE = "demo_weights.jsonl"  # a run's and a sweep's demonstrations at the end
+
+
+def demo_weight_rows(
+    trainer, state, lanes: list[dict], seeds: list[int], index: list[int] | None = None
+) -> list[dict]:
+    """A row per lane of the vmapped ``state`` (``lanes[i]``'s keys, its seed, then
+    ``demo_returns_of``' arrays as lists: every valid demonstration's oracle and preference
+    return, weight rho of Eq. 6 and whether it is one of the initial ones). ``index[i]``: lane
+    ``i``'s position in ``state`` (default ``i``). Only the reward params, the demonstrations
+    and the hyperparameters are sliced per lane, not its replay."""
+    from pail_jax.runner import take_seed
+
+    parts = (state.pref.params, state.demos.store, state.hparams)
+    rows = []
+    for i, (lane, seed) in enumerate(zip(lanes, seeds, strict=True)):
+        d = demo_returns_of(trainer, *take_seed(parts, i if index is None else index[i]))
+        rows.append(lane | {"seed": seed} | {k: np.asarray(v).tolist() for k, v in d.items()})
+    return rows
+
+
 def scatter_demos(
     ax, d: dict[str, np.ndarray], key: str, label: str, prefix: str = "", **style
 ) -> None:

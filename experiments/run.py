@@ -518,10 +518,30 @@ def _train_all(args, argv, out, trainers, run, interrupt: Interrupt, labeller_fo
     try:
         command = command_line("experiments.run", argv)
         write_summary(out, run, seeds, command, trainers, final_states, timings, wall)
+        write_demo_weights(out, trainers, full_states, seeds)
     except MissingRows as e:
         print(f"error: {e}", file=sys.stderr)
         return 4
     return 0
+
+
+def write_demo_weights(
+    out: pathlib.Path, trainers: dict, states: dict, seeds: list[int], index=None
+) -> None:
+    """Every seed's demonstrations at the end (``locomotion_report.demo_weight_rows``, a row
+    per method and seed, ``method`` and ``seed`` keyed) in ``out/demo_weights.jsonl``, for the
+    methods that weight them by preference (PAIL); ``preference_weights.png`` shows seed 0's.
+    Nothing where no method does. ``index``: the seeds' lanes in ``states`` (a sweep's cell)."""
+    from experiments.locomotion_report import WEIGHTS_FILE, demo_weight_rows
+
+    rows = [
+        row
+        for m, state in states.items()
+        if method_spec(m).demo_weighting == "preference"
+        for row in demo_weight_rows(trainers[m], state, [{"method": m}] * len(seeds), seeds, index)
+    ]
+    if rows:
+        (out / WEIGHTS_FILE).write_text("".join(json.dumps(r) + "\n" for r in rows))
 
 
 def write_summary(

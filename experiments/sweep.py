@@ -365,10 +365,11 @@ def write_cells(
     (``table.md``, the plots; seed 0's is the dataset's first lane). The summary's ``sweep``
     says where the lanes ran and their share of its training time (``share_s``: ``wall_s``,
     summed over the sweep's invocations, times the dataset's lanes over all; the summary's
-    ``wall_s`` too), its ``timing`` the sweep's (throughput over every lane); the run's
+    ``wall_s`` too), its ``timing`` the sweep's (throughput over every lane), and for PAIL
+    ``demo_weights.jsonl`` (``run.write_demo_weights``, the lanes' own); the run's
     TensorBoard and checkpoints stay in ``out``. Returns the folders."""
     from experiments.readme_tables import method_wall_s
-    from experiments.run import write_summary
+    from experiments.run import write_demo_weights, write_summary
 
     total = method_wall_s(out, method)  # over every invocation
     rows = read_jsonl(out / "metrics.jsonl")
@@ -416,6 +417,7 @@ def write_cells(
             where["share_s"],
             extra,
         )
+        write_demo_weights(cell, {name: sweep.trainer}, {name: state}, seeds, index=mine)
         written.append(cell)
     return written
 
@@ -547,31 +549,24 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
     return 0
 
 
-WEIGHTS_FILE = "demo_weights.jsonl"
-
-
 def write_demo_weights(
     out: pathlib.Path, trainer: Trainer, state, lanes: list[dict], seeds: list[int], field
 ) -> None:
     """Each lane's demonstrations at the sweep's end, as ``experiments.run``'s
-    ``preference_weights.png`` shows seed 0's (``locomotion_report.demo_returns``): a row per
-    lane in ``WEIGHTS_FILE`` (the lane's keys, its seed, and per demonstration its oracle and
-    preference return, its weight rho of Eq. 6 and whether it is one of the initial ones), and
-    ``preference_weights.png``, rho against the oracle return, a panel per group of lanes
-    (everything but the seed), a colour per seed, each seed's exp(weight entropy) in the
-    legend."""
+    ``preference_weights.png`` shows seed 0's: a row per lane in ``WEIGHTS_FILE``
+    (``locomotion_report.demo_weight_rows``: the lane's keys, its seed, and per demonstration
+    its oracle and preference return, its weight rho of Eq. 6 and whether it is one of the
+    initial ones), and ``preference_weights.png``, rho against the oracle return, a panel per
+    group of lanes (everything but the seed), a colour per seed, each seed's exp(weight
+    entropy) in the legend."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from experiments.locomotion_report import demo_returns_of, scatter_demos
+    from experiments.locomotion_report import WEIGHTS_FILE, demo_weight_rows, scatter_demos
 
-    rows = []
-    parts = (state.pref.params, state.demos.store, state.hparams)  # not a lane's whole replay
-    for i, (lane, seed) in enumerate(zip(lanes, seeds, strict=True)):
-        d = demo_returns_of(trainer, *take_seed(parts, i))
-        rows.append(lane | {"seed": seed} | {k: np.asarray(v).tolist() for k, v in d.items()})
+    rows = demo_weight_rows(trainer, state, lanes, seeds)
     (out / WEIGHTS_FILE).write_text("".join(json.dumps(r) + "\n" for r in rows))
     groups: dict[str, list[dict]] = {}
     for r in rows:

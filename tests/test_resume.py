@@ -82,6 +82,8 @@ def test_run_writes_outputs_and_checkpoints(uninterrupted):
     assert len(rows) == 4 * 2 and {r["chunk"] for r in rows} == {0, 1, 2, 3}
     assert (uninterrupted / "summary.json").exists()
     assert (uninterrupted / "reward_maps.png").exists()
+    weights = read_jsonl(uninterrupted / "demo_weights.jsonl")  # every seed's, not seed 0's only
+    assert [(w["method"], w["seed"]) for w in weights] == [("pail", 0), ("pail", 1)]
     steps = Checkpointer(uninterrupted / "checkpoints" / "pail").steps()
     assert steps == [2, 3, 4]  # the last three are kept
 
@@ -131,8 +133,11 @@ def test_a_sweep_lane_is_the_run_of_its_value_and_seed(uninterrupted, tmp_path, 
     ]  # fmt: skip
     # each lane's demonstrations at the end: rho sums to 1, and its entropy is the last chunk's
     # pref/weight_entropy (the same weights, recomputed from the final reward model)
-    weights = read_jsonl(out / sweep.WEIGHTS_FILE)
+    weights = read_jsonl(out / "demo_weights.jsonl")
     assert [(w["lane"], w["beta"], w["seed"]) for w in weights] == [(0, 5.0, 0), (1, 20.0, 1)]
+    run_seed0 = read_jsonl(uninterrupted / "demo_weights.jsonl")[0]  # lane 0 is that run
+    for k in ("oracle", "pref", "weight", "initial"):
+        np.testing.assert_allclose(weights[0][k], run_seed0[k], rtol=1e-6, atol=1e-9)
     for w in weights:
         rho = np.asarray(w["weight"])
         np.testing.assert_allclose(rho.sum(), 1.0, rtol=1e-5)
@@ -172,6 +177,10 @@ def test_a_sweeps_cell_dirs_hold_the_run_of_each_dataset(uninterrupted, tmp_path
     assert mine["wall_s"] == mine["sweep"]["share_s"]
     assert (cell / "table.md").read_text() == (uninterrupted / "table.md").read_text()
     assert (cell / "reward_maps.png").exists()
+    ours, theirs = (read_jsonl(d / "demo_weights.jsonl") for d in (cell, uninterrupted))
+    assert [(w["method"], w["seed"]) for w in ours] == [("pail", 0), ("pail", 1)]
+    for a, b in zip(ours, theirs, strict=True):  # the run's seeds, as the run wrote them
+        np.testing.assert_allclose(a["weight"], b["weight"], rtol=1e-6, atol=1e-9)
     capsys.readouterr()
     again = [*args, "--out", str(tmp_path / "again"), "--cell-dirs", cells]
     assert sweep.main(again) == 2
