@@ -98,6 +98,14 @@ def demo_weight_rows(
     return rows
 
 
+def spread(weights) -> float:
+    """exp of the entropy of ``weights`` (summing to 1): as many equally weighted
+    demonstrations as their entropy (``pref/weight_entropy``'s exp)."""
+    w = np.asarray(weights)
+    w = w[w > 0]  # 0 log 0 = 0, without log(0)'s warning
+    return float(np.exp(-np.sum(w * np.log(w))))
+
+
 def scatter_demos(
     ax, d: dict[str, np.ndarray], key: str, label: str, prefix: str = "", **style
 ) -> None:
@@ -229,9 +237,7 @@ def report(out: pathlib.Path, task, dataset, card, rows, trainers, final_states)
             scatter_demos(ax, d, key, label)
         axes[0].legend(fontsize=7)
         axes[0].set_title(f"seed 0: Pearson r = {r:.2f}" if r is not None else "seed 0")
-        w = d["weight"][d["weight"] > 0]  # 0 log 0 = 0, without log(0)'s warning
-        eff = float(np.exp(-np.sum(w * np.log(w))))
-        axes[1].set_title(f"seed 0, end: exp(weight entropy) = {eff:.1f}")
+        axes[1].set_title(f"seed 0, end: exp(weight entropy) = {spread(d['weight']):.1f}")
         fig.tight_layout()
         fig.savefig(out / "preference_weights.png", dpi=200)
         plt.close(fig)

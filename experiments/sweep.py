@@ -19,7 +19,7 @@ by the same command plus ``--resume``. It writes:
   ``table.md`` / ``report.json`` (``experiments.sweep_report``): each group of lanes (dataset,
   teacher, value) as mean ± std over its seeds;
 - at the end too, for a method that weights its demonstrations by preference (PAIL),
-  ``demo_weights.jsonl`` and ``preference_weights.png`` (``write_demo_weights``): every lane's
+  ``demo_weights.jsonl`` and ``preference_weights.png`` (``write_lane_weights``): every lane's
   demonstrations with their oracle and preference returns and weights (since 2026-12-25; the
   sweeps before kept only each chunk's ``pref/weight_entropy``).
 
@@ -540,7 +540,7 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     report(out)  # table.md: each group of lanes (dataset, teacher, value) over its seeds
     if method_spec(args.method).demo_weighting == "preference":
-        write_demo_weights(out, trainer, state, lanes, seeds, args.field)
+        write_lane_weights(out, trainer, state, lanes, seeds, args.field)
     print((out / "table.md").read_text(), end="")
     if args.cell_dirs is not None:
         cells = write_cells(out, args.cell_dirs, sweep, state, args.method, summary)
@@ -549,7 +549,7 @@ def execute(args: SweepArgs, argv: list[str]) -> int:
     return 0
 
 
-def write_demo_weights(
+def write_lane_weights(
     out: pathlib.Path, trainer: Trainer, state, lanes: list[dict], seeds: list[int], field
 ) -> None:
     """Each lane's demonstrations at the sweep's end, as ``experiments.run``'s
@@ -564,7 +564,12 @@ def write_demo_weights(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from experiments.locomotion_report import WEIGHTS_FILE, demo_weight_rows, scatter_demos
+    from experiments.locomotion_report import (
+        WEIGHTS_FILE,
+        demo_weight_rows,
+        scatter_demos,
+        spread,
+    )
 
     rows = demo_weight_rows(trainer, state, lanes, seeds)
     (out / WEIGHTS_FILE).write_text("".join(json.dumps(r) + "\n" for r in rows))
@@ -579,11 +584,9 @@ def write_demo_weights(
         ax.set_visible(False)
     for ax, (name, members) in zip(axes.flat, groups.items(), strict=False):
         for r in members:
-            w = np.asarray(r["weight"])
-            w = w[w > 0]  # 0 log 0 = 0, without log(0)'s warning
-            eff = float(np.exp(-np.sum(w * np.log(w))))
             scatter_demos(ax, r, "weight", "weight rho", prefix=f"seed {r['seed']} "
-                          f"(exp H {eff:.1f}): ", color=f"C{r['seed'] % 10}")  # fmt: skip
+                          f"(exp H {spread(r['weight']):.1f}): ",
+                          color=f"C{r['seed'] % 10}")  # fmt: skip
         ax.set_title(name or "all lanes", fontsize=9)
         ax.legend(fontsize=5)
     fig.tight_layout()
