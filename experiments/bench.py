@@ -431,6 +431,20 @@ def main(argv: list[str] | None = None) -> int:
         seed_counts = [int(s) for s in args.seeds.split(",")]
         if args.chunks < 1 or min(seed_counts) < 1:
             raise ValueError("--chunks and every --seeds count must be >= 1")
+        if args.levers and "full" not in variants:
+            raise ValueError(  # a lever's row is the full variant with it, against full's row
+                "--levers times the full variant with each change against its row: include "
+                "full in --variants (to change the SAC-only variant, --set the switch)"
+            )
+        if (
+            args.brax
+            and args.task in envs.MUJOCO_TASKS
+            and ("sac" not in variants or 1 not in seed_counts)
+        ):
+            raise ValueError(  # brax's reference: one seed, against our rows at one seed
+                "--brax runs one seed of brax's SAC against our sac row at one seed: include "
+                "sac in --variants and 1 in --seeds"
+            )
         env = envs.make(args.task)
         if args.brax and args.task not in envs.MUJOCO_TASKS:
             print(f"note: {args.task} is not a brax env; no brax SAC reference", flush=True)

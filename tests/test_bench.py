@@ -92,11 +92,25 @@ def test_phase_split_without_the_disc_row_leaves_the_reward_model_out_and_says_s
     assert split["preset_env_steps_per_s_per_seed"] == pytest.approx(3200 / 3.0, abs=0.1)
 
 
-def test_bench_refuses_a_bad_set_before_compiling(capsys):
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--task", "gridworld", "--set", "colour=red"], "unknown field 'colour'"),
+        # a lever's row is the full variant with it: without full it has no row to compare with
+        (
+            ["--task", "gridworld", "--variants", "sac", "--levers", "critic_vmap"],
+            "include full in --variants",
+        ),
+        # brax's reference is one seed beside our sac row at one seed (2026-12-25 ran neither)
+        (["--task", "hopper", "--variants", "sac", "--seeds", "5", "--brax"], "1 in --seeds"),
+        (["--task", "hopper", "--variants", "full", "--brax"], "include sac in --variants"),
+    ],
+)
+def test_bench_refuses_bad_arguments_before_compiling(argv, message, capsys):
     from experiments import bench
 
-    assert bench.main(["--task", "gridworld", "--set", "colour=red"]) == 2
-    assert "unknown field 'colour'" in capsys.readouterr().err
+    assert bench.main(argv) == 2
+    assert message in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(
