@@ -21,7 +21,7 @@ DETERMINISTIC ?=
 NO_AUTOTUNE ?=
 TEST_WORKERS ?= 2
 
-.PHONY: setup lock experiment experts demos table ablations test browser lint format bench bench-compile bench-envs clean
+.PHONY: setup lock experiment experts demos table ablations test browser lint format bench bench-compile bench-envs bench-costs clean
 
 # The MuJoCo stack of the committed GPU results; everything else as pip resolves it today.
 LOCK_PINS ?= mujoco==4.0.1 mujoco-mjx==3.17.0 dm-control==1.0.52
@@ -120,6 +120,10 @@ bench: $(STAMP)
 # A run's two programs compiled with no persistent cache, an empty one and a warm one.
 bench-compile: $(STAMP)
 	$(PYTHON) -m experiments.bench_compile --task $(TASK)
+
+# One discriminator and one SAC update: XLA's flops and bytes against their time, 1 and 5 lanes.
+bench-costs: $(STAMP)
+	$(PYTHON) -m experiments.update_costs --task $(TASK)
 
 # n = 4096 on one core: XLA's 2-thread CPU pool deadlocks there (experiments/bench_envs.py).
 bench-envs: $(STAMP)

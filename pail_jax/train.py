@@ -36,7 +36,7 @@ from pail_jax.algorithms.phases import (
     Parts,
     PreferenceModel,
 )
-from pail_jax.algorithms.updates import SACParams, adam, make_networks
+from pail_jax.algorithms.updates import SACParams, adam, init_sac, make_networks
 from pail_jax.buffers import (
     TrajectoryBatch,
     TrajectoryStoreState,
@@ -239,18 +239,7 @@ def init(
     L, O, A = parts.env.episode_length, parts.env.obs_size, parts.env.action_size
     P = pose_size(parts.env)
     ks = init_keys(key)
-    actor = nets.actor.init(ks.actor)
-    critic = nets.critic.init(ks.critic)
-    log_alpha = jnp.log(jnp.asarray(hp.alpha, jnp.float32))
-    sac = SACParams(
-        actor=actor,
-        actor_opt=adam(hp.lr_actor).init(actor),
-        critic=critic,
-        critic_opt=adam(hp.lr_critic).init(critic),
-        target_critic=critic,
-        log_alpha=log_alpha,
-        alpha_opt=adam(hp.lr_alpha).init(log_alpha),
-    )
+    sac = init_sac(nets, hp, ks.actor, ks.critic)
     disc = nets.disc.init(ks.disc)
     reward = nets.reward.init(ks.reward) if parts.method.uses_reward_nets else {}
     vec_env, eval_start = parts.vec.reset_with(ks.env, eval_start_keys(cfg, ks.eval))

@@ -87,6 +87,23 @@ class SACParams(NamedTuple):
     alpha_opt: Any
 
 
+def init_sac(nets: Networks, hp, actor_key: jax.Array, critic_key: jax.Array) -> SACParams:
+    """Fresh SAC parameters: actor and critic from their keys, the target critic equal to the
+    critic, ``log alpha`` at ``hp.alpha``, and an Adam state each at ``hp``'s learning rates
+    (``lr_actor``, ``lr_critic``, ``lr_alpha``)."""
+    actor, critic = nets.actor.init(actor_key), nets.critic.init(critic_key)
+    log_alpha = jnp.log(jnp.asarray(hp.alpha, jnp.float32))
+    return SACParams(
+        actor=actor,
+        actor_opt=adam(hp.lr_actor).init(actor),
+        critic=critic,
+        critic_opt=adam(hp.lr_critic).init(critic),
+        target_critic=critic,
+        log_alpha=log_alpha,
+        alpha_opt=adam(hp.lr_alpha).init(log_alpha),
+    )
+
+
 def sac_update(
     nets: Networks,
     sac: SACParams,
