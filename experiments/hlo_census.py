@@ -14,7 +14,13 @@ and in PAIL's chunk the discriminator's first):
 - ``loop_trips``: trips of the while loops inside (on a GPU each trip reads its predicate on
   the host); in the CPU's dumps the threefry hashes appear as rolled loops of 5 trips, where
   jax lowers them unrolled for a GPU;
-- ``by_op``: the kernels by HLO opcode.
+- ``by_op``: the kernels by HLO opcode;
+- ``bytes``: what those kernels read and write (``moved``: each kernel's result and operands
+  once, a fused operand that is only gathered or sliced at the rows it takes), the traffic at
+  kernel boundaries (since 2026-12-25; the GPU's L2 can keep some of it off the memory).
+
+Each row names its ``backend`` (``gpu`` for a GPU's dump file, else ``cpu``); ``--recount``
+leaves out the modules of a backend other than ``--hardware``'s (``gpu:...`` or ``cpu:...``).
 
 Each row names its bench ``variant`` (``label_variants``, from the rows of this call only,
 ``rows_of_call``). ``--keep-hlo DIR`` keeps the counted modules gzipped and ``--recount DIR
@@ -63,7 +69,53 @@ _TRIP = re.compile(r'known_trip_count"\s*:\s*\{\s*"n"\s*:\s*"(\d+)"')
 
 class Instruction(dict):
     """``op`` (the opcode), the callees (``calls``, ``body``, ``condition``, ``to_apply``,
-    ``branches``) and ``trip`` (a while loop's known trip count, else None)."""
+    ``branches``), ``trip`` (a while loop's known trip count, else None), ``name``, ``out``
+    (the bytes of each element of its result: one for an array, one per element of a tuple),
+    ``operands`` (``[(name, tuple index or None)]``) and, for a parameter, ``index``."""
+
+
+_DTYPE_BYTES = {"pred": 1, "s8": 1, "u8": 1, "f16": 2, "bf16": 2, "s16": 2, "u16": 2, "f32": 4,
+                "s32": 4, "u32": 4, "f64": 8, "s64": 8, "u64": 8}  # fmt: skip
+_ARRAY = re.compile(r"\b(" + "|".join(_DTYPE_BYTES) + r")\[([0-9,]*)\]")
+_NAME = re.compile(r"^\s*(?:ROOT )?%?([\w.\-]+) = ")
+_OPERAND = re.compile(r"%([\w.\-]+)(?:#(\d+))?")
+
+
+def array_bytes(text: str) -> int:
+    """The bytes of every array type written in ``text`` (``f32[5000,128]{1,0}``: 2 560 000)."""
+    total = 0
+    for dtype, dims in _ARRAY.findall(text):
+        n = 1
+        for d in filter(None, dims.split(",")):
+            n *= int(d)
+        total += n * _DTYPE_BYTES[dtype]
+    return total
+
+
+def _elements(typ: str) -> list[int]:
+    """A result type's bytes per element: ``[b]`` for an array, one per element of a tuple."""
+    if not typ.startswith("("):
+        return [array_bytes(typ)]
+    parts, depth, start = [], 0, 1
+    for i, ch in enumerate(typ):
+        depth += ch in "([{"
+        depth -= ch in ")]}"
+        if (ch == "," and depth == 1) or (ch == ")" and depth == 0):
+            parts.append(array_bytes(typ[start:i]))
+            start = i + 1
+    return parts
+
+
+def _operands(line: str, start: int) -> list[tuple[str, int | None]]:
+    """The operands of the instruction whose argument list opens at ``line[start]``."""
+    depth, i = 0, start
+    while i < len(line):
+        depth += line[i] == "("
+        depth -= line[i] == ")"
+        if depth == 0:
+            break
+        i += 1
+    return [(n, int(k) if k else None) for n, k in _OPERAND.findall(line[start + 1 : i])]
 
 
 def parse_hlo(text: str) -> dict[str, list[Instruction]]:
@@ -86,6 +138,12 @@ def parse_hlo(text: str) -> dict[str, list[Instruction]]:
         if not m:
             continue
         ins = Instruction(op=m.group(1), trip=None)
+        if name := _NAME.match(line):
+            ins["name"] = name.group(1)
+            ins["out"] = _elements(line[name.end() : m.start() + 1].strip())
+            ins["operands"] = _operands(line, m.end() - 1)
+            if ins["op"] == "parameter" and (k := re.match(r"\d+", line[m.end() :])):
+                ins["index"] = int(k.group())
         ins.update({k: v for k, v in _CALLEE.findall(line)})
         if b := _BRANCHES.search(line):
             ins["branches"] = [x.strip().lstrip("%") for x in b.group(1).split(",")]
@@ -129,6 +187,60 @@ def count(comps: dict[str, list[Instruction]], name: str, memo: dict) -> collect
     return total
 
 
+_SLICING = {"gather", "dynamic-slice", "slice"}
+
+
+def _fused_reads(comps: dict[str, list[Instruction]], fused: str) -> dict[int, int]:
+    """A fused computation's reads of each parameter it only slices or gathers from (the
+    replay's rows from its whole buffer): the bytes those users produce, by parameter index."""
+    body = comps.get(fused, [])
+    params = {i["name"]: i for i in body if i["op"] == "parameter" and "index" in i}
+    users: dict[str, list[Instruction]] = collections.defaultdict(list)
+    for ins in body:
+        for name, _ in ins.get("operands", []):
+            if name in params:
+                users[name].append(ins)
+    return {
+        params[n]["index"]: sum(sum(u["out"]) for u in us)
+        for n, us in users.items()
+        if all(u["op"] in _SLICING for u in us)
+    }
+
+
+def moved(comps: dict[str, list[Instruction]], name: str, memo: dict) -> int:
+    """The bytes that one run of computation ``name`` moves through its kernels: each kernel's
+    result and operands once (a fused operand that is only sliced or gathered, at the slice's
+    size), loops times their trip count, a conditional's largest branch. Kernel-boundary
+    traffic: data one kernel writes and the next reads may stay in the GPU's L2 cache (50 MB on
+    an H100 or H200), so the memory's own traffic can be less."""
+    if name in memo:
+        return memo[name]
+    total, sizes = 0, {}
+    for ins in comps.get(name, []):
+        sizes[ins.get("name")] = ins.get("out", [0])
+        op = ins["op"]
+        if op in FREE:
+            continue
+        if op == "while":
+            trips = ins["trip"] or 1
+            total += trips * (
+                moved(comps, ins["body"], memo) + moved(comps, ins["condition"], memo)
+            )
+        elif op == "conditional":
+            total += max((moved(comps, b, memo) for b in ins.get("branches", [])), default=0)
+        elif op == "call":
+            total += moved(comps, ins.get("calls") or ins.get("to_apply"), memo)
+        else:
+            reads = _fused_reads(comps, ins["calls"]) if op == "fusion" and "calls" in ins else {}
+            for k, (operand, element) in enumerate(ins.get("operands", [])):
+                out = sizes.get(operand, [0])
+                b = out[element] if element is not None and element < len(out) else sum(out)
+                total += min(b, reads.get(k, b))
+            total += sum(ins.get("out", [0]))
+    memo[name] = total
+    return total
+
+
 def loops(comps: dict[str, list[Instruction]], trip: int) -> list[Instruction]:
     """Every while loop of known trip count ``trip``."""
     return [i for ins in comps.values() for i in ins if i["op"] == "while" and i["trip"] == trip]
@@ -165,6 +277,10 @@ def census(text: str, iterations: int, updates: int | tuple[int, ...]) -> dict |
     where XLA unrolled them), or None where the module holds no loop of ``iterations`` trips."""
     comps = parse_hlo(text)
     memo: dict = {}
+    moved_memo: dict = {}
+    traffic = lambda w: (
+        moved(comps, w["body"], moved_memo) + moved(comps, w["condition"], moved_memo)
+    )
     trip = lambda w: count(comps, w["body"], memo) + count(comps, w["condition"], memo)
     found = []
     for outer in loops(comps, iterations):
@@ -178,8 +294,8 @@ def census(text: str, iterations: int, updates: int | tuple[int, ...]) -> dict |
     inside = _reachable(comps, outer["body"])
     nested = [i for n in inside for i in comps[n] if i["op"] == "while"]
     return {
-        "per_iteration": _summary(trip(outer)),
-        "per_update": [_summary(trip(w)) for w in inner],
+        "per_iteration": _summary(trip(outer)) | {"bytes": traffic(outer)},
+        "per_update": [_summary(trip(w)) | {"bytes": traffic(w)} for w in inner],
         # every loop inside an iteration, as [trip count (None: unknown), kernels per trip]:
         # where no update loop is found this says whether XLA unrolled it or renumbered it
         "inner_loops": sorted(
@@ -219,7 +335,9 @@ def census_dir(dump: pathlib.Path, iterations: int, updates: int | tuple[int, ..
         found = census(text, iterations, updates)
         if found is not None:
             module = dumped.split(".")[0]
-            rows.append({"program": name, "variant": variant or None, "module": module, **found})
+            backend = "gpu" if "_gpu_after_optimizations" in dumped else "cpu"
+            rows.append({"program": name, "variant": variant or None, "module": module,
+                         "backend": backend, **found})  # fmt: skip
     return rows
 
 
@@ -350,6 +468,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: --recount {dump}: no such directory", file=sys.stderr)
             return 2
         rows = census_dir(dump, args.iterations, updates)
+        backend = args.hardware.partition(":")[0]  # "gpu:NVIDIA H200, ..." -> gpu
+        other = [r for r in rows if r["backend"] != backend and backend in ("cpu", "gpu")]
+        if other:  # a kept directory may hold both backends' modules (bench/hlo does)
+            print(f"note: {len(other)} module(s) of {dump} compiled for another backend than "
+                  f"{backend!r} left out", file=sys.stderr)  # fmt: skip
+            rows = [r for r in rows if r not in other]
         bench_rows = [{"hardware": args.hardware}]
         if args.bench_out:  # the call that compiled them: name its unnamed modules
             if not pathlib.Path(args.bench_out).is_file():
@@ -393,7 +517,11 @@ def main(argv: list[str] | None = None) -> int:
         it = r["per_iteration"]
         for up in r["per_update"] or [None]:
             top = ", ".join(f"{k} {v}" for k, v in list(up["by_op"].items())[:4]) if up else ""
-            each = f"{up['kernels']} ({up['loop_trips']})" if up else "no update loop"
+            each = (
+                f"{up['kernels']} ({up['loop_trips']}), {up['bytes'] / 1e6:.1f} MB"
+                if up
+                else "no update loop"
+            )
             print(
                 f"| {r['variant'] or r['program']} {r['module']} | {it['kernels']} "
                 f"({it['loop_trips']}) | {each} | {top} |"

@@ -228,10 +228,14 @@ def test_hlo_census_counts_kernels_times_trips():
             "loop_trips": 0,
             "conditionals": 0,
             "by_op": {"fusion": 2, "copy": 1},
+            # the fusion and the copy each read and write f32[8] (32 bytes); the condition's
+            # fusion reads the (s32[], f32[8]) state and writes a pred
+            "bytes": 2 * (32 + 32) + (36 + 1),
         }
     ]
     # an iteration: 4 updates, the custom call, the outer condition
     assert c["per_iteration"]["kernels"] == 4 * 3 + 1 + 1
+    assert c["per_iteration"]["bytes"] == 4 * 165 + (36 + 36) + (36 + 1)
     assert c["per_iteration"]["loop_trips"] == 4
     # no 5-trip loop inside (XLA unrolled the updates): the iteration is still counted
     unrolled = census(HLO, iterations=3, updates=5)
@@ -253,6 +257,30 @@ HLO_PRED = HLO.replace(
     "%skip (p: (s32[], f32[8])) -> (s32[], f32[8]) {\n"
     "  ROOT %p = (s32[], f32[8]{0}) parameter(0)\n}\n\n%ob (p:",
 )
+
+
+HLO_GATHER = """HloModule g
+
+%fg (q: f32[1000,4], i: s32[10]) -> f32[10,4] {
+  %q = f32[1000,4]{1,0} parameter(0)
+  %i = s32[10]{0} parameter(1)
+  ROOT %g = f32[10,4]{1,0} gather(%q, %i), offset_dims={1}
+}
+
+ENTRY %main (a: f32[1000,4], b: s32[10]) -> f32[10,4] {
+  %a = f32[1000,4]{1,0} parameter(0)
+  %b = s32[10]{0} parameter(1)
+  ROOT %f = f32[10,4]{1,0} fusion(%a, %b), kind=kLoop, calls=%fg
+}
+"""
+
+
+def test_hlo_census_counts_a_gathered_operand_at_the_rows_it_reads():
+    from experiments.hlo_census import moved, parse_hlo
+
+    # 10 rows of 4 floats from a 1 000-row buffer: 160 bytes read of it, not 16 000; the
+    # indices 40 bytes, the result 160
+    assert moved(parse_hlo(HLO_GATHER), "main", {}) == 160 + 40 + 160
 
 
 def test_hlo_census_follows_a_pred_conditional_and_recounts_kept_hlo(tmp_path, capsys):
