@@ -316,6 +316,12 @@ def test_hlo_census_follows_a_pred_conditional_and_recounts_kept_hlo(tmp_path, c
     assert json.loads(out.read_text())["variant"] == "sac"
     assert main([*argv, "--hardware", "another", "--bench-out", str(bench)]) == 2
     assert main([*argv, "--hardware", "test device", "--bench-out", str(tmp_path / "no")]) == 2
+    # a GPU's hardware string leaves the CPU's module out (bench/hlo keeps both backends')
+    out.unlink()
+    assert main([*argv, "--hardware", "gpu:NVIDIA H200, 16 cpus"]) == 1  # none left to count
+    assert "compiled for another backend than 'gpu' left out" in capsys.readouterr().err
+    assert main([*argv, "--hardware", "cpu:cpu, 2 cpus"]) == 0
+    assert json.loads(out.read_text())["backend"] == "cpu"
 
 
 def test_label_variants_names_ours_in_the_bench_order_only_when_they_pair():
