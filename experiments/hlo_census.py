@@ -207,38 +207,56 @@ def _fused_reads(comps: dict[str, list[Instruction]], fused: str) -> dict[int, i
     }
 
 
-def moved(comps: dict[str, list[Instruction]], name: str, memo: dict) -> int:
-    """The bytes that one run of computation ``name`` moves through its kernels: each kernel's
-    result and operands once (a fused operand that is only sliced or gathered, at the slice's
-    size), loops times their trip count, a conditional's largest branch. Kernel-boundary
-    traffic: data one kernel writes and the next reads may stay in the GPU's L2 cache (50 MB on
-    an H100 or H200), so the memory's own traffic can be less."""
+def kernel_kind(ins: Instruction) -> str:
+    """A kernel's kind for the byte table: a fusion by the name XLA gave it, less its number and
+    ``_fusion`` (``loop_pad_fusion.4`` -> ``loop_pad``; ``gemm_fusion_dot.193`` -> ``gemm``),
+    anything else by its opcode."""
+    name = ins.get("name", "")
+    if ins["op"] != "fusion" or "fusion" not in name:
+        return ins["op"]
+    head = name.split("_fusion")[0]
+    return "gemm" if head == "gemm" or name.startswith("gemm_fusion") else head
+
+
+def moved(comps: dict[str, list[Instruction]], name: str, memo: dict) -> collections.Counter:
+    """The bytes that one run of computation ``name`` moves through its kernels, by
+    ``kernel_kind``: each kernel's result and operands once (a fused operand that is only
+    sliced or gathered, at the slice's size), loops times their trip count, a conditional's
+    largest branch. Kernel-boundary traffic: data one kernel writes and the next reads may stay
+    in the GPU's L2 cache (50 MB on an H100 or H200), so the memory's own traffic can be less."""
     if name in memo:
         return memo[name]
-    total, sizes = 0, {}
+    total: collections.Counter = collections.Counter()
+    sizes = {}
     for ins in comps.get(name, []):
         sizes[ins.get("name")] = ins.get("out", [0])
         op = ins["op"]
         if op in FREE:
             continue
         if op == "while":
-            trips = ins["trip"] or 1
-            total += trips * (
-                moved(comps, ins["body"], memo) + moved(comps, ins["condition"], memo)
-            )
+            inner = moved(comps, ins["body"], memo) + moved(comps, ins["condition"], memo)
+            for k, v in inner.items():
+                total[k] += (ins["trip"] or 1) * v
         elif op == "conditional":
-            total += max((moved(comps, b, memo) for b in ins.get("branches", [])), default=0)
+            branches = [moved(comps, b, memo) for b in ins.get("branches", [])]
+            total += max(branches, key=lambda c: sum(c.values()), default=collections.Counter())
         elif op == "call":
             total += moved(comps, ins.get("calls") or ins.get("to_apply"), memo)
         else:
             reads = _fused_reads(comps, ins["calls"]) if op == "fusion" and "calls" in ins else {}
+            b = sum(ins.get("out", [0]))
             for k, (operand, element) in enumerate(ins.get("operands", [])):
                 out = sizes.get(operand, [0])
-                b = out[element] if element is not None and element < len(out) else sum(out)
-                total += min(b, reads.get(k, b))
-            total += sum(ins.get("out", [0]))
+                each = out[element] if element is not None and element < len(out) else sum(out)
+                b += min(each, reads.get(k, each))
+            total[kernel_kind(ins)] += b
     memo[name] = total
     return total
+
+
+def _traffic(c: collections.Counter) -> dict:
+    """``bytes`` in all, and ``bytes_by_kind`` (largest first) of a ``moved`` count."""
+    return {"bytes": sum(c.values()), "bytes_by_kind": dict(c.most_common())}
 
 
 def loops(comps: dict[str, list[Instruction]], trip: int) -> list[Instruction]:
@@ -278,7 +296,7 @@ def census(text: str, iterations: int, updates: int | tuple[int, ...]) -> dict |
     comps = parse_hlo(text)
     memo: dict = {}
     moved_memo: dict = {}
-    traffic = lambda w: (
+    traffic = lambda w: _traffic(
         moved(comps, w["body"], moved_memo) + moved(comps, w["condition"], moved_memo)
     )
     trip = lambda w: count(comps, w["body"], memo) + count(comps, w["condition"], memo)
@@ -294,8 +312,8 @@ def census(text: str, iterations: int, updates: int | tuple[int, ...]) -> dict |
     inside = _reachable(comps, outer["body"])
     nested = [i for n in inside for i in comps[n] if i["op"] == "while"]
     return {
-        "per_iteration": _summary(trip(outer)) | {"bytes": traffic(outer)},
-        "per_update": [_summary(trip(w)) | {"bytes": traffic(w)} for w in inner],
+        "per_iteration": _summary(trip(outer)) | traffic(outer),
+        "per_update": [_summary(trip(w)) | traffic(w) for w in inner],
         # every loop inside an iteration, as [trip count (None: unknown), kernels per trip]:
         # where no update loop is found this says whether XLA unrolled it or renumbered it
         "inner_loops": sorted(

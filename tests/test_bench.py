@@ -231,6 +231,7 @@ def test_hlo_census_counts_kernels_times_trips():
             # the fusion and the copy each read and write f32[8] (32 bytes); the condition's
             # fusion reads the (s32[], f32[8]) state and writes a pred
             "bytes": 2 * (32 + 32) + (36 + 1),
+            "bytes_by_kind": {"fusion": (32 + 32) + (36 + 1), "copy": 32 + 32},
         }
     ]
     # an iteration: 4 updates, the custom call, the outer condition
@@ -280,7 +281,9 @@ def test_hlo_census_counts_a_gathered_operand_at_the_rows_it_reads():
 
     # 10 rows of 4 floats from a 1 000-row buffer: 160 bytes read of it, not 16 000; the
     # indices 40 bytes, the result 160
-    assert moved(parse_hlo(HLO_GATHER), "main", {}) == 160 + 40 + 160
+    # a fusion XLA named for what it does is counted under that name, less "_fusion"
+    text = HLO_GATHER.replace("%f = ", "%loop_gather_fusion.3 = ")
+    assert moved(parse_hlo(text), "main", {}) == {"loop_gather": 160 + 40 + 160}
 
 
 def test_hlo_census_follows_a_pred_conditional_and_recounts_kept_hlo(tmp_path, capsys):
