@@ -28,6 +28,8 @@ import pathlib
 import statistics
 import sys
 import time
+from collections.abc import Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -35,19 +37,21 @@ import jax.numpy as jnp
 import envs
 from pail_jax.algorithms.updates import adam, disc_update, init_sac, make_networks, sac_update
 from pail_jax.buffers.replay import Transition
-from pail_jax.config import apply_overrides
+from pail_jax.config import Hyperparams, TrainConfig, apply_overrides
 from pail_jax.metrics import command_line, hardware, versions
 from pail_jax.presets import PRESETS
 
 KINDS = ("disc", "sac")
 
 
-def update_fn(kind: str, cfg, hp, obs_size: int, action_size: int, key: jax.Array):
+def update_fn(
+    kind: str, cfg: TrainConfig, hp: Hyperparams, obs_size: int, action_size: int, key: jax.Array
+) -> tuple[Callable, Any, Any]:
     """``(step, carry, data)`` for one update of ``kind`` at ``cfg``'s sizes and ``hp``'s rates:
-    ``step(carry,
-    data) -> carry`` updates one lane's parameters on its batch; ``carry`` and ``data`` are one
-    lane's initial parameters and random batch (``[disc_batch]`` agent and demonstration rows,
-    or a ``[sac_batch]`` transition with its reward)."""
+    ``step(carry, data) -> carry`` updates one lane's parameters on its batch; ``carry`` and
+    ``data`` are one lane's initial parameters and random batch (``[disc_batch, obs]`` and
+    ``[disc_batch, action]`` agent and demonstration rows, or a ``[sac_batch]`` transition
+    with its reward). Raises ValueError for an unknown ``kind``."""
     nets = make_networks(cfg, obs_size, action_size)
     ks = jax.random.split(key, 8)
     normal = lambda k, *shape: jax.random.normal(k, shape, jnp.float32)
@@ -113,7 +117,16 @@ def cost_of(compiled) -> dict[str, float]:
     return {"flops": float(cost.get("flops", 0.0)), "bytes": float(cost.get("bytes accessed", 0.0))}
 
 
-def measure(kind: str, cfg, hp, obs: int, act: int, lanes: int, updates: int, repeats: int) -> dict:
+def measure(
+    kind: str,
+    cfg: TrainConfig,
+    hp: Hyperparams,
+    obs: int,
+    act: int,
+    lanes: int,
+    updates: int,
+    repeats: int,
+) -> dict:
     """One row: XLA's cost of one update of ``lanes`` lanes, and the seconds per update of
     ``updates`` of them scanned, best and median over ``repeats`` calls after the compile."""
     keys = jax.random.split(jax.random.PRNGKey(0), lanes)
