@@ -487,11 +487,12 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         rows = census_dir(dump, args.iterations, updates)
         backend = args.hardware.partition(":")[0]  # "gpu:NVIDIA H200, ..." -> gpu
-        other = [r for r in rows if r["backend"] != backend and backend in ("cpu", "gpu")]
-        if other:  # a kept directory may hold both backends' modules (bench/hlo does)
-            print(f"note: {len(other)} module(s) of {dump} compiled for another backend than "
-                  f"{backend!r} left out", file=sys.stderr)  # fmt: skip
-            rows = [r for r in rows if r not in other]
+        if backend in ("cpu", "gpu"):  # a kept directory may hold both (bench/hlo does)
+            mine = [r for r in rows if r["backend"] == backend]
+            if len(mine) < len(rows):
+                print(f"note: {len(rows) - len(mine)} module(s) of {dump} compiled for another "
+                      f"backend than {backend!r} left out", file=sys.stderr)  # fmt: skip
+            rows = mine
         bench_rows = [{"hardware": args.hardware}]
         if args.bench_out:  # the call that compiled them: name its unnamed modules
             if not pathlib.Path(args.bench_out).is_file():

@@ -99,9 +99,9 @@ def update_fn(
             data[0],
             data[1],
             k,
-            discount=jnp.float32(cfg.discount),
+            discount=cfg.discount,
             tau=hp.tau,
-            target_entropy=-float(action_size),
+            target_entropy=cfg.target_entropy_per_dim * float(action_size),  # as train.py's
             auto_alpha=cfg.auto_alpha,
             fused=cfg.sac_fused,
         )
