@@ -18,12 +18,14 @@ with the preset's gradient penalty, ``updates.disc_update``) and one SAC update
 
 Random inputs of the preset's shapes (the time of a product does not depend on its values).
 Appends one JSON line per update kind and lane count to ``bench/update_costs.jsonl`` (``--out``),
-with the device, date and command. Set a device's peaks beside its rows in the docs; this
+with the device, date, command and ``XLA_FLAGS`` (a flag is a lever too: compare its rows
+with a run without it on the same machine). Set a device's peaks beside its rows in the docs; this
 script reads none.
 """
 
 import argparse
 import json
+import os
 import pathlib
 import statistics
 import sys
@@ -200,6 +202,7 @@ def main(argv: list[str] | None = None) -> int:
         "command": command_line("experiments.update_costs", argv),
         "versions": versions(),
         "set": list(args.set),
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),  # a flag lever: rows of two processes
         "disc_hidden": list(cfg.disc_hidden),
         "disc_grad_penalty": cfg.disc_grad_penalty,
         "sac_hidden": [list(cfg.actor_hidden), list(cfg.critic_hidden)],
