@@ -44,6 +44,7 @@ import shlex
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 
 # instructions that move no data and launch nothing
 FREE = {
@@ -157,34 +158,53 @@ def parse_hlo(text: str) -> dict[str, list[Instruction]]:
     return comps
 
 
-def count(comps: dict[str, list[Instruction]], name: str, memo: dict) -> collections.Counter:
-    """Kernels by opcode, plus ``loop_trips`` and ``conditionals``, that one run of computation
-    ``name`` executes: a while loop counts its body and condition times its trip count (1 where
-    XLA does not know it), a conditional its largest branch, a call its callee."""
+def _walk(
+    comps: dict[str, list[Instruction]],
+    name: str,
+    memo: dict,
+    kernel: Callable[[Instruction, dict[str, list[int]]], collections.Counter],
+    marks: bool,
+) -> collections.Counter:
+    """What ``kernel(ins, sizes)`` gives summed over the kernels that one run of computation
+    ``name`` executes (``sizes``: the result sizes of the instructions before ``ins``): a while
+    loop counts its body and condition times its trip count (1 where XLA does not know it), a
+    conditional its largest branch, a call or an async start its callee. ``marks`` adds
+    ``loop_trips`` and ``conditionals``. ``memo`` holds one measure's computations."""
     if name in memo:
         return memo[name]
+    walk = lambda callee: _walk(comps, callee, memo, kernel, marks)
     total: collections.Counter = collections.Counter()
+    sizes: dict[str, list[int]] = {}
     for ins in comps.get(name, []):
+        sizes[ins.get("name")] = ins.get("out", [0])
         op = ins["op"]
         if op in FREE:
             continue
         if op == "while":
             trips = ins["trip"] or 1
-            inner = count(comps, ins["body"], memo) + count(comps, ins["condition"], memo)
-            for k, v in inner.items():
+            for k, v in (walk(ins["body"]) + walk(ins["condition"])).items():
                 total[k] += trips * v
-            total["loop_trips"] += trips
+            if marks:
+                total["loop_trips"] += trips
         elif op == "conditional":
-            branches = [count(comps, b, memo) for b in ins.get("branches", [])]
+            branches = [walk(b) for b in ins.get("branches", [])]
             if branches:
                 total.update(max(branches, key=lambda c: c.total()))
-            total["conditionals"] += 1
+            if marks:
+                total["conditionals"] += 1
         elif op in ("call", "async-start") and (ins.get("calls") or ins.get("to_apply")):
-            total.update(count(comps, ins.get("calls") or ins["to_apply"], memo))
+            total.update(walk(ins.get("calls") or ins["to_apply"]))
         else:
-            total[op] += 1
+            total.update(kernel(ins, sizes))
     memo[name] = total
     return total
+
+
+def count(comps: dict[str, list[Instruction]], name: str, memo: dict) -> collections.Counter:
+    """Kernels by opcode, plus ``loop_trips`` and ``conditionals``, that one run of computation
+    ``name`` executes (``_walk``: loops times their trip count, a conditional's largest
+    branch)."""
+    return _walk(comps, name, memo, lambda ins, _: collections.Counter({ins["op"]: 1}), True)
 
 
 _SLICING = {"gather", "dynamic-slice", "slice"}
@@ -222,36 +242,21 @@ def moved(comps: dict[str, list[Instruction]], name: str, memo: dict) -> collect
     """The bytes that one run of computation ``name`` moves through its kernels, by
     ``kernel_kind``: each kernel's result and operands once (a fused operand that is only
     sliced or gathered, at the slice's size), loops times their trip count, a conditional's
-    largest branch. Kernel-boundary traffic: data one kernel writes and the next reads may stay
-    in the GPU's L2 cache (50 MB on an H100 or H200), so the memory's own traffic can be less."""
-    if name in memo:
-        return memo[name]
-    total: collections.Counter = collections.Counter()
-    sizes = {}
-    for ins in comps.get(name, []):
-        sizes[ins.get("name")] = ins.get("out", [0])
+    largest branch (``_walk``). Kernel-boundary traffic: data one kernel writes and the next
+    reads may stay in the GPU's L2 cache (50 MB on an H100 or H200), so the memory's own traffic
+    can be less."""
+
+    def kernel(ins: Instruction, sizes: dict[str, list[int]]) -> collections.Counter:
         op = ins["op"]
-        if op in FREE:
-            continue
-        if op == "while":
-            inner = moved(comps, ins["body"], memo) + moved(comps, ins["condition"], memo)
-            for k, v in inner.items():
-                total[k] += (ins["trip"] or 1) * v
-        elif op == "conditional":
-            branches = [moved(comps, b, memo) for b in ins.get("branches", [])]
-            total += max(branches, key=lambda c: sum(c.values()), default=collections.Counter())
-        elif op == "call":
-            total += moved(comps, ins.get("calls") or ins.get("to_apply"), memo)
-        else:
-            reads = _fused_reads(comps, ins["calls"]) if op == "fusion" and "calls" in ins else {}
-            b = sum(ins.get("out", [0]))
-            for k, (operand, element) in enumerate(ins.get("operands", [])):
-                out = sizes.get(operand, [0])
-                each = out[element] if element is not None and element < len(out) else sum(out)
-                b += min(each, reads.get(k, each))
-            total[kernel_kind(ins)] += b
-    memo[name] = total
-    return total
+        reads = _fused_reads(comps, ins["calls"]) if op == "fusion" and "calls" in ins else {}
+        b = sum(ins.get("out", [0]))
+        for k, (operand, element) in enumerate(ins.get("operands", [])):
+            out = sizes.get(operand, [0])
+            each = out[element] if element is not None and element < len(out) else sum(out)
+            b += min(each, reads.get(k, each))
+        return collections.Counter({kernel_kind(ins): b})
+
+    return _walk(comps, name, memo, kernel, False)
 
 
 def _traffic(c: collections.Counter) -> dict:
