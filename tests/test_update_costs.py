@@ -1,6 +1,7 @@
 """experiments.update_costs: XLA's cost of one update against the matrix products it must do."""
 
 import dataclasses
+import json
 
 import pytest
 
@@ -40,3 +41,19 @@ def test_a_discriminator_update_costs_its_products_and_lanes_scale_it():
 def test_update_costs_refuses_bad_arguments_before_compiling(argv, message, capsys):
     assert update_costs.main(argv) == 2
     assert message in capsys.readouterr().err
+
+
+def test_update_costs_appends_a_row_with_its_settings_and_flags(tmp_path, monkeypatch, capsys):
+    # a row names what it measured: the --set switches, the XLA_FLAGS of its process (a flag
+    # lever is compared across processes) and the batch; tiny sizes keep the compile short
+    monkeypatch.setenv("XLA_FLAGS", "--xla_dump_to=/nowhere")  # read, never applied here
+    out = tmp_path / "costs.jsonl"
+    sets = ["disc_batch=16", "disc_hidden=8", "disc_grad_penalty=0"]
+    argv = ["--kinds", "disc", "--lanes", "1", "--updates", "1", "--repeats", "1"]
+    argv += [a for s in sets for a in ("--set", s)] + ["--out", str(out)]
+    assert update_costs.main(argv) == 0
+    (row,) = [json.loads(line) for line in out.read_text().splitlines()]
+    assert row["xla_flags"] == "--xla_dump_to=/nowhere"
+    assert row["set"] == sets and row["batch"] == 16 and row["disc_hidden"] == [8]
+    assert row["kind"] == "disc" and row["lanes"] == 1 and row["flops_per_update"] > 0
+    assert "| disc | 1 |" in capsys.readouterr().out
