@@ -248,6 +248,8 @@ def moved(comps: dict[str, list[Instruction]], name: str, memo: dict) -> collect
 
     def kernel(ins: Instruction, sizes: dict[str, list[int]]) -> collections.Counter:
         op = ins["op"]
+        if op == "async-done":  # a wait: its start's callee moved the bytes (``count`` keeps it)
+            return collections.Counter()
         reads = _fused_reads(comps, ins["calls"]) if op == "fusion" and "calls" in ins else {}
         b = sum(ins.get("out", [0]))
         for k, (operand, element) in enumerate(ins.get("operands", [])):

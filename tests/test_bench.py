@@ -427,3 +427,23 @@ def test_method_lanes_take_each_guests_hyperparameters():
     assert all(math.isinf(b) for b in hp_l.beta.tolist()[2:])
     assert hp_l.augment.tolist() == [float(hp.augment)] * 2 + [0.0, 0.0]
     assert hp_l.lr_actor.shape == (4,)
+
+
+def test_hlo_census_counts_an_async_start_at_its_callee():
+    from experiments.hlo_census import count, moved, parse_hlo
+
+    # the gather fusion run through an async pair (XLA's wrapping of a ring write): its bytes
+    # are the callee's, not the start's or the done's tuple of operand copies; the done, a wait,
+    # stays in the kernel count (as in the counts of 2026-12-22 on)
+    callee = HLO_GATHER.replace("ENTRY %main", "%ac").replace("%f = ", "%loop_gather_fusion.3 = ")
+    text = callee + (
+        "\nENTRY %main (a: f32[1000,4], b: s32[10]) -> f32[10,4] {\n"
+        "  %a = f32[1000,4]{1,0} parameter(0)\n"
+        "  %b = s32[10]{0} parameter(1)\n"
+        "  %s = ((f32[1000,4]{1,0}, s32[10]{0}), f32[10,4]{1,0}, u32[]) async-start(%a, %b), "
+        "calls=%ac\n"
+        "  ROOT %d = f32[10,4]{1,0} async-done(%s)\n}\n"
+    )
+    comps = parse_hlo(text)
+    assert moved(comps, "main", {}) == {"loop_gather": 160 + 40 + 160}
+    assert count(comps, "main", {}) == {"fusion": 1, "async-done": 1}
