@@ -294,6 +294,19 @@ def _summary(c: collections.Counter) -> dict:
     }
 
 
+def module_census(text: str) -> dict:
+    """Kernels (``kernels``, ``by_op``, ``loop_trips``, ``conditionals``) and kernel-boundary
+    bytes (``bytes``, ``bytes_by_kind``) of one run of a module's entry computation: a whole
+    compiled function, such as ``experiments.update_costs``'s one update. Raises ValueError
+    where the text has no ``ENTRY`` computation."""
+    comps = parse_hlo(text)
+    entry = next((ln.split()[1] for ln in text.splitlines() if ln.startswith("ENTRY ")), None)
+    if entry is None:
+        raise ValueError("no ENTRY computation in the HLO text")
+    entry = entry.lstrip("%")
+    return _summary(count(comps, entry, {})) | _traffic(moved(comps, entry, {}))
+
+
 def census(text: str, iterations: int, updates: int | tuple[int, ...]) -> dict | None:
     """Per-iteration counts of one module (its loop of ``iterations`` trips, the one holding
     update loops where several have that trip count) and per-update counts of each loop of

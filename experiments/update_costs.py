@@ -12,6 +12,10 @@ with the preset's gradient penalty, ``updates.disc_update``) and one SAC update
 - reads XLA's cost analysis of the compiled update on this backend: ``flops`` (a multiply-add
   counts 2) and ``bytes_accessed`` (what its kernels read and write, as this backend fused
   them: a CPU's fusions are not a GPU's, so compare bytes within one device);
+- counts the same compiled module's kernels and their boundary bytes by kernel kind
+  (``hlo_census.module_census``: ``kernels_per_update``, ``kernel_bytes_per_update``,
+  ``kernel_bytes_by_kind``), so that a row shows which kinds a change removed (the split-K
+  padding, ``loop_pad``, of the 5 000-row batch, docs/benchmarks.md);
 - times ``--updates`` of them in one ``lax.scan`` (the runner's shape), ``--repeats`` calls
   after the compile, each waited for, and reports the best and the median seconds per update
   of all lanes together, with the rates they imply (``tflops_per_s``, ``gb_per_s``).
@@ -37,6 +41,7 @@ import jax
 import jax.numpy as jnp
 
 import envs
+from experiments.hlo_census import module_census
 from pail_jax.algorithms.updates import adam, disc_update, init_sac, make_networks, sac_update
 from pail_jax.buffers.replay import Transition
 from pail_jax.config import Hyperparams, TrainConfig, apply_overrides
@@ -134,7 +139,9 @@ def measure(
     keys = jax.random.split(jax.random.PRNGKey(0), lanes)
     carry, data = jax.vmap(lambda k: update_fn(kind, cfg, hp, obs, act, k)[1:])(keys)
     one = jax.vmap(update_fn(kind, cfg, hp, obs, act, keys[0])[0])  # one update of every lane
-    cost = cost_of(jax.jit(one).lower(carry, data).compile())
+    compiled = jax.jit(one).lower(carry, data).compile()
+    cost = cost_of(compiled)
+    kernels = module_census(compiled.as_text())  # the same module, counted at its kernels
 
     def run(carry, data):
         return jax.lax.scan(lambda c, _: (one(c, data), None), carry, None, length=updates)[0]
@@ -155,6 +162,9 @@ def measure(
         "batch": cfg.disc_batch if kind == "disc" else cfg.sac_batch,
         "flops_per_update": cost["flops"],
         "bytes_per_update": cost["bytes"],
+        "kernels_per_update": kernels["kernels"],
+        "kernel_bytes_per_update": kernels["bytes"],
+        "kernel_bytes_by_kind": kernels["bytes_by_kind"],
         "compile_s": round(compile_s, 2),
         "s_per_update_best": best,
         "s_per_update_median": median,
@@ -212,8 +222,11 @@ def main(argv: list[str] | None = None) -> int:
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     print(f"{args.task} on {meta['hardware']} ({meta['date']})")
-    print("| update | lanes | GFLOP | MB moved | us per update (best / median) | TFLOP/s | GB/s |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
+    print(
+        "| update | lanes | GFLOP | MB moved | kernels (MB at their boundaries) | "
+        "us per update (best / median) | TFLOP/s | GB/s |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for kind in kinds:
         for n in lanes:
             row = measure(
@@ -223,7 +236,9 @@ def main(argv: list[str] | None = None) -> int:
                 f.write(json.dumps(meta | row) + "\n")
             print(
                 f"| {kind} | {n} | {row['flops_per_update'] / 1e9:.3f} | "
-                f"{row['bytes_per_update'] / 1e6:.1f} | {row['s_per_update_best'] * 1e6:.0f} / "
+                f"{row['bytes_per_update'] / 1e6:.1f} | {row['kernels_per_update']} "
+                f"({row['kernel_bytes_per_update'] / 1e6:.1f}) | "
+                f"{row['s_per_update_best'] * 1e6:.0f} / "
                 f"{row['s_per_update_median'] * 1e6:.0f} | {row['tflops_per_s']} | "
                 f"{row['gb_per_s']} |",
                 flush=True,

@@ -447,3 +447,13 @@ def test_hlo_census_counts_an_async_start_at_its_callee():
     comps = parse_hlo(text)
     assert moved(comps, "main", {}) == {"loop_gather": 160 + 40 + 160}
     assert count(comps, "main", {}) == {"fusion": 1, "async-done": 1}
+
+
+def test_hlo_census_counts_a_whole_module_from_its_entry():
+    from experiments.hlo_census import module_census
+
+    c = module_census(HLO_GATHER.replace("%f = ", "%loop_gather_fusion.3 = "))
+    assert c["kernels"] == 1 and c["bytes"] == 160 + 40 + 160
+    assert c["bytes_by_kind"] == {"loop_gather": 360}
+    with pytest.raises(ValueError, match="no ENTRY"):
+        module_census(HLO_GATHER.replace("ENTRY %main", "%main"))

@@ -56,4 +56,7 @@ def test_update_costs_appends_a_row_with_its_settings_and_flags(tmp_path, monkey
     assert row["xla_flags"] == "--xla_dump_to=/nowhere"
     assert row["set"] == sets and row["batch"] == 16 and row["disc_hidden"] == [8]
     assert row["kind"] == "disc" and row["lanes"] == 1 and row["flops_per_update"] > 0
+    # the module's own kernels: at least the two layers' products and their gradients
+    assert row["kernels_per_update"] >= 4 and row["kernel_bytes_per_update"] > 0
+    assert sum(row["kernel_bytes_by_kind"].values()) == row["kernel_bytes_per_update"]
     assert "| disc | 1 |" in capsys.readouterr().out
